@@ -1,0 +1,77 @@
+"""Commands for actuators, and the gate that applies only the owner's.
+
+A behavior returns commands from its ``act`` hook; the goal set stamps each with
+the cycle and, for the one behavior that holds the mutex's ownership this cycle
+(the winner, or the prerequisite it delegated to), with ``via`` = the award's
+winner. The actuator's host applies a command only when its cycle and ``via``
+match that cycle's award, and rejects (and counts) the rest.
+"""
+
+from __future__ import annotations
+
+import enum
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+__all__ = ["Command", "RejectReason", "Rejection", "gate"]
+
+
+@dataclass(frozen=True)
+class Command:
+    """A command a behavior sent for the actuator behind ``mutex`` in ``cycle``."""
+
+    cycle: int
+    mutex: str
+    behavior: str
+    via: str | None
+    """The award winner whose ownership the command uses; ``None`` if it claims none."""
+    payload: object
+
+
+class RejectReason(enum.StrEnum):
+    """Why an actuator refused a command."""
+
+    NOT_OWNER = "not_owner"
+    """The sender does not hold this cycle's award for the mutex."""
+    NO_AWARD = "no_award"
+    """The mutex awarded nobody this cycle."""
+    WRONG_CYCLE = "wrong_cycle"
+    """The command is for another cycle than the award."""
+    DUPLICATE = "duplicate"
+    """The owner already sent a command for this mutex this cycle."""
+    UNKNOWN_MUTEX = "unknown_mutex"
+    """No actuator of that name is here."""
+
+
+@dataclass(frozen=True)
+class Rejection:
+    """A refused command and the reason."""
+
+    command: Command
+    reason: RejectReason
+
+
+def gate(
+    cycle: int, mutex: str, winner: str | None, commands: Iterable[Command]
+) -> tuple[Command | None, list[Rejection]]:
+    """Pick the one command of ``mutex`` the actuator applies this cycle.
+
+    Commands are considered in (behavior, via) order, never arrival order, so the
+    outcome does not depend on the network.
+    """
+    applied: Command | None = None
+    rejected: list[Rejection] = []
+    for c in sorted(commands, key=lambda c: (c.behavior, c.via or "")):
+        if c.mutex != mutex:
+            rejected.append(Rejection(c, RejectReason.UNKNOWN_MUTEX))
+        elif c.cycle != cycle:
+            rejected.append(Rejection(c, RejectReason.WRONG_CYCLE))
+        elif winner is None:
+            rejected.append(Rejection(c, RejectReason.NO_AWARD))
+        elif c.via != winner:
+            rejected.append(Rejection(c, RejectReason.NOT_OWNER))
+        elif applied is not None:
+            rejected.append(Rejection(c, RejectReason.DUPLICATE))
+        else:
+            applied = c
+    return applied, rejected

@@ -1,0 +1,77 @@
+"""The five phases of a cycle and the one order they run in (semantics.md, "One cycle").
+
+A :class:`CycleMachine` is a tiny state machine (one transition table, in the
+manner of h2's connection states): the in-process engine and every host of the
+distributed runtime step one through each cycle, so a phase out of order is a
+:class:`PhaseError` at the place it happens instead of a wrong award later.
+"""
+
+from __future__ import annotations
+
+import enum
+
+from .errors import DistarchError
+
+__all__ = ["CycleMachine", "Phase", "PhaseError"]
+
+
+class Phase(enum.Enum):
+    """A phase of the cycle, in order."""
+
+    IDLE = "idle"
+    """Between cycles."""
+    GOALS = "goals"
+    """Every active goal evaluates its condition on the cycle's snapshot; discovery."""
+    REQUESTS = "requests"
+    """Every running behavior computes distances and counters and requests its mutexes."""
+    MAXIMA = "maxima"
+    """Mutexes share their maxima."""
+    AWARD = "award"
+    """Each mutex scores its challengers with the shared maxima and awards the highest."""
+    ACT = "act"
+    """Every behavior runs its functional step; owners' commands reach the actuators."""
+
+
+_NEXT: dict[Phase, Phase] = {
+    Phase.IDLE: Phase.GOALS,
+    Phase.GOALS: Phase.REQUESTS,
+    Phase.REQUESTS: Phase.MAXIMA,
+    Phase.MAXIMA: Phase.AWARD,
+    Phase.AWARD: Phase.ACT,
+    Phase.ACT: Phase.IDLE,
+}
+
+
+class PhaseError(DistarchError):
+    """A phase was entered out of order."""
+
+
+class CycleMachine:
+    """Tracks the phase of the current cycle and refuses any other order."""
+
+    def __init__(self) -> None:
+        self.cycle: int | None = None
+        self.phase = Phase.IDLE
+
+    def begin(self, cycle: int) -> None:
+        """Start cycle ``cycle`` (must follow the previous one) in :attr:`Phase.GOALS`."""
+        if self.phase is not Phase.IDLE:
+            raise PhaseError(f"cycle {cycle} begun while cycle {self.cycle} is in {self.phase}")
+        if self.cycle is not None and cycle <= self.cycle:
+            raise PhaseError(f"cycle {cycle} begun after cycle {self.cycle}; cycles must increase")
+        self.cycle = cycle
+        self.phase = Phase.GOALS
+
+    def enter(self, phase: Phase) -> None:
+        """Move to ``phase``, which must be the next one."""
+        if _NEXT[self.phase] is not phase or phase is Phase.GOALS:
+            raise PhaseError(
+                f"cycle {self.cycle}: cannot go from {self.phase.value} to {phase.value}"
+            )
+        self.phase = phase
+
+    def end(self) -> None:
+        """Close the cycle; only after :attr:`Phase.ACT`."""
+        if self.phase is not Phase.ACT:
+            raise PhaseError(f"cycle {self.cycle} ended in phase {self.phase.value}")
+        self.phase = Phase.IDLE

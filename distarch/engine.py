@@ -1,0 +1,197 @@
+"""The in-process engine: a whole robot's goals, behaviors and mutexes, cycle by cycle.
+
+This is the reference: the distributed runtime moves the same pieces
+(:class:`~distarch.goals.GoalSet`, :class:`~distarch.auction.MutexAuction`,
+:func:`~distarch.commands.gate`) between processes and must produce exactly the
+awards this engine produces. It does no I/O and keeps no clock: the caller hands
+it each cycle's sensor snapshot and applies the commands it returns.
+"""
+
+from __future__ import annotations
+
+import enum
+from collections.abc import Iterable, Iterator, Mapping
+from dataclasses import dataclass
+
+from .activation import merge_maxima
+from .auction import AuctionResult, MutexAuction, Request
+from .behavior import Snapshot, check_name
+from .commands import Command, Rejection, gate
+from .cycle import CycleMachine, Phase
+from .errors import ConfigError
+from .goals import BehaviorFault, DiscoveryRule, Goal, GoalEvent, GoalSet
+from .variables import Vocabulary
+
+__all__ = ["CycleResult", "Engine", "EngineStatistics", "MaximaMode", "exchange_maxima"]
+
+
+class MaximaMode(enum.StrEnum):
+    """Which requests a mutex's maxima are taken over."""
+
+    GLOBAL = "global"
+    """All requests of the cycle at all mutexes (the default; semantics.md)."""
+    PER_MUTEX = "per_mutex"
+    """Only the mutex's own requests."""
+
+
+def exchange_maxima(
+    local: Mapping[str, Mapping[str, float]], mode: MaximaMode
+) -> dict[str, dict[str, float]]:
+    """Phase 3: the maxima each mutex scores with, from every mutex's local maxima."""
+    if mode is MaximaMode.PER_MUTEX:
+        return {m: dict(sorted(v.items())) for m, v in local.items()}
+    shared = merge_maxima(local.values())
+    return {m: dict(shared) for m in local}
+
+
+@dataclass(frozen=True)
+class CycleResult:
+    """Everything one cycle decided, for assertions, records and ``why``."""
+
+    cycle: int
+    t: float
+    events: tuple[GoalEvent, ...]
+    running: tuple[str, ...]
+    auctions: Mapping[str, AuctionResult]
+    applied: Mapping[str, Command]
+    rejected: tuple[Rejection, ...]
+    faults: tuple[BehaviorFault, ...]
+
+    def winner(self, mutex: str) -> str | None:
+        """The award's winner at ``mutex``."""
+        return self.auctions[mutex].winner
+
+    def owner(self, mutex: str) -> str | None:
+        """The behavior whose command the actuator applied (the winner or its delegate)."""
+        c = self.applied.get(mutex)
+        return None if c is None else c.behavior
+
+    @property
+    def awards(self) -> dict[str, str | None]:
+        """Winner by mutex."""
+        return {m: a.winner for m, a in self.auctions.items()}
+
+
+@dataclass(frozen=True)
+class EngineStatistics:
+    """Counts since the engine started."""
+
+    cycles: int
+    faults: int
+    rejected_commands: int
+
+
+class Engine:
+    """Runs goals, behaviors and mutexes in one process, one cycle per :meth:`step`.
+
+    ``mutexes`` names the guarded resources; every behavior's mutexes must be
+    among them. ``maxima`` picks the maxima exchange (:class:`MaximaMode`).
+    """
+
+    def __init__(
+        self,
+        goals: Iterable[Goal] = (),
+        *,
+        mutexes: Iterable[str],
+        discovery: Iterable[DiscoveryRule] = (),
+        maxima: MaximaMode | str = MaximaMode.GLOBAL,
+        vocabulary: Vocabulary | None = None,
+    ) -> None:
+        names = [check_name("mutex", m) for m in mutexes]
+        if len(set(names)) != len(names):
+            raise ConfigError(f"mutex names must be unique, got {names}")
+        try:
+            self.maxima_mode = MaximaMode(maxima)
+        except ValueError:
+            raise ConfigError(
+                f"maxima must be one of {[m.value for m in MaximaMode]}, got {maxima!r}"
+            ) from None
+        self.auctions = {m: MutexAuction(m) for m in names}
+        self.goals = GoalSet(goals, discovery, vocabulary=vocabulary, mutexes=names)
+        self._machine = CycleMachine()
+        self._cycles = 0
+        self._rejected = 0
+
+    def add_goal(self, goal: Goal, *, at_cycle: int | None = None) -> None:
+        """Add a user goal; it joins at the next cycle boundary, or at ``at_cycle``."""
+        join = (
+            at_cycle
+            if at_cycle is not None
+            else (self._machine.cycle or 0) + (0 if self._machine.cycle is None else 1)
+        )
+        self.goals.add_goal(goal, join_cycle=join)
+
+    def remove_goal(self, name: str) -> None:
+        """Take a user goal away from the next cycle on."""
+        self.goals.remove_goal(name)
+
+    def statistics(self) -> EngineStatistics:
+        """Counts of cycles, behavior faults and rejected commands."""
+        return EngineStatistics(self._cycles, self.goals.fault_count, self._rejected)
+
+    def step(self, snap: Snapshot) -> CycleResult:
+        """Run one whole cycle on ``snap``: goals, requests, maxima, award, act."""
+        m = self._machine
+        m.begin(snap.cycle)
+        phase = self.goals.evaluate(snap)
+
+        m.enter(Phase.REQUESTS)
+        by_mutex: dict[str, list[Request]] = {name: [] for name in self.auctions}
+        for r in self.goals.requests(snap.cycle):
+            by_mutex[r.mutex].append(r)
+
+        m.enter(Phase.MAXIMA)
+        local = {name: MutexAuction.local_maxima(rs) for name, rs in by_mutex.items()}
+        maxima = exchange_maxima(local, self.maxima_mode)
+
+        m.enter(Phase.AWARD)
+        results: dict[str, AuctionResult] = {}
+        for name, auction in self.auctions.items():
+            custom: dict[str, float] = {}
+            kept: list[Request] = []
+            for r in by_mutex[name]:
+                if r.custom_activation:
+                    value = self.goals.custom_activation(
+                        snap.cycle, r, auction.counters_for(r, snap.cycle), maxima[name]
+                    )
+                    if value is None:
+                        continue
+                    custom[r.behavior] = value
+                kept.append(r)
+            results[name] = auction.run(snap.cycle, kept, maxima[name], custom)
+
+        m.enter(Phase.ACT)
+        awards = {name: r.winner for name, r in results.items()}
+        commands = self.goals.act(snap.cycle, awards)
+        applied: dict[str, Command] = {}
+        rejected: list[Rejection] = []
+        per_mutex: dict[str, list[Command]] = {}
+        for c in commands:
+            per_mutex.setdefault(c.mutex, []).append(c)
+        for name, cs in sorted(per_mutex.items()):
+            if name not in self.auctions:
+                _, rej = gate(snap.cycle, name, None, cs)
+                rejected.extend(rej)
+                continue
+            cmd, rej = gate(snap.cycle, name, awards[name], cs)
+            if cmd is not None:
+                applied[name] = cmd
+            rejected.extend(rej)
+        self._rejected += len(rejected)
+        m.end()
+        self._cycles += 1
+        return CycleResult(
+            cycle=snap.cycle,
+            t=snap.t,
+            events=phase.events,
+            running=phase.running,
+            auctions=results,
+            applied=applied,
+            rejected=tuple(rejected),
+            faults=self.goals.faults(snap.cycle),
+        )
+
+    def run(self, snapshots: Iterable[Snapshot]) -> Iterator[CycleResult]:
+        """:meth:`step` over ``snapshots``."""
+        for s in snapshots:
+            yield self.step(s)

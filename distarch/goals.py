@@ -1,0 +1,536 @@
+"""Goals, discovery rules, and the goal set that one processor runs (paper III-A).
+
+A :class:`Goal` is a condition over the world. While it holds the goal is *met*
+and drives nothing; while it does not, it is *active* and its behavior runs.
+Prerequisite goals must be met before the parent behavior acts: while the first
+unmet one is unmet, its behavior runs and acts with the parent's ownership of the
+mutexes they share (delegation). Co-requisite goals must hold while the parent
+runs; their behaviors run beside it and compete like any other.
+
+A :class:`GoalSet` holds the user goals of one processor (the whole robot, in the
+in-process engine; one host, in the distributed runtime) and runs three of the
+cycle's phases for them: goals, requests, act. It is pure: hooks are called,
+results are returned, nothing is sent anywhere.
+"""
+
+from __future__ import annotations
+
+import enum
+import logging
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+
+from .activation import Counter, validate_activation, validate_counters, validate_distances
+from .auction import Rank, Request
+from .behavior import Behavior, Snapshot, check_name
+from .commands import Command
+from .errors import ConfigError, DistarchError, InvalidRequestError
+from .variables import Vocabulary
+
+__all__ = [
+    "BehaviorFault",
+    "DiscoveryRule",
+    "Goal",
+    "GoalEvent",
+    "GoalEventKind",
+    "GoalPhase",
+    "GoalSet",
+    "Running",
+]
+
+log = logging.getLogger("distarch.goals")
+
+
+class GoalEventKind(enum.StrEnum):
+    """What happened to a goal."""
+
+    ADDED = "added"
+    """The goal joined (from the deployment, a discovery rule or a person); it takes
+    part from the cycle after a discovery or from its named join cycle."""
+    ACTIVE = "active"
+    """The goal became unmet and relevant: its behavior runs."""
+    MET = "met"
+    """The goal's condition holds."""
+    REMOVED = "removed"
+    """The goal was taken away by a person."""
+
+
+@dataclass(frozen=True)
+class GoalEvent:
+    """A change of a goal's state, for records and timelines."""
+
+    cycle: int
+    t: float
+    goal: str
+    event: GoalEventKind
+
+
+@dataclass(frozen=True)
+class BehaviorFault:
+    """A behavior (or goal) whose hook raised or returned a bad value; it was
+    withdrawn for the cycle."""
+
+    cycle: int
+    behavior: str
+    hook: str
+    error: str
+
+
+class Goal:
+    """A condition over the world, linked to the behavior that can make it hold.
+
+    ``condition(snap)`` says whether the goal is met (``None``: never met, a
+    standing goal). Subclasses may override :meth:`is_met` instead. ``latch=True``
+    keeps the goal met once it has been met (a target visited stays visited).
+    """
+
+    def __init__(
+        self,
+        name: str,
+        behavior: Behavior,
+        condition: Callable[[Snapshot], bool] | None = None,
+        *,
+        prerequisites: Sequence[Goal] = (),
+        corequisites: Sequence[Goal] = (),
+        latch: bool = False,
+    ) -> None:
+        self.name = check_name("goal", name)
+        if not isinstance(behavior, Behavior):
+            raise ConfigError(
+                f"goal {name!r} needs a behavior (a distarch.Behavior), got {behavior!r}"
+            )
+        self.behavior = behavior
+        self.condition = condition
+        self.prerequisites = tuple(prerequisites)
+        self.corequisites = tuple(corequisites)
+        self.latch = latch
+
+    def is_met(self, snap: Snapshot) -> bool:
+        """Whether the goal's condition holds on this cycle's snapshot."""
+        return False if self.condition is None else bool(self.condition(snap))
+
+    def walk(self) -> Iterable[Goal]:
+        """This goal and every goal under it, depth first (each once)."""
+        seen: set[int] = set()
+        stack: list[Goal] = [self]
+        while stack:
+            g = stack.pop()
+            if id(g) in seen:
+                continue
+            seen.add(id(g))
+            yield g
+            stack.extend(reversed(g.prerequisites + g.corequisites))
+
+    def __repr__(self) -> str:
+        return f"<Goal {self.name!r} -> {self.behavior.name!r}>"
+
+
+class DiscoveryRule:
+    """Watches the sensors and adds user goals found in the environment.
+
+    Override :meth:`discover`; return the goals found in this snapshot. A goal is
+    added once: a goal whose name is already known (active or met) is ignored, so
+    name discovered goals after the object they are for.
+    """
+
+    sensors: tuple[str, ...] = ()
+
+    def __init__(self, name: str) -> None:
+        self.name = check_name("discovery rule", name)
+
+    def discover(self, snap: Snapshot) -> Iterable[Goal]:
+        """Goals found in ``snap``."""
+        raise NotImplementedError(f"{type(self).__name__} must implement discover()")
+
+
+class _State(enum.Enum):
+    IDLE = "idle"
+    ACTIVE = "active"
+    MET = "met"
+
+
+@dataclass
+class Running:
+    """A behavior that runs this cycle, and why."""
+
+    behavior: Behavior
+    goal: Goal
+    kind: str
+    """``user``, ``prerequisite`` or ``corequisite``."""
+    rank: Rank
+    delegated: frozenset[str] = frozenset()
+    """Mutexes it never requests: it uses them only by its parent's delegation."""
+    blocked_by: Running | None = None
+    """Its first unmet prerequisite, which acts in its stead."""
+    withdrawn: bool = False
+
+
+@dataclass(frozen=True)
+class GoalPhase:
+    """What the goals phase found: events, the running behaviors, faults."""
+
+    cycle: int
+    events: tuple[GoalEvent, ...]
+    running: tuple[str, ...]
+    faults: tuple[BehaviorFault, ...]
+
+
+@dataclass
+class _UserGoal:
+    goal: Goal
+    join_cycle: int
+    position: int
+
+
+@dataclass
+class _Cycle:
+    snap: Snapshot
+    running: dict[str, Running] = field(default_factory=dict)
+    faults: list[BehaviorFault] = field(default_factory=list)
+
+
+class GoalSet:
+    """The user goals of one processor, with their sub-goals and behaviors.
+
+    ``position`` orders goals for the tie rule (deployment order); when goals are
+    spread over hosts, give each its position in the whole deployment.
+    """
+
+    def __init__(
+        self,
+        goals: Iterable[Goal] = (),
+        discovery: Iterable[DiscoveryRule] = (),
+        *,
+        vocabulary: Vocabulary | None = None,
+        mutexes: Iterable[str] | None = None,
+    ) -> None:
+        self.vocabulary = vocabulary if vocabulary is not None else Vocabulary.standard()
+        self.mutexes = None if mutexes is None else frozenset(mutexes)
+        self._user: dict[str, _UserGoal] = {}
+        self._rules: list[tuple[int, DiscoveryRule]] = []
+        self._state: dict[str, _State] = {}
+        self._latched: set[str] = set()
+        self._goals: dict[str, Goal] = {}
+        self._behaviors: dict[str, Behavior] = {}
+        self._was_running: dict[str, Behavior] = {}
+        self._pending_events: list[tuple[str, GoalEventKind]] = []
+        self._cycle: _Cycle | None = None
+        self._next_position = 0
+        self.fault_count = 0
+        for g in goals:
+            self.add_goal(g)
+        for r in discovery:
+            self.add_rule(r)
+
+    # -- membership ------------------------------------------------------------------
+    def _register(self, goal: Goal) -> None:
+        """Check a goal tree's names and mutexes before it joins."""
+        for g in goal.walk():
+            other = self._goals.get(g.name)
+            if other is not None and other is not g:
+                raise ConfigError(f"two different goals are named {g.name!r}; rename one")
+            b = g.behavior
+            ob = self._behaviors.get(b.name)
+            if ob is not None and ob is not b:
+                raise ConfigError(f"two different behaviors are named {b.name!r}; rename one")
+            if self.mutexes is not None:
+                for m in b.mutexes:
+                    if m not in self.mutexes:
+                        have = ", ".join(sorted(self.mutexes)) or "none"
+                        raise ConfigError(
+                            f"behavior {b.name!r} (goal {g.name!r}) needs mutex {m!r}, which no"
+                            f" host provides (mutexes: {have})"
+                        )
+        for g in goal.walk():
+            if g.name not in self._goals:
+                self._goals[g.name] = g
+                g.behavior.setup()
+            self._behaviors[g.behavior.name] = g.behavior
+
+    def add_goal(self, goal: Goal, *, position: int | None = None, join_cycle: int = 0) -> None:
+        """Add a user goal that takes part from cycle ``join_cycle`` on."""
+        if goal.name in self._user:
+            raise ConfigError(f"user goal {goal.name!r} is already in the goal set")
+        self._register(goal)
+        if position is None:
+            position = self._next_position
+        self._next_position = max(self._next_position, position + 1)
+        self._user[goal.name] = _UserGoal(goal, join_cycle, position)
+        self._pending_events.append((goal.name, GoalEventKind.ADDED))
+
+    def remove_goal(self, name: str) -> None:
+        """Take a user goal away; its behavior stops at the next cycle."""
+        if name not in self._user:
+            raise ConfigError(f"no user goal named {name!r} (have: {', '.join(self._user)})")
+        del self._user[name]
+        self._pending_events.append((name, GoalEventKind.REMOVED))
+
+    def add_rule(self, rule: DiscoveryRule, *, position: int | None = None) -> None:
+        """Add a discovery rule; goals it finds are ranked at ``position``."""
+        if position is None:
+            position = self._next_position
+        self._next_position = max(self._next_position, position + 1)
+        self._rules.append((position, rule))
+        self._rules.sort(key=lambda pr: pr[0])
+
+    @property
+    def user_goals(self) -> tuple[str, ...]:
+        """Names of the user goals, in deployment order."""
+        return tuple(
+            n
+            for n, _ in sorted(
+                self._user.items(), key=lambda kv: (kv[1].join_cycle, kv[1].position, kv[0])
+            )
+        )
+
+    def knows(self, goal: str) -> bool:
+        """Whether a goal of this name was ever added (discovery adds a goal once)."""
+        return goal in self._goals
+
+    def is_met(self, goal: str) -> bool:
+        """Whether the goal was met at its last evaluation."""
+        return self._state.get(goal) is _State.MET
+
+    def behavior(self, name: str) -> Behavior:
+        """The behavior called ``name``."""
+        return self._behaviors[name]
+
+    # -- phase 1: goals --------------------------------------------------------------
+    def _fault(self, cyc: _Cycle, behavior: str, hook: str, error: BaseException) -> None:
+        text = str(error) if isinstance(error, DistarchError) else repr(error)
+        cyc.faults.append(BehaviorFault(cyc.snap.cycle, behavior, hook, text))
+        self.fault_count += 1
+        log.warning(
+            "cycle %d: behavior %r withdrawn (%s): %s", cyc.snap.cycle, behavior, hook, text
+        )
+
+    def evaluate(self, snap: Snapshot) -> GoalPhase:
+        """Phase 1: evaluate every relevant goal, decide who runs, run discovery."""
+        cyc = _Cycle(snap)
+        events: list[GoalEvent] = [
+            GoalEvent(snap.cycle, snap.t, name, kind) for name, kind in self._pending_events
+        ]
+        self._pending_events.clear()
+        visited: dict[str, bool] = {}
+
+        def set_state(goal: Goal, state: _State) -> None:
+            if self._state.get(goal.name) is not state:
+                self._state[goal.name] = state
+                if state is not _State.IDLE:
+                    kind = GoalEventKind.MET if state is _State.MET else GoalEventKind.ACTIVE
+                    events.append(GoalEvent(snap.cycle, snap.t, goal.name, kind))
+
+        def visit(goal: Goal, parent: Running | None, kind: str, rank: Rank) -> bool | None:
+            """Evaluate ``goal``; True if met, False if active, None if withdrawn."""
+            if goal.name in visited:
+                return visited[goal.name]
+            if goal.name in self._latched:
+                met: bool | None = True
+            else:
+                try:
+                    met = goal.is_met(snap)
+                except Exception as e:  # a user's condition; withdraw its subtree
+                    self._fault(cyc, goal.behavior.name, "is_met", e)
+                    met = None
+            if met is None:
+                visited[goal.name] = False
+                return None
+            visited[goal.name] = met
+            if met:
+                if goal.latch:
+                    self._latched.add(goal.name)
+                set_state(goal, _State.MET)
+                return True
+            set_state(goal, _State.ACTIVE)
+            b = goal.behavior
+            delegated: frozenset[str] = frozenset()
+            if kind == "prerequisite" and parent is not None:
+                delegated = frozenset(b.mutexes) & (
+                    frozenset(parent.behavior.mutexes) | parent.delegated
+                )
+            run = Running(b, goal, kind, (rank[0], rank[1], b.name), delegated)
+            cyc.running.setdefault(b.name, run)
+            for p in goal.prerequisites:
+                sub = visit(p, run, "prerequisite", rank)
+                if sub is not True:
+                    if sub is False:
+                        run.blocked_by = cyc.running.get(p.behavior.name)
+                    else:  # the prerequisite is withdrawn: so is its parent's action
+                        run.withdrawn = True
+                    break
+            for c in goal.corequisites:
+                visit(c, run, "corequisite", rank)
+            return False
+
+        for name in self.user_goals:
+            ug = self._user[name]
+            if ug.join_cycle > snap.cycle:
+                continue
+            visit(ug.goal, None, "user", (ug.join_cycle, ug.position, ""))
+
+        # Goals that nobody evaluated this cycle are idle.
+        for gname in list(self._state):
+            if gname not in visited and self._state[gname] is _State.ACTIVE:
+                self._state[gname] = _State.IDLE
+
+        # Discovery: found goals are announced now and join next cycle.
+        for position, rule in self._rules:
+            try:
+                found = list(rule.discover(snap))
+            except Exception as e:
+                self._fault(cyc, rule.name, "discover", e)
+                continue
+            for g in found:
+                if self.knows(g.name):
+                    continue
+                try:
+                    self.add_goal(g, position=position, join_cycle=snap.cycle + 1)
+                except ConfigError as e:
+                    self._fault(cyc, rule.name, "discover", e)
+                    continue
+                self._pending_events.pop()
+                events.append(GoalEvent(snap.cycle, snap.t, g.name, GoalEventKind.ADDED))
+
+        # Lifecycle: stop what stopped running, start what started.
+        for bname, b in self._was_running.items():
+            if bname not in cyc.running:
+                self._call(cyc, b, "terminate", b.terminate, snap)
+        for bname, run in cyc.running.items():
+            if bname not in self._was_running and not self._call(
+                cyc, run.behavior, "initialise", run.behavior.initialise, snap
+            ):
+                run.withdrawn = True
+        self._was_running = {n: r.behavior for n, r in cyc.running.items()}
+        self._cycle = cyc
+        return GoalPhase(
+            snap.cycle,
+            tuple(events),
+            tuple(sorted(cyc.running, key=lambda n: cyc.running[n].rank)),
+            tuple(cyc.faults),
+        )
+
+    def _call(
+        self, cyc: _Cycle, b: Behavior, hook: str, fn: Callable[[Snapshot], None], snap: Snapshot
+    ) -> bool:
+        try:
+            fn(snap)
+        except Exception as e:
+            self._fault(cyc, b.name, hook, e)
+            return False
+        return True
+
+    def _current(self, cycle: int) -> _Cycle:
+        if self._cycle is None or self._cycle.snap.cycle != cycle:
+            raise DistarchError(f"goals phase of cycle {cycle} has not run on this goal set")
+        return self._cycle
+
+    def running(self, cycle: int) -> Mapping[str, Running]:
+        """The behaviors running in ``cycle`` (after its goals phase)."""
+        return dict(self._current(cycle).running)
+
+    # -- phase 2: requests -----------------------------------------------------------
+    def requests(self, cycle: int) -> list[Request]:
+        """Phase 2: every running behavior's requests, in rank order.
+
+        A behavior whose hooks raise or report bad values is withdrawn for the
+        cycle (no requests, no action) and the fault recorded.
+        """
+        cyc = self._current(cycle)
+        out: list[Request] = []
+        for run in sorted(cyc.running.values(), key=lambda r: r.rank):
+            b = run.behavior
+            wanted = [m for m in b.mutexes if m not in run.delegated]
+            if run.withdrawn or not wanted:
+                continue
+            try:
+                distances = validate_distances(b.name, b.distances(cyc.snap), self.vocabulary)
+                counters = validate_counters(b.name, b.counters(cyc.snap))
+            except Exception as e:
+                run.withdrawn = True
+                self._fault(cyc, b.name, "distances/counters", e)
+                continue
+            for m in wanted:
+                out.append(
+                    Request(
+                        behavior=b.name,
+                        mutex=m,
+                        distances=dict(sorted(distances.items())),
+                        counters=dict(sorted(counters.items())),
+                        rank=run.rank,
+                        denial=b.denial,
+                        custom_activation=b.custom_activation,
+                    )
+                )
+        return out
+
+    # -- phase 4 (part): custom activations ------------------------------------------
+    def custom_activation(
+        self,
+        cycle: int,
+        request: Request,
+        counters: Mapping[str, Counter],
+        maxima: Mapping[str, float],
+    ) -> float | None:
+        """A custom activation for ``request`` with the shared maxima, or ``None`` if the
+        behavior raised or returned a bad value (then it is withdrawn)."""
+        cyc = self._current(cycle)
+        run = cyc.running[request.behavior]
+        try:
+            value = run.behavior.activation(request.distances, counters, maxima)
+            return validate_activation(request.behavior, value)
+        except Exception as e:
+            run.withdrawn = True
+            self._fault(cyc, request.behavior, "activation", e)
+            return None
+
+    # -- phase 5: act ----------------------------------------------------------------
+    def owners(self, cycle: int, awards: Mapping[str, str | None]) -> dict[str, tuple[str, str]]:
+        """Effective owner of each awarded mutex won here: ``mutex -> (behavior, winner)``.
+
+        The winner holds the mutex unless its first unmet prerequisite shares it;
+        then that prerequisite's behavior acts with it (recursively).
+        """
+        cyc = self._current(cycle)
+        out: dict[str, tuple[str, str]] = {}
+        for m, w in awards.items():
+            if w is None or w not in cyc.running:
+                continue
+            o = cyc.running[w]
+            while o.blocked_by is not None and m in o.blocked_by.delegated:
+                o = o.blocked_by
+            out[m] = (o.behavior.name, w)
+        return out
+
+    def act(self, cycle: int, awards: Mapping[str, str | None]) -> list[Command]:
+        """Phase 5: every running behavior acts with the ownership it holds.
+
+        A behavior blocked by an unmet prerequisite does not act (the prerequisite
+        acts in its stead). Commands are stamped with the cycle and, for the
+        effective owner, with the award's winner.
+        """
+        cyc = self._current(cycle)
+        owners = self.owners(cycle, awards)
+        out: list[Command] = []
+        for run in sorted(cyc.running.values(), key=lambda r: r.rank):
+            if run.withdrawn or run.blocked_by is not None:
+                continue
+            b = run.behavior
+            owned = frozenset(m for m, (o, _) in owners.items() if o == b.name)
+            try:
+                cmds = b.act(cyc.snap, owned)
+                if not isinstance(cmds, Mapping):
+                    raise InvalidRequestError(
+                        b.name, f"act() must return a mapping of mutex -> command, got {cmds!r}"
+                    )
+                items = sorted(cmds.items())
+            except Exception as e:
+                self._fault(cyc, b.name, "act", e)
+                continue
+            for m, payload in items:
+                via = owners[m][1] if m in owned else None
+                out.append(Command(cycle, m, b.name, via, payload))
+        return out
+
+    def faults(self, cycle: int) -> tuple[BehaviorFault, ...]:
+        """Every fault recorded in ``cycle`` so far."""
+        return tuple(self._current(cycle).faults)
