@@ -1,0 +1,1 @@
+"""The runtime: moves the pure core's inputs and outputs between processes (over Zenoh)."""

@@ -1,0 +1,491 @@
+"""The Zenoh implementation of :class:`~distarch.runtime.transport.Transport`.
+
+Threading: Zenoh runs callbacks on its own threads and its docs forbid blocking
+or calling Zenoh there. Our callbacks therefore only copy the key and payload out
+of the sample and hand them to the event loop with ``call_soon_threadsafe``; the
+user's handler then runs on the loop thread. With ``batch=True`` (the default)
+the Zenoh callback appends to a deque and schedules one drain call only if none
+is pending, so a burst of samples costs one loop wake-up instead of one each
+(see ``tests/runtime/test_transport_zenoh.py`` and the report in
+``bench/bare_cycle.py`` for the measured effect).
+
+Exit hang: a Python callback that Zenoh runs "indirectly" lives on a non-daemon
+thread, so an uncaught exception or ``sys.exit`` leaves the process hanging with
+its liveliness token alive. Every callback here is declared with
+``zenoh.handlers.Callback(cb, indirect=False)``, which runs it on Zenoh's own
+threads and lets the process exit; ``close()`` is still meant for a ``finally``.
+Opening and closing the session run on a daemon thread with a timeout, so that
+neither can hang the event loop nor the interpreter's exit.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import logging
+import threading
+from collections import deque
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any, Literal, TypeVar
+
+import zenoh
+
+from distarch.runtime import keys
+from distarch.runtime.transport import (
+    Counters,
+    ErrorHandler,
+    LivelinessHandler,
+    PayloadHandler,
+    TransportClosedError,
+    TransportError,
+    TransportStatistics,
+    run_handler,
+)
+
+__all__ = [
+    "ZenohSettings",
+    "ZenohSubscription",
+    "ZenohToken",
+    "ZenohTransport",
+    "build_config",
+]
+
+_log = logging.getLogger(__name__)
+_T = TypeVar("_T")
+
+Mode = Literal["peer", "client", "router"]
+
+
+@dataclass(frozen=True)
+class ZenohSettings:
+    """Explicit settings of one Zenoh session (nothing is read from the environment).
+
+    Defaults suit hosts on one machine: a peer that listens nowhere and connects
+    nowhere (set *listen* / *connect*), no multicast scouting (tests and
+    deployments must not find strangers on the LAN), a 1 s lease so that a
+    frozen process or a cut link is noticed within about a second (a killed
+    process is noticed within milliseconds: its socket closes).
+    """
+
+    mode: Mode = "peer"
+    """Zenoh mode. Behavior hosts that need not accept connections should be
+    ``client`` with no listeners (access control is enforced where one listens)."""
+    listen: tuple[str, ...] = ()
+    """Endpoints to listen on, e.g. ``("tcp/127.0.0.1:7447",)``. Empty: none (Zenoh's
+    own default, ``tcp/[::]:0`` on every interface, is never used)."""
+    connect: tuple[str, ...] = ()
+    """Endpoints to connect to."""
+    multicast_scouting: bool = False
+    """UDP multicast discovery of peers and routers."""
+    gossip: bool | None = None
+    """Gossip scouting: peers tell each other about the peers they know, so that
+    peers that all connect to one 'seed' end up fully meshed (peer mode routes
+    only over direct links). None keeps Zenoh's default (on)."""
+    lease_ms: int = 1000
+    """``transport/link/tx/lease``: a silent link is closed after this long.
+    Use the same value everywhere: a link expires on the lease the other side
+    announced. Measured: 100-500 ms never flapped, 50 ms did on a loaded machine."""
+    keep_alive: int = 4
+    """``transport/link/tx/keep_alive``: keep-alives sent per lease."""
+    namespace: str | None = None
+    """Prefix added by Zenoh to every key of this session (isolation, not security)."""
+    batch: bool = True
+    """Merge bursts of samples into one loop wake-up (see module docstring)."""
+    max_batch: int = 1024
+    """At most this many samples per loop callback, so a flood cannot starve the loop."""
+    open_timeout: float = 10.0
+    """Seconds ``start()`` waits for ``zenoh.open``."""
+    close_timeout: float = 2.0
+    """Seconds ``close()`` waits for ``session.close`` before giving up on it."""
+    extra: Mapping[str, Any] = field(default_factory=dict)
+    """More configuration, path -> JSON value, inserted last (TLS, access control,
+    ``connect/retry`` as a whole object, ...)."""
+
+    def __post_init__(self) -> None:
+        if self.mode not in ("peer", "client", "router"):
+            raise ValueError(f"mode must be peer, client or router, not {self.mode!r}")
+        if self.lease_ms <= 0 or self.keep_alive <= 0:
+            raise ValueError("lease_ms and keep_alive must be positive")
+        if self.max_batch <= 0:
+            raise ValueError("max_batch must be positive")
+        if self.namespace is not None:
+            keys.validate_keyexpr(self.namespace)
+            if "*" in self.namespace:
+                raise ValueError(f"namespace {self.namespace!r} must not contain wildcards")
+
+
+def build_config(settings: ZenohSettings) -> zenoh.Config:
+    """The ``zenoh.Config`` for *settings*.
+
+    Every value is inserted explicitly as JSON, so the session never depends on
+    ``ZENOH_CONFIG`` or on Zenoh's defaults for listening and scouting.
+    """
+    conf = zenoh.Config()
+    values: dict[str, Any] = {
+        "mode": settings.mode,
+        "listen/endpoints": list(settings.listen),
+        "connect/endpoints": list(settings.connect),
+        "scouting/multicast/enabled": settings.multicast_scouting,
+        "transport/link/tx/lease": settings.lease_ms,
+        "transport/link/tx/keep_alive": settings.keep_alive,
+    }
+    if settings.gossip is not None:
+        values["scouting/gossip/enabled"] = settings.gossip
+    if settings.namespace is not None:
+        values["namespace"] = settings.namespace
+    values.update(settings.extra)
+    for path, value in values.items():
+        conf.insert_json5(path, json.dumps(value))
+    return conf
+
+
+async def _in_daemon_thread(fn: Callable[[], _T], timeout: float, what: str) -> _T:
+    """Run blocking *fn* on a daemon thread; wait at most *timeout* seconds.
+
+    Not ``asyncio.to_thread``: its executor threads are joined at interpreter exit,
+    so a Zenoh call that never returns would hang the exit we are protecting.
+    """
+    loop = asyncio.get_running_loop()
+    fut: asyncio.Future[_T] = loop.create_future()
+
+    def settle(ok: bool, value: Any) -> None:
+        if fut.done():
+            return
+        if ok:
+            fut.set_result(value)
+        else:
+            fut.set_exception(value)
+
+    def body() -> None:
+        try:
+            result: Any = fn()
+            ok = True
+        except BaseException as exc:
+            result, ok = exc, False
+        # RuntimeError: the loop closed meanwhile, so nobody is waiting any more.
+        with contextlib.suppress(RuntimeError):
+            loop.call_soon_threadsafe(settle, ok, result)
+
+    threading.Thread(target=body, name=f"distarch-{what}", daemon=True).start()
+    try:
+        return await asyncio.wait_for(asyncio.shield(fut), timeout)
+    except TimeoutError:
+        raise TimeoutError(f"zenoh {what} did not return within {timeout} s") from None
+
+
+class _Bridge:
+    """Hands samples from Zenoh threads to the loop thread.
+
+    ``push`` runs on Zenoh threads; everything else on the loop thread. Counters
+    are only touched on the loop thread, except ``late`` (guarded by a lock).
+    """
+
+    def __init__(
+        self, loop: asyncio.AbstractEventLoop, counters: Counters, batch: bool, max_batch: int
+    ) -> None:
+        self._loop = loop
+        self._counters = counters
+        self._batch = batch
+        self._max = max_batch
+        self._queue: deque[tuple[_Entry, str, bytes | bool]] = deque()
+        self._pending = False
+        self._closed = False
+        self._late = 0
+        self._lock = threading.Lock()
+
+    def push(self, entry: _Entry, key: str, value: bytes | bool) -> None:
+        if self._closed:
+            self._count_late()
+            return
+        try:
+            if not self._batch:
+                self._loop.call_soon_threadsafe(self._one, entry, key, value)
+                return
+            # deque.append is atomic; the pending flag may race between two Zenoh
+            # threads, which costs at most one extra (empty) drain, never a lost item:
+            # the drain clears the flag *before* it empties the deque.
+            self._queue.append((entry, key, value))
+            if not self._pending:
+                self._pending = True
+                self._loop.call_soon_threadsafe(self._drain)
+        except RuntimeError:  # the loop is closed: the process is shutting down
+            self._closed = True
+            self._count_late()
+
+    def _count_late(self) -> None:
+        with self._lock:
+            self._late += 1
+
+    def take_late(self) -> int:
+        with self._lock:
+            n, self._late = self._late, 0
+            return n
+
+    def close(self) -> None:
+        self._closed = True
+        self._queue.clear()
+
+    def _one(self, entry: _Entry, key: str, value: bytes | bool) -> None:
+        self._counters.loop_wakeups += 1
+        entry.dispatch(key, value)
+
+    def _drain(self) -> None:
+        self._pending = False
+        self._counters.loop_wakeups += 1
+        q = self._queue
+        for _ in range(self._max):
+            try:
+                entry, key, value = q.popleft()
+            except IndexError:
+                return
+            entry.dispatch(key, value)
+        if q and not self._pending:
+            # Leave the rest for a later loop iteration so other tasks can run.
+            self._pending = True
+            self._loop.call_soon(self._drain)
+
+
+class _Entry:
+    """Loop-side state of one subscription or liveliness watch."""
+
+    __slots__ = ("active", "handler", "live", "transport")
+
+    def __init__(
+        self, transport: ZenohTransport, handler: PayloadHandler | LivelinessHandler, live: bool
+    ) -> None:
+        self.transport = transport
+        self.handler = handler
+        self.live = live
+        self.active = True
+
+    def dispatch(self, key: str, value: bytes | bool) -> None:
+        t = self.transport
+        c = t._counters
+        if not self.active:
+            c.dropped += 1
+            return
+        c.received += 1
+        if self.live:
+            c.liveliness_events += 1
+        else:
+            c.delivered += 1
+        handler = self.handler
+        run_handler(t._require_loop(), t._on_error, c, lambda: handler(key, value))  # type: ignore[arg-type]
+
+
+class ZenohSubscription:
+    """A Zenoh subscriber (or liveliness subscriber) whose handler runs on the loop."""
+
+    __slots__ = ("_entry", "_sub", "keyexpr")
+
+    def __init__(self, entry: _Entry, sub: zenoh.Subscriber[None], keyexpr: str) -> None:
+        self._entry = entry
+        self._sub: zenoh.Subscriber[None] | None = sub
+        self.keyexpr = keyexpr
+
+    def close(self) -> None:
+        """Stop the handler at once and undeclare the subscriber; idempotent."""
+        if self._sub is None:
+            return
+        self._entry.active = False
+        sub, self._sub = self._sub, None
+        t = self._entry.transport
+        t._counters.subscriptions -= 1
+        t._subs.discard(self)
+        if not t._session_closed():
+            # zenoh's stub leaves undeclare() unannotated, hence the ignore.
+            sub.undeclare()  # type: ignore[no-untyped-call]
+
+
+class ZenohToken:
+    """A Zenoh liveliness token."""
+
+    __slots__ = ("_token", "_transport", "key")
+
+    def __init__(self, transport: ZenohTransport, token: zenoh.LivelinessToken, key: str) -> None:
+        self._transport = transport
+        self._token: zenoh.LivelinessToken | None = token
+        self.key = key
+
+    def undeclare(self) -> None:
+        """Withdraw the token (remote watchers see ``alive=False``); idempotent."""
+        if self._token is None:
+            return
+        tok, self._token = self._token, None
+        t = self._transport
+        t._counters.tokens -= 1
+        t._tokens.discard(self)
+        if not t._session_closed():
+            tok.undeclare()  # type: ignore[no-untyped-call]
+
+
+class ZenohTransport:
+    """A Zenoh session behind the :class:`~distarch.runtime.transport.Transport` interface."""
+
+    def __init__(
+        self,
+        settings: ZenohSettings | None = None,
+        *,
+        name: str = "",
+        on_handler_error: ErrorHandler | None = None,
+    ) -> None:
+        self._settings = settings or ZenohSettings()
+        self._name = name or "zenoh"
+        self._on_error = on_handler_error
+        self._counters = Counters()
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._bridge: _Bridge | None = None
+        self._session: zenoh.Session | None = None
+        self._closed = False
+        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._subs: set[ZenohSubscription] = set()
+        self._tokens: set[ZenohToken] = set()
+
+    @property
+    def name(self) -> str:
+        """The transport's label."""
+        return self._name
+
+    @property
+    def settings(self) -> ZenohSettings:
+        """The settings the session was built from."""
+        return self._settings
+
+    @property
+    def session(self) -> zenoh.Session:
+        """The underlying Zenoh session (for diagnostics; do not close it yourself)."""
+        self._check_open()
+        assert self._session is not None
+        return self._session
+
+    async def start(self) -> None:
+        """Open the Zenoh session; handlers will run on the current loop."""
+        if self._closed:
+            raise TransportClosedError(f"{self._name}: closed transports cannot restart")
+        if self._session is not None:
+            return
+        loop = asyncio.get_running_loop()
+        config = build_config(self._settings)
+        session = await _in_daemon_thread(
+            lambda: zenoh.open(config), self._settings.open_timeout, "open"
+        )
+        if self._closed:  # close() was called while we were opening
+            session.close()
+            raise TransportClosedError(f"{self._name}: closed while starting")
+        self._loop = loop
+        self._bridge = _Bridge(loop, self._counters, self._settings.batch, self._settings.max_batch)
+        self._session = session
+
+    async def close(self) -> None:
+        """Undeclare everything and close the session; idempotent, bounded in time."""
+        if self._closed:
+            return
+        self._closed = True
+        for sub in list(self._subs):
+            sub._entry.active = False
+        if self._bridge is not None:
+            self._bridge.close()
+        session, self._session = self._session, None
+        self._publishers.clear()
+        self._subs.clear()
+        self._tokens.clear()
+        self._counters.subscriptions = 0
+        self._counters.tokens = 0
+        if session is None:
+            return
+        # session.close() undeclares subscribers, publishers and tokens (remote
+        # watchers see DELETE) and joins Zenoh's tasks: done off the loop, bounded.
+        try:
+            await _in_daemon_thread(session.close, self._settings.close_timeout, "close")
+        except TimeoutError:
+            _log.warning("%s: zenoh session.close() timed out; abandoning it", self._name)
+
+    def publish(self, key: str, payload: bytes) -> None:
+        """Put *payload* on *key*: reliable, ``CongestionControl.BLOCK``.
+
+        BLOCK means nothing is dropped when Zenoh's queues are full; the call then
+        waits for room (backpressure) instead. A publisher is declared once per
+        key and reused (distarch's key set is small and fixed).
+        """
+        session = self._check_open()
+        pub = self._publishers.get(key)
+        if pub is None:
+            keys.validate_keyexpr(key)
+            pub = session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)
+            self._publishers[key] = pub
+        pub.put(payload)
+        self._counters.published += 1
+
+    def subscribe(self, keyexpr: str, handler: PayloadHandler) -> ZenohSubscription:
+        """Deliver samples matching *keyexpr* to ``handler(key, payload)`` on the loop."""
+        session = self._check_open()
+        keys.validate_keyexpr(keyexpr)
+        entry = _Entry(self, handler, live=False)
+        bridge = self._bridge
+        assert bridge is not None
+        push = bridge.push
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            # Zenoh thread: copy out, hand over, nothing else.
+            push(entry, str(sample.key_expr), sample.payload.to_bytes())
+
+        sub = session.declare_subscriber(
+            keyexpr, zenoh.handlers.Callback(on_sample, indirect=False)
+        )
+        return self._register(ZenohSubscription(entry, sub, keyexpr))
+
+    def declare_token(self, key: str) -> ZenohToken:
+        """Declare a liveliness token on *key*."""
+        session = self._check_open()
+        keys.validate_keyexpr(key)
+        tok = ZenohToken(self, session.liveliness().declare_token(key), key)
+        self._tokens.add(tok)
+        self._counters.tokens += 1
+        return tok
+
+    def watch_liveliness(self, keyexpr: str, handler: LivelinessHandler) -> ZenohSubscription:
+        """Report tokens matching *keyexpr* (history first) to ``handler(key, alive)``."""
+        session = self._check_open()
+        keys.validate_keyexpr(keyexpr)
+        entry = _Entry(self, handler, live=True)
+        bridge = self._bridge
+        assert bridge is not None
+        push = bridge.push
+        put = zenoh.SampleKind.PUT
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            push(entry, str(sample.key_expr), sample.kind == put)
+
+        sub = session.liveliness().declare_subscriber(
+            keyexpr, zenoh.handlers.Callback(on_sample, indirect=False), history=True
+        )
+        return self._register(ZenohSubscription(entry, sub, keyexpr))
+
+    def statistics(self) -> TransportStatistics:
+        """Snapshot of the counters."""
+        if self._bridge is not None:
+            self._counters.dropped += self._bridge.take_late()
+        return self._counters.snapshot()
+
+    # -- internals ----------------------------------------------------------------
+
+    def _register(self, sub: ZenohSubscription) -> ZenohSubscription:
+        self._subs.add(sub)
+        self._counters.subscriptions += 1
+        return sub
+
+    def _check_open(self) -> zenoh.Session:
+        if self._session is None:
+            state = "closed" if self._closed else "not started"
+            raise TransportClosedError(f"{self._name}: transport is {state}")
+        return self._session
+
+    def _session_closed(self) -> bool:
+        return self._session is None
+
+    def _require_loop(self) -> asyncio.AbstractEventLoop:
+        if self._loop is None:
+            raise TransportError(f"{self._name}: no event loop")
+        return self._loop
