@@ -1,0 +1,518 @@
+"""The world file: a YAML description of an arena, validated by pydantic.
+
+A world file looks like this (every key but ``arena`` and ``robot`` is optional)::
+
+    name: two-targets
+    seed: 1
+    arena: {width: 10, height: 8, wall_thickness: 0.1}
+    walls:                      # straight interior walls
+      - {from: [3, 2.5], to: [3, 5.8], thickness: 0.1}
+    boxes:                      # rectangular blocks
+      - {center: [8, 6.5], size: [0.8, 0.8], angle_deg: 0}
+    targets:                    # discs on the floor: no collision, not seen by the laser
+      - {name: blue, color: blue, x: 5, y: 6, radius: 0.5}
+    objects:                    # solid coloured cylinders: block the robot and the laser
+      - {name: green, color: green, x: 4, y: 4.5, radius: 0.2}
+    pucks:                      # small pushable discs the gripper can hold
+      - {name: p1, x: 2, y: 2}
+    robot: {x: 1, y: 4, yaw_deg: 0}
+    sensors:
+      laser: {rays: 181, fov_deg: 180, range_max: 8, noise_std: 0}
+      camera: {fov_deg: 60, blob_range: 5, pan_limit_deg: 90, pan_rate_deg: 90}
+    physics: {dt: 0.05, substeps: 5}
+
+Angles in the file are in degrees (keys end in ``_deg``); the device values the
+world produces are in radians, as Player's.
+
+:func:`load_world_config` reports every problem with the file name and the line of the
+offending key, e.g. ``world.yaml:12: walls[3]: wall of zero length``. Type errors and
+unknown keys come from pydantic; the checks of the layout (walls of zero length,
+targets inside walls, a robot that starts inside a wall, things outside the arena,
+duplicate names) come from :func:`check_world`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any
+
+import pydantic
+import yaml
+from pydantic import BaseModel, ConfigDict, Field
+
+from sim.geometry import (
+    Point,
+    Polygon,
+    box_polygon,
+    dist_point_polygon,
+    point_in_convex,
+    wall_polygon,
+)
+
+__all__ = [
+    "Arena",
+    "Box",
+    "CameraSettings",
+    "ConfigIssue",
+    "GripperSettings",
+    "LaserSettings",
+    "Loc",
+    "OdometrySettings",
+    "Physics",
+    "Puck",
+    "Robot",
+    "Sensors",
+    "SolidObject",
+    "Target",
+    "Wall",
+    "WorldConfig",
+    "WorldConfigError",
+    "check_world",
+    "load_world_config",
+    "parse_world_config",
+]
+
+Positive = Annotated[float, Field(gt=0)]
+NonNegative = Annotated[float, Field(ge=0)]
+Name = Annotated[str, Field(min_length=1)]
+Vec = tuple[float, float]
+
+
+class _Model(BaseModel):
+    # Unknown keys are errors (a typo must not silently fall back to a default), and
+    # a config is a value: frozen, so a World can keep it without copying.
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Arena(_Model):
+    """The rectangle ``[0, width] x [0, height]`` (m), closed by four walls outside it."""
+
+    width: Positive
+    height: Positive
+    wall_thickness: Positive = 0.1
+
+
+class Wall(_Model):
+    """A straight interior wall from ``from`` to ``to`` (m), ``thickness`` wide (m), centred
+    on the line."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_by_name=True,
+                              validate_by_alias=True)
+
+    start: Vec = Field(alias="from")
+    end: Vec = Field(alias="to")
+    thickness: Positive = 0.1
+
+    def polygon(self) -> Polygon:
+        """The wall's rectangle (see :func:`sim.geometry.wall_polygon`)."""
+        return wall_polygon(self.start, self.end, self.thickness)
+
+
+class Box(_Model):
+    """A rectangular block: ``size = [width, height]`` (m) around ``center``, turned by
+    ``angle_deg``."""
+
+    center: Vec
+    size: tuple[Positive, Positive]
+    angle_deg: float = 0.0
+
+    def polygon(self) -> Polygon:
+        """The box's rectangle."""
+        return box_polygon(self.center, self.size, math.radians(self.angle_deg))
+
+
+class Target(_Model):
+    """A coloured disc on the floor. The robot drives over it; it is *visited* when the
+    robot's centre comes within ``radius`` of its centre.
+
+    ``visible``: whether the blobfinder reports it (as a blob of its colour).
+    """
+
+    name: Name
+    color: Name
+    x: float
+    y: float
+    radius: Positive = 0.5
+    visible: bool = True
+
+
+class SolidObject(_Model):
+    """A solid coloured cylinder: the robot collides with it, it blocks the laser and the
+    camera's line of sight, and the blobfinder reports it."""
+
+    name: Name
+    color: Name
+    x: float
+    y: float
+    radius: Positive = 0.2
+
+
+class Puck(_Model):
+    """A small disc on the floor that the robot can push and the gripper can hold.
+
+    Pucks are below the laser's plane (the laser does not see them); the blobfinder does.
+    """
+
+    name: Name
+    x: float
+    y: float
+    radius: Positive = 0.05
+    mass: Positive = 0.2
+    color: Name = "yellow"
+
+
+class GripperSettings(_Model):
+    """Where a puck must be for the closing paddles to catch it, in the robot's frame:
+    its centre ahead of the robot's centre, at most ``reach`` (m) beyond the robot's
+    front, and at most ``half_width`` (m) to either side."""
+
+    reach: Positive = 0.3
+    half_width: Positive = 0.12
+
+
+class Robot(_Model):
+    """A Pioneer-like differential-drive base: its start pose and its limits."""
+
+    x: float
+    y: float
+    yaw_deg: float = 0.0
+    radius: Positive = 0.225
+    mass: Positive = 20.0
+    max_speed: Positive = 0.5
+    max_turn_rate_deg: Positive = 100.0
+    max_accel: Positive = 1.0
+    max_turn_accel_deg: Positive = 300.0
+    gripper: GripperSettings = GripperSettings()
+
+
+class LaserSettings(_Model):
+    """A planar scanner at the robot's centre: ``rays`` rays over ``fov_deg``, centred ahead."""
+
+    rays: Annotated[int, Field(ge=2)] = 181
+    fov_deg: Annotated[float, Field(gt=0, le=360)] = 180.0
+    range_max: Positive = 8.0
+    noise_std: NonNegative = 0.0
+
+
+class CameraSettings(_Model):
+    """A colour camera on a pan/tilt unit at the robot's centre, and its blobfinder."""
+
+    fov_deg: Annotated[float, Field(gt=0, lt=180)] = 60.0
+    blob_range: Positive = 5.0
+    pan_limit_deg: Annotated[float, Field(ge=0, le=180)] = 90.0
+    tilt_limit_deg: Annotated[float, Field(ge=0, le=90)] = 30.0
+    pan_rate_deg: Positive = 90.0
+    tilt_rate_deg: Positive = 60.0
+    bearing_noise_std_deg: NonNegative = 0.0
+    range_noise_std: NonNegative = 0.0
+
+
+class OdometrySettings(_Model):
+    """Noise on each odometry reading (white, not accumulated: the pose is ground truth + noise)."""
+
+    xy_noise_std: NonNegative = 0.0
+    yaw_noise_std_deg: NonNegative = 0.0
+
+
+class Sensors(_Model):
+    """Sensor settings."""
+
+    laser: LaserSettings = LaserSettings()
+    camera: CameraSettings = CameraSettings()
+    odometry: OdometrySettings = OdometrySettings()
+
+
+class Physics(_Model):
+    """The fixed time step ``dt`` (s) of :meth:`sim.world.World.step`, cut into
+    ``substeps`` pymunk steps (fixed, so that a run is reproducible to the bit)."""
+
+    dt: Positive = 0.05
+    substeps: Annotated[int, Field(ge=1, le=1000)] = 5
+    iterations: Annotated[int, Field(ge=1, le=1000)] = 10
+
+
+class WorldConfig(_Model):
+    """A whole world file."""
+
+    name: str = ""
+    seed: Annotated[int, Field(ge=0)] = 0
+    arena: Arena
+    walls: tuple[Wall, ...] = ()
+    boxes: tuple[Box, ...] = ()
+    targets: tuple[Target, ...] = ()
+    objects: tuple[SolidObject, ...] = ()
+    pucks: tuple[Puck, ...] = ()
+    robot: Robot
+    sensors: Sensors = Sensors()
+    physics: Physics = Physics()
+
+    def arena_walls(self) -> tuple[Polygon, ...]:
+        """The four rectangles that close the arena, just outside ``[0, w] x [0, h]``.
+
+        They overlap at the corners so the arena is sealed; the inside is exactly
+        ``width`` by ``height``.
+        """
+        w, h, t = self.arena.width, self.arena.height, self.arena.wall_thickness
+        return (
+            box_polygon((w / 2, -t / 2), (w + 2 * t, t)),
+            box_polygon((w / 2, h + t / 2), (w + 2 * t, t)),
+            box_polygon((-t / 2, h / 2), (t, h + 2 * t)),
+            box_polygon((w + t / 2, h / 2), (t, h + 2 * t)),
+        )
+
+    def obstacle_polygons(self) -> tuple[tuple[str, Polygon], ...]:
+        """Every wall and box as ``(label, polygon)``, e.g. ``("walls[2]", ...)``; arena walls last.
+
+        Walls of zero length are left out (:func:`check_world` reports them).
+        """
+        out: list[tuple[str, Polygon]] = []
+        for i, wall in enumerate(self.walls):
+            if wall.start != wall.end:
+                out.append((f"walls[{i}]", wall.polygon()))
+        out.extend((f"boxes[{i}]", box.polygon()) for i, box in enumerate(self.boxes))
+        out.extend(("arena wall", poly) for poly in self.arena_walls())
+        return tuple(out)
+
+
+# --------------------------------------------------------------------------- errors
+
+Loc = tuple[str | int, ...]
+
+
+@dataclass(frozen=True)
+class ConfigIssue:
+    """One problem in a world file: where (key path and, if known, line) and what."""
+
+    loc: Loc
+    message: str
+    line: int | None = None
+
+    @property
+    def path(self) -> str:
+        """The key path, e.g. ``walls[3].from``."""
+        return format_loc(self.loc)
+
+
+def format_loc(loc: Loc) -> str:
+    """``("walls", 3, "from")`` -> ``"walls[3].from"``; ``()`` -> ``"(top level)"``."""
+    out = ""
+    for part in loc:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else part)
+    return out or "(top level)"
+
+
+class WorldConfigError(ValueError):
+    """A world file (or a :class:`WorldConfig`) that is not a valid world.
+
+    ``str()`` gives one line per problem: ``<file>:<line>: <key path>: <message>``.
+    """
+
+    def __init__(self, issues: list[ConfigIssue], source: str = "<world>") -> None:
+        self.issues = issues
+        self.source = source
+        super().__init__(self._text())
+
+    def _text(self) -> str:
+        lines = []
+        for issue in self.issues:
+            where = self.source if issue.line is None else f"{self.source}:{issue.line}"
+            lines.append(f"{where}: {issue.path}: {issue.message}")
+        return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------- checks
+
+
+def check_world(cfg: WorldConfig) -> list[ConfigIssue]:
+    """The layout problems of ``cfg`` that its types cannot express (empty if none).
+
+    * a wall of zero length;
+    * a wall, box, target, object, puck or the robot outside the arena;
+    * a target or object whose centre is inside a wall or box;
+    * a puck or the robot's start that overlaps a wall, box, object (or, for the robot,
+      a puck);
+    * two targets, objects or pucks with the same name (names are blob object ids).
+    """
+    return list(_issues(cfg))
+
+
+def _issues(cfg: WorldConfig) -> Iterator[ConfigIssue]:
+    w, h = cfg.arena.width, cfg.arena.height
+
+    def inside(p: Point, margin: float = 0.0) -> bool:
+        eps = 1e-9  # things exactly on the boundary (a wall along it) are inside
+        return margin - eps <= p[0] <= w - margin + eps and margin - eps <= p[1] <= h - margin + eps
+
+    for i, wall in enumerate(cfg.walls):
+        if math.dist(wall.start, wall.end) == 0.0:
+            yield ConfigIssue(("walls", i),
+                              f"wall of zero length (from == to == {list(wall.start)})")
+        for key, p in (("from", wall.start), ("to", wall.end)):
+            if not inside(p):
+                yield ConfigIssue(("walls", i, key), f"wall end {list(p)} is outside the arena "
+                                  f"[0, {w:g}] x [0, {h:g}]")
+    for i, box in enumerate(cfg.boxes):
+        if not all(inside(p) for p in box.polygon()):
+            yield ConfigIssue(("boxes", i),
+                              f"box is (partly) outside the arena [0, {w:g}] x [0, {h:g}]")
+
+    interior = [(label, poly) for label, poly in cfg.obstacle_polygons() if label != "arena wall"]
+
+    for i, t in enumerate(cfg.targets):
+        c = (t.x, t.y)
+        if not inside(c):
+            yield ConfigIssue(("targets", i),
+                              f"target {t.name!r} at {list(c)} is outside the arena")
+        for label, poly in interior:
+            if point_in_convex(c, poly):
+                yield ConfigIssue(("targets", i), f"target {t.name!r} is inside {label}")
+        for j, o in enumerate(cfg.objects):
+            if math.dist(c, (o.x, o.y)) < o.radius:
+                yield ConfigIssue(("targets", i), f"target {t.name!r} is inside objects[{j}]")
+
+    for i, o in enumerate(cfg.objects):
+        c = (o.x, o.y)
+        if not inside(c, o.radius):
+            yield ConfigIssue(("objects", i), f"object {o.name!r} is (partly) outside the arena")
+        for label, poly in interior:
+            if point_in_convex(c, poly):
+                yield ConfigIssue(("objects", i), f"object {o.name!r} is inside {label}")
+
+    for i, pk in enumerate(cfg.pucks):
+        c = (pk.x, pk.y)
+        if not inside(c, pk.radius):
+            yield ConfigIssue(("pucks", i), f"puck {pk.name!r} is (partly) outside the arena")
+        for label, poly in interior:
+            if dist_point_polygon(c, poly) < pk.radius:
+                yield ConfigIssue(("pucks", i), f"puck {pk.name!r} overlaps {label}")
+        for j, o in enumerate(cfg.objects):
+            if math.dist(c, (o.x, o.y)) < o.radius + pk.radius:
+                yield ConfigIssue(("pucks", i), f"puck {pk.name!r} overlaps objects[{j}]")
+
+    r = cfg.robot
+    c, rr = (r.x, r.y), r.radius
+    if not inside(c, rr):
+        yield ConfigIssue(("robot",),
+                          f"the robot (radius {rr:g}) starts (partly) outside the arena")
+    for label, poly in interior:
+        if dist_point_polygon(c, poly) < rr:
+            yield ConfigIssue(("robot",), f"the robot (radius {rr:g}) starts inside {label}")
+    for j, o in enumerate(cfg.objects):
+        if math.dist(c, (o.x, o.y)) < o.radius + rr:
+            yield ConfigIssue(("robot",), f"the robot starts inside objects[{j}] ({o.name!r})")
+    for j, pk in enumerate(cfg.pucks):
+        if math.dist(c, (pk.x, pk.y)) < pk.radius + rr:
+            yield ConfigIssue(("robot",), f"the robot starts on top of pucks[{j}] ({pk.name!r})")
+
+    seen: dict[str, str] = {}
+    names = [("targets", i, t.name) for i, t in enumerate(cfg.targets)]
+    names += [("objects", i, o.name) for i, o in enumerate(cfg.objects)]
+    names += [("pucks", i, pk.name) for i, pk in enumerate(cfg.pucks)]
+    for section, i, name in names:
+        if name in seen:
+            yield ConfigIssue((section, i, "name"),
+                              f"name {name!r} is already used by {seen[name]}")
+        else:
+            seen[name] = f"{section}[{i}]"
+
+
+# --------------------------------------------------------------------------- loading
+
+
+def load_world_config(path: str | Path) -> WorldConfig:
+    """Read, validate and check the world file at ``path``.
+
+    Raises:
+        WorldConfigError: the file is not valid YAML, does not match the schema, or
+            fails :func:`check_world`; every problem is named with its line.
+        OSError: the file cannot be read.
+    """
+    p = Path(path)
+    return parse_world_config(p.read_text(encoding="utf-8"), source=str(p))
+
+
+def parse_world_config(text: str, source: str = "<world>") -> WorldConfig:
+    """Validate and check the YAML ``text`` of a world file (``source`` names it in errors).
+
+    Raises:
+        WorldConfigError: as :func:`load_world_config`.
+    """
+    loader = yaml.SafeLoader(text)
+    try:
+        # Compose first: the node tree has the marks (lines) of every key, which the
+        # plain data lost; then build the data from that same tree.
+        node = loader.get_single_node()
+        if node is None:
+            raise WorldConfigError([ConfigIssue((), "empty world file", 1)], source)
+        lines: dict[Loc, int] = {}
+        dups: list[ConfigIssue] = []
+        _map_lines(node, (), lines, dups)
+        if dups:
+            raise WorldConfigError(dups, source)
+        data: Any = loader.construct_document(node)
+    except yaml.MarkedYAMLError as e:
+        mark = e.problem_mark or e.context_mark
+        line = None if mark is None else mark.line + 1
+        raise WorldConfigError([ConfigIssue((), f"not valid YAML: {e.problem}", line)],
+                               source) from e
+    except yaml.YAMLError as e:
+        raise WorldConfigError([ConfigIssue((), f"not valid YAML: {e}")], source) from e
+    finally:
+        loader.dispose()
+
+    if not isinstance(data, dict):
+        raise WorldConfigError([ConfigIssue((), "a world file is a mapping of keys", 1)], source)
+    try:
+        cfg = WorldConfig.model_validate(data)
+    except pydantic.ValidationError as e:
+        issues = [_issue_from_pydantic(err, lines) for err in e.errors()]
+        raise WorldConfigError(issues, source) from e
+    issues = [ConfigIssue(i.loc, i.message, _line_of(i.loc, lines)) for i in check_world(cfg)]
+    if issues:
+        raise WorldConfigError(issues, source)
+    return cfg
+
+
+def _map_lines(node: yaml.Node, loc: Loc, out: dict[Loc, int], dups: list[ConfigIssue]) -> None:
+    """Record the (1-based) line of every key and list item under ``node``."""
+    out.setdefault(loc, node.start_mark.line + 1)
+    if isinstance(node, yaml.MappingNode):
+        for key_node, value_node in node.value:
+            key = key_node.value
+            sub = (*loc, key)
+            line = key_node.start_mark.line + 1
+            if sub in out:
+                # PyYAML keeps the last of duplicate keys without a word; a world file
+                # with two `robot:` keys is a mistake worth naming.
+                dups.append(ConfigIssue(sub, f"duplicate key (first on line {out[sub]})", line))
+                continue
+            out[sub] = line
+            _map_lines(value_node, sub, out, dups)
+    elif isinstance(node, yaml.SequenceNode):
+        for i, item in enumerate(node.value):
+            sub = (*loc, i)
+            out[sub] = item.start_mark.line + 1
+            _map_lines(item, sub, out, dups)
+
+
+def _line_of(loc: Loc, lines: dict[Loc, int]) -> int | None:
+    # A missing key has no line of its own: use the nearest enclosing one that has.
+    for n in range(len(loc), -1, -1):
+        if loc[:n] in lines:
+            return lines[loc[:n]]
+    return None
+
+
+def _issue_from_pydantic(err: Any, lines: dict[Loc, int]) -> ConfigIssue:
+    loc: Loc = tuple(err["loc"])
+    kind = err["type"]
+    if kind == "extra_forbidden":
+        message = "unknown key"
+    elif kind == "missing":
+        message = "missing key"
+    else:
+        message = str(err["msg"])
+    return ConfigIssue(loc, message, _line_of(loc, lines))
