@@ -1,0 +1,1 @@
+"""Small, self-contained examples of distarch's core (pure code, no simulator)."""
