@@ -83,6 +83,13 @@ class ZenohSettings:
     """Gossip scouting: peers tell each other about the peers they know, so that
     peers that all connect to one 'seed' end up fully meshed (peer mode routes
     only over direct links). None keeps Zenoh's default (on)."""
+    scouting_delay_ms: int | None = 0
+    """``scouting/delay``: how long ``zenoh.open`` (so ``start()``) waits for peers.
+    Zenoh's default is 500 ms, and measured here a quarter of peer opens waited the
+    full 500 ms although the link to the connect endpoint came up within 3 ms. 0
+    returns at once, links come up in the background: readiness is established
+    with liveliness tokens anyway (see ``transport.wait_for_tokens``). None keeps
+    Zenoh's default."""
     lease_ms: int = 1000
     """``transport/link/tx/lease``: a silent link is closed after this long.
     Use the same value everywhere: a link expires on the lease the other side
@@ -133,6 +140,8 @@ def build_config(settings: ZenohSettings) -> zenoh.Config:
     }
     if settings.gossip is not None:
         values["scouting/gossip/enabled"] = settings.gossip
+    if settings.scouting_delay_ms is not None:
+        values["scouting/delay"] = settings.scouting_delay_ms
     if settings.namespace is not None:
         values["namespace"] = settings.namespace
     values.update(settings.extra)
