@@ -6,6 +6,7 @@ itself runs without it.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -100,7 +101,7 @@ def _draw_trail(ax: Any, points: list[Sequence[Any]], colors: Mapping[str, str],
         return
     segments = []
     owners: list[str] = []
-    for p, q in zip(points, points[1:], strict=False):
+    for p, q in itertools.pairwise(points):
         segments.append([(float(p[1]), float(p[2])), (float(q[1]), float(q[2]))])
         owner = p[4] if len(p) > 4 else None
         owners.append(_NO_OWNER if owner is None else str(owner))
