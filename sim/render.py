@@ -53,7 +53,7 @@ def render_png(
     from matplotlib.patches import Circle, Polygon
 
     cfg = world.config
-    points = list(world.trail) if trail is None else list(trail)
+    points: list[Sequence[Any]] = list(world.trail) if trail is None else list(trail)
     fig, ax = plt.subplots(figsize=(8, 8 * cfg.arena.height / cfg.arena.width + 0.5))
     try:
         ax.set_aspect("equal")

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from distarch.devices import BLOBFINDER, Blobs
-from sim.config import WorldConfig, load_world_config
+from sim.config import load_world_config
 from sim.geometry import Point
 from sim.render import render_png
 from sim.world import World
