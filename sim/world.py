@@ -480,8 +480,10 @@ class World:
         x, y, yaw = self.pose
         ranges = self._vector_laser.scan(x, y, yaw, self._angles, las.range_max)
         if las.noise_std > 0:
-            ranges = ranges + las.noise_std * self._rng(LASER).standard_normal(len(ranges))
-            ranges = np.clip(ranges, 0.0, las.range_max)
+            noisy = ranges + las.noise_std * self._rng(LASER).standard_normal(len(ranges))
+            # A ray with no return stays at range_max, as a real scanner reports it.
+            ranges = np.where(ranges < las.range_max, np.clip(noisy, 0.0, las.range_max),
+                              las.range_max)
         return LaserScan(float(self._angles[0]), self._laser_inc, las.range_max,
                          tuple(ranges.tolist()))
 

@@ -80,6 +80,9 @@ def test_noise_is_seeded_and_clipped() -> None:
     assert a != clean
     assert max(abs(x - y) for x, y in zip(a, clean, strict=True)) < 0.05 * 6
     assert all(0.0 <= x <= 8.0 for x in a)
+    # Rays with no return report range_max exactly, noise or not.
+    wide = _scan(box_world(sensors=sensors, width=20.0)).ranges
+    assert wide[FWD] == 8.0
 
 
 def _free_poses(world: World, n: int, seed: int) -> list[tuple[float, float, float]]:
