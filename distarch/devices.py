@@ -42,6 +42,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "ACTUATORS",
+    "ACTUATOR_MUTEX",
     "BLOBFINDER",
     "CAMERA",
     "COMMAND_TYPES",
@@ -52,9 +53,9 @@ __all__ = [
     "POSITION2D",
     "READING_TYPES",
     "SENSORS",
+    "ActuatorCommand",
     "Blob",
     "Blobs",
-    "Command",
     "DeviceName",
     "GripperCommand",
     "GripperState",
@@ -87,6 +88,9 @@ DEVICES: Final[tuple[str, ...]] = (POSITION2D, LASER, CAMERA, BLOBFINDER, GRIPPE
 
 ACTUATORS: Final[tuple[str, ...]] = (POSITION2D, CAMERA, GRIPPER)
 """The devices that take commands; each is guarded by one mutex (motor, camera, gripper)."""
+
+ACTUATOR_MUTEX: Final[dict[str, str]] = {POSITION2D: "motor", CAMERA: "camera", GRIPPER: "gripper"}
+"""Actuator -> the name of the mutex that guards it (the paper's motor, camera and gripper)."""
 
 
 # ------------------------------------------------------------------------ readings
@@ -224,8 +228,10 @@ class GripperCommand:
 Reading: TypeAlias = Union[Odometry, LaserScan, PanTilt, Blobs, GripperState]  # noqa: UP007
 """Any device reading."""
 
-Command: TypeAlias = Union[VelocityCommand, PanTiltCommand, GripperCommand]  # noqa: UP007
-"""Any actuator command."""
+ActuatorCommand: TypeAlias = Union[  # noqa: UP007
+    VelocityCommand, PanTiltCommand, GripperCommand
+]
+"""Any actuator command (the payload of a :class:`distarch.commands.Command`)."""
 
 READING_TYPES: Final[dict[str, type]] = {
     POSITION2D: Odometry,
@@ -266,7 +272,7 @@ DEVICE_TYPES: Final[dict[str, type]] = {
 # -------------------------------------------------------------------- safe states
 
 
-def safe_command(device: str, reading: Reading | None = None) -> Command:
+def safe_command(device: str, reading: Reading | None = None) -> ActuatorCommand:
     """The command that puts actuator ``device`` in its safe state.
 
     The runtime sends it when an actuator has no owner (or its owner died):

@@ -42,9 +42,9 @@ from distarch.devices import (
     GRIPPER,
     LASER,
     POSITION2D,
+    ActuatorCommand,
     Blob,
     Blobs,
-    Command,
     GripperCommand,
     GripperState,
     LaserScan,
@@ -296,7 +296,7 @@ class World:
 
     # ------------------------------------------------------------------ commands
 
-    def apply(self, device: str, command: Command) -> None:
+    def apply(self, device: str, command: ActuatorCommand) -> None:
         """Send ``command`` to actuator ``device``; it acts from the next :meth:`step` on
         and holds until replaced.
 

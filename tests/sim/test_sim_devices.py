@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
+from pathlib import Path
 
 import msgpack
 import pytest
@@ -107,3 +110,18 @@ def test_wrap_angle() -> None:
     assert d.wrap_angle(math.pi) == math.pi
     assert d.wrap_angle(-math.pi) == math.pi
     assert d.wrap_angle(3 * math.pi / 2) == pytest.approx(-math.pi / 2)
+
+
+def test_devices_module_is_pure() -> None:
+    # In a fresh interpreter: importing the device types pulls in no simulator, numpy or I/O.
+    code = ("import sys, distarch.devices; "
+            "print(sorted(m for m in ('numpy', 'pymunk', 'yaml', 'pydantic', 'zenoh', "
+            "'msgpack', 'socket', 'asyncio') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, cwd=Path(__file__).resolve().parents[2])
+    assert out.stdout.strip() == "[]"
+
+
+def test_actuators_and_their_mutexes() -> None:
+    assert set(d.ACTUATOR_MUTEX) == set(d.ACTUATORS) == set(d.COMMAND_TYPES)
+    assert d.ACTUATOR_MUTEX[d.POSITION2D] == "motor"
