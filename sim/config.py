@@ -34,6 +34,7 @@ duplicate names) come from :func:`check_world`.
 from __future__ import annotations
 
 import math
+import typing
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -510,9 +511,27 @@ def _issue_from_pydantic(err: Any, lines: dict[Loc, int]) -> ConfigIssue:
     loc: Loc = tuple(err["loc"])
     kind = err["type"]
     if kind == "extra_forbidden":
-        message = "unknown key"
+        known = _known_keys(loc[:-1])
+        message = "unknown key" + (f" (known: {', '.join(known)})" if known else "")
     elif kind == "missing":
         message = "missing key"
     else:
         message = str(err["msg"])
     return ConfigIssue(loc, message, _line_of(loc, lines))
+
+
+def _known_keys(loc: Loc) -> list[str]:
+    """The keys the model at ``loc`` accepts (for a helpful 'unknown key' message)."""
+    model: Any = WorldConfig
+    for part in loc:
+        if isinstance(part, int):
+            continue  # an index into a tuple of models: the element type was taken below
+        field = next((f for n, f in model.model_fields.items() if (f.alias or n) == part), None)
+        if field is None:
+            return []
+        ann = field.annotation
+        args = typing.get_args(ann)
+        model = args[0] if typing.get_origin(ann) is tuple and args else ann
+        if not (isinstance(model, type) and issubclass(model, BaseModel)):
+            return []
+    return [f.alias or n for n, f in model.model_fields.items()]

@@ -59,12 +59,13 @@ def test_good_file_loads_with_defaults(tmp_path: Path) -> None:
 
 def test_unknown_key_names_key_and_line() -> None:
     text = _replace(7, "    thikness: 0.2")
-    assert _error(text) == "world.yaml:7: walls[1].thikness: unknown key"
+    assert _error(text) == ("world.yaml:7: walls[1].thikness: unknown key "
+                            "(known: from, to, thickness)")
 
 
 def test_unknown_top_level_key() -> None:
     text = GOOD + "gravity: 9.81\n"
-    assert _error(text) == "world.yaml:17: gravity: unknown key"
+    assert _error(text).startswith("world.yaml:17: gravity: unknown key (known: name, seed, ")
 
 
 def test_wrong_type_names_field_and_line() -> None:
