@@ -283,6 +283,10 @@ class GoalSet:
             )
         )
 
+    def unmet_user_goals(self) -> int:
+        """User goals not met at their last evaluation (or not evaluated yet)."""
+        return sum(1 for n in self._user if self._state.get(n) is not _State.MET)
+
     def knows(self, goal: str) -> bool:
         """Whether a goal of this name was ever added (discovery adds a goal once)."""
         return goal in self._goals

@@ -90,19 +90,47 @@ class SweepCamera(Behavior):
 
 
 class Corridor:
-    """The world: a position, integrated from the motor's speed each step."""
+    """The world: a position, integrated from the motor's speed each step.
+
+    It is also a device set for the distributed runtime (readings, apply, idle,
+    step), standing in for a robot's devices in tests and benchmarks.
+    """
 
     def __init__(self, x: float = 0.0, dt: float = 0.5) -> None:
         self.x = x
         self.dt = dt
+        self.v = 0.0
+        self.pan = 0.0
+
+    def readings(self) -> dict[str, object]:
+        return {"position": Position(self.x)}
+
+    def apply(self, mutex: str, payload: object) -> None:
+        if mutex == "motor" and isinstance(payload, Speed):
+            self.v = payload.v
+        elif mutex == "camera" and isinstance(payload, Pan):
+            self.pan = payload.angle
+
+    def idle(self, mutex: str) -> None:
+        if mutex == "motor":
+            self.v = 0.0  # no owner, no motion
+
+    def step(self, dt: float) -> None:
+        self.x += self.v * dt
 
     def snapshot(self, cycle: int) -> Snapshot:
-        return Snapshot(cycle, cycle * self.dt, {"position": Position(self.x)})
+        """The snapshot of ``cycle`` (time = cycle x dt)."""
+        return Snapshot(cycle, cycle * self.dt, self.readings())
 
-    def apply(self, result: CycleResult) -> None:
-        cmd = result.applied.get("motor")
-        if cmd is not None and isinstance(cmd.payload, Speed):
-            self.x += cmd.payload.v * self.dt
+    def apply_result(self, result: CycleResult) -> None:
+        """Apply one cycle's applied commands and advance one step."""
+        for mutex in ("motor", "camera"):
+            cmd = result.applied.get(mutex)
+            if cmd is None:
+                self.idle(mutex)
+            else:
+                self.apply(mutex, cmd.payload)
+        self.step(self.dt)
 
 
 def _visited(target: float) -> Any:
@@ -123,7 +151,7 @@ def run_corridor(max_cycles: int = 200) -> Iterator[CycleResult]:
     world = Corridor()
     for cycle in range(max_cycles):
         result = engine.step(world.snapshot(cycle))
-        world.apply(result)
+        world.apply_result(result)
         yield result
         if engine.goals.is_met("visit_red") and engine.goals.is_met("visit_blue"):
             return

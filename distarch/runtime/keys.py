@@ -323,3 +323,29 @@ def intersects(a: str, b: str) -> bool:
         return ok and go(i + 1, j + 1)
 
     return go(0, 0)
+
+
+# --- the runtime's per-host cycle messages ------------------------------------
+#
+# The runtime batches: one message per host, phase and cycle, on
+# ``distarch/<dep>/<kind>/<host>``. A subscriber takes one kind from every host.
+
+CYCLE_KINDS: frozenset[str] = frozenset(
+    {"hello", "tick", "sense", "requests", "maxima", "awards", "commands", "done", "stop",
+     "control"}
+)
+"""The message kinds of :mod:`distarch.runtime.messages`, each its own third chunk."""
+
+
+def cycle_key(dep: str, kind: str, host: str) -> str:
+    """``distarch/<dep>/<kind>/<host>``: where ``host`` publishes its ``kind`` messages."""
+    if kind not in CYCLE_KINDS:
+        raise InvalidNameError(f"unknown message kind {kind!r}")
+    return "/".join((PREFIX, validate_name(dep, "deployment"), kind, validate_name(host, "host")))
+
+
+def cycle_keys(dep: str, kind: str) -> str:
+    """``distarch/<dep>/<kind>/*``: ``kind`` messages from every host."""
+    if kind not in CYCLE_KINDS:
+        raise InvalidNameError(f"unknown message kind {kind!r}")
+    return "/".join((PREFIX, validate_name(dep, "deployment"), kind, "*"))

@@ -1,0 +1,103 @@
+"""Plain-data forms of sensor readings and actuator commands, for the wire.
+
+Readings and commands are frozen dataclasses (see :mod:`distarch.devices`). On
+the wire they are dicts ``{"$t": <registered name>, <field>: <value>, ...}``;
+only registered classes decode, so a message can never make a host build an
+arbitrary object. Register your own device types with :func:`register`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+from distarch import devices
+from distarch.errors import DistarchError
+from distarch.examples import corridor
+
+__all__ = ["WireDecodeError", "decode_value", "encode_value", "register", "registered"]
+
+_TYPES: dict[str, type] = {}
+_NAMES: dict[type, str] = {}
+
+
+class WireDecodeError(DistarchError):
+    """A value on the wire that is not a registered type or does not fit it."""
+
+
+def register(cls: type, name: str | None = None) -> type:
+    """Allow dataclass ``cls`` on the wire under ``name`` (default: its class name)."""
+    if not dataclasses.is_dataclass(cls):
+        raise TypeError(f"{cls!r} is not a dataclass")
+    key = name or cls.__name__
+    other = _TYPES.get(key)
+    if other is not None and other is not cls:
+        raise ValueError(f"wire type name {key!r} is taken by {other!r}")
+    _TYPES[key] = cls
+    _NAMES[cls] = key
+    return cls
+
+
+def registered() -> dict[str, type]:
+    """The registered wire types by name."""
+    return dict(_TYPES)
+
+
+for _cls in devices.DEVICE_TYPES.values():
+    register(_cls)
+for _cls in (corridor.Position, corridor.Speed, corridor.Pan):
+    register(_cls)
+
+
+def encode_value(obj: Any) -> Any:
+    """A registered dataclass (or a plain value) as msgpack-ready data."""
+    if obj is None or isinstance(obj, bool | int | str):
+        return obj
+    if isinstance(obj, float):
+        return obj
+    if isinstance(obj, tuple | list):
+        return [encode_value(v) for v in obj]
+    if isinstance(obj, dict):
+        return {str(k): encode_value(v) for k, v in obj.items()}
+    name = _NAMES.get(type(obj))
+    if name is None:
+        raise TypeError(
+            f"{type(obj).__name__} cannot travel: register it with distarch.runtime.codec.register"
+        )
+    out: dict[str, Any] = {"$t": name}
+    for f in dataclasses.fields(obj):
+        out[f.name] = encode_value(getattr(obj, f.name))
+    return out
+
+
+def decode_value(data: Any) -> Any:
+    """The inverse of :func:`encode_value`; lists come back as tuples.
+
+    Raises :class:`WireDecodeError` for an unknown type, missing or extra fields,
+    or a non-finite float.
+    """
+    if data is None or isinstance(data, bool | int | str):
+        return data
+    if isinstance(data, float):
+        if not math.isfinite(data):
+            raise WireDecodeError(f"non-finite number {data!r}")
+        return data
+    if isinstance(data, list | tuple):
+        return tuple(decode_value(v) for v in data)
+    if isinstance(data, dict):
+        if "$t" not in data:
+            return {str(k): decode_value(v) for k, v in data.items()}
+        name = data["$t"]
+        cls = _TYPES.get(name) if isinstance(name, str) else None
+        if cls is None:
+            raise WireDecodeError(f"unknown wire type {name!r}")
+        names = {f.name for f in dataclasses.fields(cls)}
+        given = set(data) - {"$t"}
+        if given != names:
+            raise WireDecodeError(f"{name}: fields {sorted(given)} do not match {sorted(names)}")
+        try:
+            return cls(**{k: decode_value(v) for k, v in data.items() if k != "$t"})
+        except (TypeError, ValueError) as e:
+            raise WireDecodeError(f"{name}: {e}") from None
+    raise WireDecodeError(f"cannot decode a {type(data).__name__}")

@@ -1,0 +1,389 @@
+"""The runtime's messages: pydantic models, msgpack on the wire, one protocol version.
+
+Every message names its kind, the protocol version, the sending host, the epoch
+of the run and (but ``hello``) the cycle it belongs to. :func:`decode` turns bytes
+into a model or raises :class:`MessageError`, which a host counts and logs; a bad
+message never crashes a host and is never applied.
+
+Conversions to and from the core's values (:class:`~distarch.auction.Request`,
+:class:`~distarch.auction.AuctionResult`, :class:`~distarch.commands.Command`)
+live here too, so the core stays free of wire concerns.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+import msgpack
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
+
+from distarch.activation import Counter, CounterSpec
+from distarch.auction import AuctionResult, Bid, Reason, Request
+from distarch.commands import Command
+from distarch.errors import DistarchError
+from distarch.goals import BehaviorFault, GoalEvent, GoalEventKind
+
+from .codec import WireDecodeError, decode_value, encode_value
+
+__all__ = [
+    "MAX_MESSAGE_BYTES",
+    "PROTOCOL_VERSION",
+    "Awards",
+    "Commands",
+    "Control",
+    "Done",
+    "Hello",
+    "Maxima",
+    "Message",
+    "MessageError",
+    "Requests",
+    "Sense",
+    "Stop",
+    "Tick",
+    "decode",
+    "encode",
+]
+
+#: Bumped whenever a message changes shape; hosts refuse other versions.
+PROTOCOL_VERSION = 1
+#: Larger payloads are refused before decoding (a deployment's messages are KiBs).
+MAX_MESSAGE_BYTES = 4 * 1024 * 1024
+
+
+class MessageError(DistarchError):
+    """Bytes that are not a valid message of this protocol version."""
+
+    def __init__(self, kind: str, detail: str) -> None:
+        super().__init__(f"{kind}: {detail}")
+        self.kind = kind
+        """A short class of error (``msgpack``, ``schema``, ``version``, ``size``, ...)."""
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+Name = Annotated[str, Field(min_length=1, max_length=200, pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")]
+Distance = Annotated[float, Field(ge=-1.0)]
+
+
+class CounterMsg(_Model):
+    count: Annotated[int, Field(ge=0)]
+    scalar: Annotated[float, Field(gt=0)]
+    res: Annotated[float, Field(gt=0)]
+
+
+class SpecMsg(_Model):
+    scalar: Annotated[float, Field(gt=0)]
+    res: Annotated[float, Field(gt=0)]
+
+
+class RequestMsg(_Model):
+    behavior: Name
+    mutex: Name
+    distances: dict[str, Distance]
+    counters: dict[str, CounterMsg]
+    rank: tuple[int, int, str]
+    denial: SpecMsg | None = None
+    custom: bool = False
+
+
+class BidMsg(_Model):
+    behavior: Name
+    distances: dict[str, Distance]
+    counters: dict[str, CounterMsg]
+    ratios: dict[str, float]
+    counter_terms: dict[str, float]
+    activation: Annotated[float, Field(ge=0.0, le=1.0)]
+    custom: bool
+    run_start: int
+    rank: tuple[int, int, str]
+
+
+class AuctionMsg(_Model):
+    cycle: int
+    mutex: Name
+    maxima: dict[str, float]
+    bids: list[BidMsg]
+    winner: Name | None
+    reason: Reason
+
+
+class CommandMsg(_Model):
+    mutex: Name
+    behavior: Name
+    via: Name | None
+    payload: Any
+
+
+class EventMsg(_Model):
+    goal: Name
+    event: GoalEventKind
+
+
+class FaultMsg(_Model):
+    behavior: str
+    hook: str
+    error: str
+
+
+class GoalChange(_Model):
+    """A person's change to the user goals, applied at ``cycle``."""
+
+    op: Literal["add", "remove"]
+    goal: Name
+    host: Name | None = None
+    spec: dict[str, Any] | None = None
+    cycle: int | None = None
+
+
+class _Base(_Model):
+    kind: str
+    v: int
+    host: Name
+    epoch: int = 0
+
+
+class _CycleMsg(_Base):
+    cycle: Annotated[int, Field(ge=0)]
+
+
+class Hello(_Base):
+    """Start-up: I have declared my subscribers; these are the hosts I have heard."""
+
+    kind: Literal["hello"] = "hello"
+    heard: list[Name]
+
+
+class Tick(_CycleMsg):
+    """The clock opens a cycle: the mode's time and the clock host's readings."""
+
+    kind: Literal["tick"] = "tick"
+    t: float
+    readings: dict[str, Any]
+    changes: list[GoalChange] = []
+
+
+class Sense(_CycleMsg):
+    """Another device host's readings for the cycle."""
+
+    kind: Literal["sense"] = "sense"
+    readings: dict[str, Any]
+
+
+class Requests(_CycleMsg):
+    """A behavior host's requests of the cycle (all of them, possibly none)."""
+
+    kind: Literal["requests"] = "requests"
+    requests: list[RequestMsg]
+    events: list[EventMsg] = []
+    running: list[Name] = []
+    faults: list[FaultMsg] = []
+    unmet: Annotated[int, Field(ge=0)] = 0
+    """User goals of the host not met yet (the clock stops when no host has any)."""
+
+
+class Maxima(_CycleMsg):
+    """A mutex host's local maxima per mutex, for the exchange."""
+
+    kind: Literal["maxima"] = "maxima"
+    maxima: dict[str, dict[str, float]]
+
+
+class Awards(_CycleMsg):
+    """A mutex host's auction results of the cycle."""
+
+    kind: Literal["awards"] = "awards"
+    results: list[AuctionMsg]
+
+
+class Commands(_CycleMsg):
+    """A behavior host's commands of the cycle (possibly none)."""
+
+    kind: Literal["commands"] = "commands"
+    commands: list[CommandMsg]
+    faults: list[FaultMsg] = []
+
+
+class Done(_CycleMsg):
+    """A device host applied the cycle's commands."""
+
+    kind: Literal["done"] = "done"
+    applied: dict[str, str] = {}
+    rejected: list[tuple[str, str, str]] = []
+
+
+class Control(_Base):
+    """A person's goal change, to the clock, which schedules it."""
+
+    kind: Literal["control"] = "control"
+    change: GoalChange
+
+
+class Stop(_Base):
+    """The run ends (goals met, cycle limit, or a failure)."""
+
+    kind: Literal["stop"] = "stop"
+    cycle: int
+    reason: str
+
+
+Message = Annotated[
+    Hello | Tick | Sense | Requests | Maxima | Awards | Commands | Done | Control | Stop,
+    Field(discriminator="kind"),
+]
+_ADAPTER: TypeAdapter[Message] = TypeAdapter(Message)
+
+
+def encode(msg: _Base) -> bytes:
+    """The message as msgpack bytes."""
+    data = msg.model_dump(mode="python")
+    return msgpack.packb(data, use_bin_type=True)  # type: ignore[no-any-return]
+
+
+def decode(payload: bytes) -> Message:
+    """Bytes to a validated message; :class:`MessageError` for anything else."""
+    if len(payload) > MAX_MESSAGE_BYTES:
+        raise MessageError("size", f"{len(payload)} bytes is over {MAX_MESSAGE_BYTES}")
+    try:
+        data = msgpack.unpackb(payload, raw=False, strict_map_key=True)
+    except Exception as e:  # msgpack raises several unrelated types
+        raise MessageError("msgpack", f"not msgpack: {type(e).__name__}") from None
+    if not isinstance(data, dict):
+        raise MessageError("schema", f"a message is a map, got {type(data).__name__}")
+    v = data.get("v")
+    if v != PROTOCOL_VERSION:
+        raise MessageError(
+            "version", f"protocol version {v!r}, this host speaks {PROTOCOL_VERSION}"
+        )
+    try:
+        return _ADAPTER.validate_python(data)
+    except ValidationError as e:
+        first = e.errors()[0]
+        loc = ".".join(str(x) for x in first["loc"])
+        raise MessageError("schema", f"{loc}: {first['msg']}") from None
+
+
+# -- conversions to and from the core ---------------------------------------------------
+
+
+def _counter_msg(c: Counter) -> CounterMsg:
+    return CounterMsg(count=c.count, scalar=c.scalar, res=c.res)
+
+
+def _counter(m: CounterMsg) -> Counter:
+    return Counter(m.count, m.scalar, m.res)
+
+
+def request_to_msg(r: Request) -> RequestMsg:
+    return RequestMsg(
+        behavior=r.behavior,
+        mutex=r.mutex,
+        distances=dict(r.distances),
+        counters={k: _counter_msg(c) for k, c in r.counters.items()},
+        rank=r.rank,
+        denial=None if r.denial is None else SpecMsg(scalar=r.denial.scalar, res=r.denial.res),
+        custom=r.custom_activation,
+    )
+
+
+def request_from_msg(m: RequestMsg) -> Request:
+    return Request(
+        behavior=m.behavior,
+        mutex=m.mutex,
+        distances=dict(m.distances),
+        counters={k: _counter(c) for k, c in m.counters.items()},
+        rank=(m.rank[0], m.rank[1], m.rank[2]),
+        denial=None if m.denial is None else CounterSpec(m.denial.scalar, m.denial.res),
+        custom_activation=m.custom,
+    )
+
+
+def auction_to_msg(a: AuctionResult) -> AuctionMsg:
+    return AuctionMsg(
+        cycle=a.cycle,
+        mutex=a.mutex,
+        maxima=dict(a.maxima),
+        bids=[
+            BidMsg(
+                behavior=b.behavior,
+                distances=dict(b.distances),
+                counters={k: _counter_msg(c) for k, c in b.counters.items()},
+                ratios=dict(b.ratios),
+                counter_terms=dict(b.counter_terms),
+                activation=b.activation,
+                custom=b.custom,
+                run_start=b.run_start,
+                rank=b.rank,
+            )
+            for b in a.bids
+        ],
+        winner=a.winner,
+        reason=a.reason,
+    )
+
+
+def auction_from_msg(m: AuctionMsg) -> AuctionResult:
+    return AuctionResult(
+        cycle=m.cycle,
+        mutex=m.mutex,
+        maxima=dict(m.maxima),
+        bids=tuple(
+            Bid(
+                behavior=b.behavior,
+                distances=dict(b.distances),
+                counters={k: _counter(c) for k, c in b.counters.items()},
+                ratios=dict(b.ratios),
+                counter_terms=dict(b.counter_terms),
+                activation=b.activation,
+                custom=b.custom,
+                run_start=b.run_start,
+                rank=(b.rank[0], b.rank[1], b.rank[2]),
+            )
+            for b in m.bids
+        ),
+        winner=m.winner,
+        reason=Reason(m.reason),
+    )
+
+
+def command_to_msg(c: Command) -> CommandMsg:
+    return CommandMsg(
+        mutex=c.mutex, behavior=c.behavior, via=c.via, payload=encode_value(c.payload)
+    )
+
+
+def command_from_msg(cycle: int, m: CommandMsg) -> Command:
+    """Raises :class:`MessageError` when the payload is not a registered value."""
+    try:
+        payload = decode_value(m.payload)
+    except WireDecodeError as e:
+        raise MessageError("payload", str(e)) from None
+    return Command(cycle, m.mutex, m.behavior, m.via, payload)
+
+
+def readings_to_wire(readings: dict[str, object]) -> dict[str, Any]:
+    return {k: encode_value(v) for k, v in readings.items()}
+
+
+def readings_from_wire(data: dict[str, Any]) -> dict[str, object]:
+    try:
+        return {k: decode_value(v) for k, v in data.items()}
+    except WireDecodeError as e:
+        raise MessageError("payload", str(e)) from None
+
+
+def event_to_msg(e: GoalEvent) -> EventMsg:
+    return EventMsg(goal=e.goal, event=e.event)
+
+
+def event_from_msg(cycle: int, t: float, m: EventMsg) -> GoalEvent:
+    return GoalEvent(cycle, t, m.goal, GoalEventKind(m.event))
+
+
+def fault_to_msg(f: BehaviorFault) -> FaultMsg:
+    return FaultMsg(behavior=f.behavior, hook=f.hook, error=f.error)
+
+
+def fault_from_msg(cycle: int, m: FaultMsg) -> BehaviorFault:
+    return BehaviorFault(cycle, m.behavior, m.hook, m.error)

@@ -1,0 +1,110 @@
+"""The distributed cycle over the in-memory transport matches the in-process engine."""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import Callable
+
+import pytest
+
+from distarch import Engine, Goal, GoalSet, MaximaMode
+from distarch.examples.corridor import Corridor, GoTo1D, SweepCamera, _visited
+from distarch.runtime.host import Host, HostParts
+from distarch.runtime.layout import CycleSettings, Layout
+from distarch.runtime.memory import MemoryBus
+
+GoalFactory = Callable[[], list[tuple[int, str, Goal]]]
+
+
+def corridor_goals() -> list[tuple[int, str, Goal]]:
+    """(position, host, goal) of the corridor robot, fresh objects each call."""
+    return [
+        (0, "nav", Goal("visit_red", GoTo1D("go_to_red", -5.0), _visited(-5.0), latch=True)),
+        (1, "nav2", Goal("visit_blue", GoTo1D("go_to_blue", 3.0), _visited(3.0), latch=True)),
+        (2, "vision", Goal("sweep", SweepCamera())),
+    ]
+
+
+def reference(factory: GoalFactory, cycles: int, maxima: MaximaMode, step: float):
+    engine = Engine(mutexes=["motor", "camera"], maxima=maxima)
+    for pos, _, g in factory():
+        engine.goals.add_goal(g, position=pos)
+    world = Corridor()
+    out = []
+    from distarch import Snapshot
+
+    for n in range(cycles):
+        r = engine.step(Snapshot(n, n * step, world.readings()))
+        for m in ("motor", "camera"):
+            if m in r.applied:
+                world.apply(m, r.applied[m].payload)
+            else:
+                world.idle(m)
+        world.step(step)
+        out.append(r)
+    return out
+
+
+async def distributed(
+    factory: GoalFactory,
+    cycles: int,
+    maxima: MaximaMode,
+    step: float,
+    mutex_split: bool,
+):
+    goals = factory()
+    behavior_hosts = tuple(sorted({h for _, h, _ in goals}))
+    mutex_hosts = (
+        {"sim": ("motor",), "cam": ("camera",)} if mutex_split else {"sim": ("motor", "camera")}
+    )
+    layout = Layout(
+        deployment="corridor",
+        hosts=("sim", *(("cam",) if mutex_split else ()), *behavior_hosts),
+        behavior_hosts=behavior_hosts,
+        mutex_hosts=mutex_hosts,
+        device_hosts={"sim": ("motor", "camera")},
+        clock="sim",
+        maxima=maxima,
+        cycle=CycleSettings(
+            step=step, max_cycles=cycles, until_goals_met=False, phase_timeout=10.0
+        ),
+    )
+    sets: dict[str, GoalSet] = {h: GoalSet(mutexes=["motor", "camera"]) for h in behavior_hosts}
+    for pos, h, g in goals:
+        sets[h].add_goal(g, position=pos)
+    bus = MemoryBus()
+    hosts = [
+        Host(
+            layout,
+            HostParts("sim", auctions=mutex_hosts["sim"], devices=Corridor()),
+            bus.transport("sim"),
+        )
+    ]
+    if mutex_split:
+        hosts.append(Host(layout, HostParts("cam", auctions=("camera",)), bus.transport("cam")))
+    for h in behavior_hosts:
+        hosts.append(Host(layout, HostParts(h, goals=sets[h]), bus.transport(h)))
+    for h in hosts:
+        await h.transport.start()
+    async with asyncio.timeout(60):
+        async with asyncio.TaskGroup() as tg:
+            for h in hosts:
+                tg.create_task(h.run())
+    return hosts[0].reports
+
+
+@pytest.mark.asyncio
+@pytest.mark.parametrize("mutex_split", [False, True])
+@pytest.mark.parametrize("maxima", [MaximaMode.GLOBAL, MaximaMode.PER_MUTEX])
+async def test_memory_run_matches_the_engine(mutex_split: bool, maxima: MaximaMode) -> None:
+    ref = reference(corridor_goals, 60, maxima, 0.5)
+    got = await distributed(corridor_goals, 60, maxima, 0.5, mutex_split)
+    assert len(got) == 60
+    for r, d in zip(ref, got, strict=True):
+        assert d.auctions == r.auctions, f"cycle {r.cycle}"
+        assert {m: c.behavior for m, c in d.applied.items()} == {
+            m: c.behavior for m, c in r.applied.items()
+        }
+    # The run itself is the paper's: blue (closer) first, then red.
+    met = [e.goal for d in got for e in d.events if e.event == "met"]
+    assert met == ["visit_blue", "visit_red"]
