@@ -52,13 +52,13 @@ __all__ = [
     "wait_for_tokens",
 ]
 
-PayloadHandler = Callable[[str, bytes], None]
-"""Called as ``handler(key, payload)`` on the loop thread for each sample."""
+PayloadHandler = Callable[[str, bytes], object]
+"""Called as ``handler(key, payload)`` on the loop thread for each sample (result ignored)."""
 
-LivelinessHandler = Callable[[str, bool], None]
+LivelinessHandler = Callable[[str, bool], object]
 """Called as ``handler(token_key, alive)``: True when a token appears, False when it goes."""
 
-ErrorHandler = Callable[[BaseException], None]
+ErrorHandler = Callable[[BaseException], object]
 """Receives an exception raised by a handler (on the loop thread)."""
 
 
