@@ -331,8 +331,18 @@ def intersects(a: str, b: str) -> bool:
 # ``distarch/<dep>/<kind>/<host>``. A subscriber takes one kind from every host.
 
 CYCLE_KINDS: frozenset[str] = frozenset(
-    {"hello", "tick", "sense", "requests", "maxima", "awards", "commands", "done", "stop",
-     "control"}
+    {
+        "hello",
+        "tick",
+        "sense",
+        "requests",
+        "maxima",
+        "awards",
+        "commands",
+        "done",
+        "stop",
+        "control",
+    }
 )
 """The message kinds of :mod:`distarch.runtime.messages`, each its own third chunk."""
 
