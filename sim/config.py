@@ -34,16 +34,13 @@ duplicate names) come from :func:`check_world`.
 from __future__ import annotations
 
 import math
-import typing
 from collections.abc import Iterator
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated
 
-import pydantic
-import yaml
 from pydantic import BaseModel, ConfigDict, Field
 
+from distarch.yamlfile import ConfigIssue, FileConfigError, Loc, line_of, parse_yaml_model
 from sim.geometry import (
     Point,
     Polygon,
@@ -100,8 +97,9 @@ class Wall(_Model):
     """A straight interior wall from ``from`` to ``to`` (m), ``thickness`` wide (m), centred
     on the line."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, validate_by_name=True,
-                              validate_by_alias=True)
+    model_config = ConfigDict(
+        extra="forbid", frozen=True, validate_by_name=True, validate_by_alias=True
+    )
 
     start: Vec = Field(alias="from")
     end: Vec = Field(alias="to")
@@ -280,48 +278,15 @@ class WorldConfig(_Model):
 
 # --------------------------------------------------------------------------- errors
 
-Loc = tuple[str | int, ...]
 
-
-@dataclass(frozen=True)
-class ConfigIssue:
-    """One problem in a world file: where (key path and, if known, line) and what."""
-
-    loc: Loc
-    message: str
-    line: int | None = None
-
-    @property
-    def path(self) -> str:
-        """The key path, e.g. ``walls[3].from``."""
-        return format_loc(self.loc)
-
-
-def format_loc(loc: Loc) -> str:
-    """``("walls", 3, "from")`` -> ``"walls[3].from"``; ``()`` -> ``"(top level)"``."""
-    out = ""
-    for part in loc:
-        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else part)
-    return out or "(top level)"
-
-
-class WorldConfigError(ValueError):
+class WorldConfigError(FileConfigError):
     """A world file (or a :class:`WorldConfig`) that is not a valid world.
 
     ``str()`` gives one line per problem: ``<file>:<line>: <key path>: <message>``.
     """
 
     def __init__(self, issues: list[ConfigIssue], source: str = "<world>") -> None:
-        self.issues = issues
-        self.source = source
-        super().__init__(self._text())
-
-    def _text(self) -> str:
-        lines = []
-        for issue in self.issues:
-            where = self.source if issue.line is None else f"{self.source}:{issue.line}"
-            lines.append(f"{where}: {issue.path}: {issue.message}")
-        return "\n".join(lines)
+        super().__init__(issues, source)
 
 
 # --------------------------------------------------------------------------- checks
@@ -349,24 +314,29 @@ def _issues(cfg: WorldConfig) -> Iterator[ConfigIssue]:
 
     for i, wall in enumerate(cfg.walls):
         if math.dist(wall.start, wall.end) == 0.0:
-            yield ConfigIssue(("walls", i),
-                              f"wall of zero length (from == to == {list(wall.start)})")
+            yield ConfigIssue(
+                ("walls", i), f"wall of zero length (from == to == {list(wall.start)})"
+            )
         for key, p in (("from", wall.start), ("to", wall.end)):
             if not inside(p):
-                yield ConfigIssue(("walls", i, key), f"wall end {list(p)} is outside the arena "
-                                  f"[0, {w:g}] x [0, {h:g}]")
+                yield ConfigIssue(
+                    ("walls", i, key),
+                    f"wall end {list(p)} is outside the arena [0, {w:g}] x [0, {h:g}]",
+                )
     for i, box in enumerate(cfg.boxes):
         if not all(inside(p) for p in box.polygon()):
-            yield ConfigIssue(("boxes", i),
-                              f"box is (partly) outside the arena [0, {w:g}] x [0, {h:g}]")
+            yield ConfigIssue(
+                ("boxes", i), f"box is (partly) outside the arena [0, {w:g}] x [0, {h:g}]"
+            )
 
     interior = [(label, poly) for label, poly in cfg.obstacle_polygons() if label != "arena wall"]
 
     for i, t in enumerate(cfg.targets):
         c = (t.x, t.y)
         if not inside(c):
-            yield ConfigIssue(("targets", i),
-                              f"target {t.name!r} at {list(c)} is outside the arena")
+            yield ConfigIssue(
+                ("targets", i), f"target {t.name!r} at {list(c)} is outside the arena"
+            )
         for label, poly in interior:
             if point_in_convex(c, poly):
                 yield ConfigIssue(("targets", i), f"target {t.name!r} is inside {label}")
@@ -396,8 +366,9 @@ def _issues(cfg: WorldConfig) -> Iterator[ConfigIssue]:
     r = cfg.robot
     c, rr = (r.x, r.y), r.radius
     if not inside(c, rr):
-        yield ConfigIssue(("robot",),
-                          f"the robot (radius {rr:g}) starts (partly) outside the arena")
+        yield ConfigIssue(
+            ("robot",), f"the robot (radius {rr:g}) starts (partly) outside the arena"
+        )
     for label, poly in interior:
         if dist_point_polygon(c, poly) < rr:
             yield ConfigIssue(("robot",), f"the robot (radius {rr:g}) starts inside {label}")
@@ -414,8 +385,9 @@ def _issues(cfg: WorldConfig) -> Iterator[ConfigIssue]:
     names += [("pucks", i, pk.name) for i, pk in enumerate(cfg.pucks)]
     for section, i, name in names:
         if name in seen:
-            yield ConfigIssue((section, i, "name"),
-                              f"name {name!r} is already used by {seen[name]}")
+            yield ConfigIssue(
+                (section, i, "name"), f"name {name!r} is already used by {seen[name]}"
+            )
         else:
             seen[name] = f"{section}[{i}]"
 
@@ -441,97 +413,10 @@ def parse_world_config(text: str, source: str = "<world>") -> WorldConfig:
     Raises:
         WorldConfigError: as :func:`load_world_config`.
     """
-    loader = yaml.SafeLoader(text)
-    try:
-        # Compose first: the node tree has the marks (lines) of every key, which the
-        # plain data lost; then build the data from that same tree.
-        node = loader.get_single_node()
-        if node is None:
-            raise WorldConfigError([ConfigIssue((), "empty world file", 1)], source)
-        lines: dict[Loc, int] = {}
-        dups: list[ConfigIssue] = []
-        _map_lines(node, (), lines, dups)
-        if dups:
-            raise WorldConfigError(dups, source)
-        data: Any = loader.construct_document(node)
-    except yaml.MarkedYAMLError as e:
-        mark = e.problem_mark or e.context_mark
-        line = None if mark is None else mark.line + 1
-        raise WorldConfigError([ConfigIssue((), f"not valid YAML: {e.problem}", line)],
-                               source) from e
-    except yaml.YAMLError as e:
-        raise WorldConfigError([ConfigIssue((), f"not valid YAML: {e}")], source) from e
-    finally:
-        loader.dispose()
-
-    if not isinstance(data, dict):
-        raise WorldConfigError([ConfigIssue((), "a world file is a mapping of keys", 1)], source)
-    try:
-        cfg = WorldConfig.model_validate(data)
-    except pydantic.ValidationError as e:
-        issues = [_issue_from_pydantic(err, lines) for err in e.errors()]
-        raise WorldConfigError(issues, source) from e
-    issues = [ConfigIssue(i.loc, i.message, _line_of(i.loc, lines)) for i in check_world(cfg)]
+    cfg, lines = parse_yaml_model(
+        text, WorldConfig, source, error=WorldConfigError, what="world file"
+    )
+    issues = [ConfigIssue(i.loc, i.message, line_of(i.loc, lines)) for i in check_world(cfg)]
     if issues:
         raise WorldConfigError(issues, source)
     return cfg
-
-
-def _map_lines(node: yaml.Node, loc: Loc, out: dict[Loc, int], dups: list[ConfigIssue]) -> None:
-    """Record the (1-based) line of every key and list item under ``node``."""
-    out.setdefault(loc, node.start_mark.line + 1)
-    if isinstance(node, yaml.MappingNode):
-        for key_node, value_node in node.value:
-            key = key_node.value
-            sub = (*loc, key)
-            line = key_node.start_mark.line + 1
-            if sub in out:
-                # PyYAML keeps the last of duplicate keys without a word; a world file
-                # with two `robot:` keys is a mistake worth naming.
-                dups.append(ConfigIssue(sub, f"duplicate key (first on line {out[sub]})", line))
-                continue
-            out[sub] = line
-            _map_lines(value_node, sub, out, dups)
-    elif isinstance(node, yaml.SequenceNode):
-        for i, item in enumerate(node.value):
-            sub = (*loc, i)
-            out[sub] = item.start_mark.line + 1
-            _map_lines(item, sub, out, dups)
-
-
-def _line_of(loc: Loc, lines: dict[Loc, int]) -> int | None:
-    # A missing key has no line of its own: use the nearest enclosing one that has.
-    for n in range(len(loc), -1, -1):
-        if loc[:n] in lines:
-            return lines[loc[:n]]
-    return None
-
-
-def _issue_from_pydantic(err: Any, lines: dict[Loc, int]) -> ConfigIssue:
-    loc: Loc = tuple(err["loc"])
-    kind = err["type"]
-    if kind == "extra_forbidden":
-        known = _known_keys(loc[:-1])
-        message = "unknown key" + (f" (known: {', '.join(known)})" if known else "")
-    elif kind == "missing":
-        message = "missing key"
-    else:
-        message = str(err["msg"])
-    return ConfigIssue(loc, message, _line_of(loc, lines))
-
-
-def _known_keys(loc: Loc) -> list[str]:
-    """The keys the model at ``loc`` accepts (for a helpful 'unknown key' message)."""
-    model: Any = WorldConfig
-    for part in loc:
-        if isinstance(part, int):
-            continue  # an index into a tuple of models: the element type was taken below
-        field = next((f for n, f in model.model_fields.items() if (f.alias or n) == part), None)
-        if field is None:
-            return []
-        ann = field.annotation
-        args = typing.get_args(ann)
-        model = args[0] if typing.get_origin(ann) is tuple and args else ann
-        if not (isinstance(model, type) and issubclass(model, BaseModel)):
-            return []
-    return [f.alias or n for n, f in model.model_fields.items()]
