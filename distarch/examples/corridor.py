@@ -11,7 +11,7 @@ Run it with ``distarch demo``.
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -20,7 +20,7 @@ from ..behavior import Behavior, Snapshot
 from ..engine import CycleResult, Engine
 from ..goals import Goal
 
-__all__ = ["Corridor", "GoTo1D", "SweepCamera", "run_corridor"]
+__all__ = ["Corridor", "GoTo1D", "SweepCamera", "at", "run_corridor"]
 
 
 @dataclass(frozen=True)
@@ -133,11 +133,16 @@ class Corridor:
         self.step(self.dt)
 
 
-def _visited(target: float) -> Any:
+def at(x: float, tolerance: float = 0.25) -> Callable[[Snapshot], bool]:
+    """A goal condition: the robot is within ``tolerance`` of ``x``."""
+
     def met(snap: Snapshot) -> bool:
-        return abs(snap.reading("position", Position).x - target) < 0.25
+        return abs(snap.reading("position", Position).x - x) < tolerance
 
     return met
+
+
+_visited = at
 
 
 def run_corridor(max_cycles: int = 200) -> Iterator[CycleResult]:

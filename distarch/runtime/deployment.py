@@ -1,0 +1,528 @@
+"""The deployment file: which host runs what, the cycle settings, the Zenoh settings.
+
+A deployment is a YAML file validated by the pydantic models below (unknown keys
+refused; every error names the file, the line and the key). ``distarch check``
+prints its plan; ``distarch run`` launches every host of it on this machine;
+``distarch host --host NAME`` runs one host, on whichever machine the file puts it.
+
+Example (``deploy/corridor.yaml``)::
+
+    name: corridor
+    cycle: {mode: lockstep, step: 0.5, max_cycles: 200}
+    hosts:
+      - name: robot                       # devices, their mutexes, and the clock
+        devices: {type: corridor}
+        mutexes: [motor, camera]
+      - name: nav                         # a behavior host
+        goals:
+          - name: visit_blue
+            condition: {type: corridor_at, params: {x: 3.0}}
+            latch: true
+            behavior: {type: corridor_go_to, params: {target: 3.0}}
+
+Types (``behavior``, ``condition``, ``discovery``, ``devices``) name entries of the
+built-in registries (:func:`registry`), or any ``package.module:attribute`` that
+accepts the ``params`` as keyword arguments.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from distarch.behavior import Behavior
+from distarch.engine import Engine, MaximaMode
+from distarch.errors import ConfigError
+from distarch.goals import DiscoveryRule, Goal, GoalSet
+from distarch.variables import Vocabulary
+from distarch.yamlfile import ConfigIssue, FileConfigError, Loc, line_of, parse_yaml_model
+
+from .layout import CycleMode, CycleSettings, DeviceSet, Layout
+
+__all__ = [
+    "Deployment",
+    "DeploymentError",
+    "GoalSpec",
+    "HostSpec",
+    "Plan",
+    "load_deployment",
+    "parse_deployment",
+    "registry",
+    "schema",
+]
+
+Name = Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")]
+
+
+class DeploymentError(FileConfigError):
+    """A deployment file that cannot run; one line per problem with its line number."""
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class ThingSpec(_Model):
+    """A registered type and its keyword arguments."""
+
+    type: str
+    params: dict[str, Any] = {}
+
+
+class GoalSpec(_Model):
+    """A goal, the behavior it links to, and its sub-goals."""
+
+    name: Name
+    behavior: ThingSpec | None = None
+    condition: ThingSpec | None = None
+    """``None``: a standing goal, never met (a camera sweep, say)."""
+    latch: bool = False
+    """Once met, stays met (a target visited stays visited)."""
+    prerequisites: list[GoalSpec] = []
+    corequisites: list[GoalSpec] = []
+    behavior_name: Name | None = None
+    """The behavior's name in records (default: the goal's name)."""
+
+
+class DiscoverySpec(_Model):
+    """A discovery rule that adds user goals found in the environment."""
+
+    name: Name
+    type: str
+    params: dict[str, Any] = {}
+
+
+class ZenohSpec(_Model):
+    """A host's Zenoh session. Empty ``listen``/``connect`` under ``distarch run``:
+    the launcher gives each host a free loopback port and connects them all."""
+
+    mode: Literal["peer", "client", "router"] = "peer"
+    listen: list[str] = []
+    connect: list[str] = []
+    lease_ms: Annotated[int, Field(gt=0)] = 1000
+
+
+class HostSpec(_Model):
+    """One host (an OS process) and its roles."""
+
+    name: Name
+    simulator: bool = False
+    """Runs the deployment's ``world`` (and so its devices)."""
+    devices: ThingSpec | None = None
+    """A non-simulated device set (stub devices, a real robot's drivers)."""
+    mutexes: list[Name] = []
+    """Mutexes whose auctions run here."""
+    guards: list[Name] | None = None
+    """Mutexes whose actuators are driven here (default: its mutexes, if it has devices)."""
+    clock: bool = False
+    """Opens each cycle (default: the simulator host, else the first host with devices)."""
+    goals: list[GoalSpec] = []
+    discovery: list[DiscoverySpec] = []
+    zenoh: ZenohSpec | None = None
+
+
+class CycleSpec(_Model):
+    """Pacing and limits (see :class:`~distarch.runtime.layout.CycleSettings`)."""
+
+    mode: CycleMode = CycleMode.LOCKSTEP
+    step: Annotated[float, Field(gt=0)] = 0.1
+    period: Annotated[float, Field(gt=0)] = 0.1
+    deadline: Annotated[float, Field(gt=0, lt=1)] = 0.5
+    phase_timeout: Annotated[float, Field(gt=0)] = 30.0
+    startup_timeout: Annotated[float, Field(gt=0)] = 60.0
+    max_cycles: Annotated[int, Field(gt=0)] | None = 5000
+    until: Literal["goals_met", "never"] = "goals_met"
+
+
+class Deployment(_Model):
+    """A whole deployment file."""
+
+    name: Name
+    world: str | None = None
+    """The simulator's world file, relative to the deployment file."""
+    maxima: MaximaMode = MaximaMode.GLOBAL
+    vocabulary: list[str] = []
+    """Variable types beyond the standard ones."""
+    cycle: CycleSpec = CycleSpec()
+    zenoh: ZenohSpec = ZenohSpec()
+    """Defaults for every host's session."""
+    hosts: list[HostSpec]
+
+
+def schema() -> dict[str, Any]:
+    """The JSON schema of deployment files (for editors and docs)."""
+    return Deployment.model_json_schema()
+
+
+# -- registries -------------------------------------------------------------------------
+
+_KINDS = ("behavior", "condition", "discovery", "devices")
+
+
+def registry() -> dict[str, dict[str, Callable[..., Any]]]:
+    """The built-in types by kind: the corridor example's, and the paper's behaviors
+    (``distarch.behaviors``) and simulator devices where installed."""
+    from distarch.examples import corridor
+
+    reg: dict[str, dict[str, Callable[..., Any]]] = {
+        "behavior": {"corridor_go_to": corridor.GoTo1D, "corridor_sweep": corridor.SweepCamera},
+        "condition": {"corridor_at": corridor.at},
+        "discovery": {},
+        "devices": {"corridor": corridor.Corridor},
+    }
+    try:
+        lib = importlib.import_module("distarch.behaviors")
+    except ImportError:  # the paper's library is optional for stub deployments
+        lib = None
+    if lib is not None:
+        reg["behavior"].update(getattr(lib, "BEHAVIORS", {}))
+        reg["condition"].update(getattr(lib, "CONDITIONS", {}))
+        reg["discovery"].update(getattr(lib, "DISCOVERY", {}))
+    return reg
+
+
+def _resolve(kind: str, name: str) -> Callable[..., Any]:
+    if ":" in name:
+        mod, _, attr = name.partition(":")
+        try:
+            obj: Callable[..., Any] = getattr(importlib.import_module(mod), attr)
+        except (ImportError, AttributeError) as e:
+            raise ConfigError(f"{kind} type {name!r} cannot be imported: {e}") from None
+        return obj
+    table = registry()[kind]
+    if name not in table:
+        known = ", ".join(sorted(table)) or "none"
+        raise ConfigError(f"unknown {kind} type {name!r} (known: {known}; or give module:attr)")
+    return table[name]
+
+
+# -- loading and checking ---------------------------------------------------------------
+
+
+def load_deployment(path: str | Path) -> Plan:
+    """Read, validate and check a deployment file; the :class:`Plan` every host shares."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as e:
+        raise DeploymentError([ConfigIssue((), f"cannot read: {e.strerror}")], str(p)) from None
+    return parse_deployment(text, str(p), base=p.parent)
+
+
+def parse_deployment(text: str, source: str = "<deployment>", base: Path | None = None) -> Plan:
+    """Validate and check the YAML ``text`` of a deployment."""
+    dep, lines = parse_yaml_model(
+        text, Deployment, source, error=DeploymentError, what="deployment file"
+    )
+    plan = Plan(dep, lines, source, base or Path("."))
+    issues = list(plan.check())
+    if issues:
+        raise DeploymentError(issues, source)
+    return plan
+
+
+@dataclass
+class Plan:
+    """A checked deployment: the :class:`Layout`, and builders for each host's parts."""
+
+    spec: Deployment
+    lines: dict[Loc, int]
+    source: str
+    base: Path
+
+    def _issue(self, loc: Loc, message: str) -> ConfigIssue:
+        return ConfigIssue(loc, message, line_of(loc, self.lines))
+
+    # -- checks --------------------------------------------------------------------------
+    def check(self) -> list[ConfigIssue]:
+        """Every problem that would stop the deployment, with its place in the file."""
+        issues = list(self._static_checks())
+        if issues:
+            return issues
+        # Build every host's goals once: constructors reject bad params here, not later.
+        for i, h in enumerate(self.spec.hosts):
+            try:
+                self.goal_set(h.name)
+            except ConfigError as e:
+                issues.append(self._issue(("hosts", i, "goals"), str(e)))
+            except TypeError as e:
+                issues.append(self._issue(("hosts", i, "goals"), f"bad params: {e}"))
+        return issues
+
+    def _static_checks(self) -> Iterator[ConfigIssue]:
+        d = self.spec
+        seen: dict[str, int] = {}
+        for i, h in enumerate(d.hosts):
+            if h.name in seen:
+                yield self._issue(
+                    ("hosts", i, "name"),
+                    f"host {h.name!r} is named twice (also hosts[{seen[h.name]}])",
+                )
+            seen.setdefault(h.name, i)
+        if not d.hosts:
+            yield self._issue(("hosts",), "a deployment needs at least one host")
+            return
+        where: dict[str, str] = {}
+        for i, h in enumerate(d.hosts):
+            for j, m in enumerate(h.mutexes):
+                if m in where:
+                    yield self._issue(
+                        ("hosts", i, "mutexes", j), f"mutex {m!r} already runs on host {where[m]!r}"
+                    )
+                where.setdefault(m, h.name)
+            if h.simulator and h.devices is not None:
+                yield self._issue(
+                    ("hosts", i, "devices"), "a simulator host has the world's devices"
+                )
+            if h.simulator and d.world is None:
+                yield self._issue(
+                    ("hosts", i, "simulator"), "simulator host, but no world: set world"
+                )
+            for j, m in enumerate(h.guards or []):
+                if m not in where and m not in {x for hh in d.hosts for x in hh.mutexes}:
+                    yield self._issue(("hosts", i, "guards", j), f"mutex {m!r} runs on no host")
+        if d.world is not None and not any(h.simulator for h in d.hosts):
+            yield self._issue(("world",), "a world is given but no host has simulator: true")
+        clocks = [h.name for h in d.hosts if h.clock]
+        if len(clocks) > 1:
+            yield self._issue(("hosts",), f"only one host may be the clock, got {clocks}")
+        try:
+            _ = self.clock
+        except ConfigError as e:
+            yield self._issue(("hosts",), str(e))
+        for i, h in enumerate(d.hosts):
+            yield from self._check_goals(("hosts", i, "goals"), h.goals, where)
+            for j, r in enumerate(h.discovery):
+                try:
+                    _resolve("discovery", r.type)
+                except ConfigError as e:
+                    yield self._issue(("hosts", i, "discovery", j, "type"), str(e))
+            if h.devices is not None:
+                try:
+                    _resolve("devices", h.devices.type)
+                except ConfigError as e:
+                    yield self._issue(("hosts", i, "devices", "type"), str(e))
+
+    def _check_goals(
+        self, loc: Loc, goals: list[GoalSpec], mutexes: dict[str, str]
+    ) -> Iterator[ConfigIssue]:
+        for k, g in enumerate(goals):
+            gl = (*loc, k)
+            if g.behavior is None:
+                yield self._issue(
+                    gl, f"goal {g.name!r} has no behavior: add behavior: {{type: ...}}"
+                )
+                continue
+            try:
+                cls = _resolve("behavior", g.behavior.type)
+            except ConfigError as e:
+                yield self._issue((*gl, "behavior", "type"), str(e))
+                continue
+            needs = getattr(cls, "mutexes", ())
+            for m in needs if isinstance(needs, tuple) else ():
+                if m not in mutexes:
+                    yield self._issue(
+                        (*gl, "behavior"),
+                        f"behavior {g.behavior.type!r} needs mutex {m!r}, which no host runs",
+                    )
+            if g.condition is not None:
+                try:
+                    _resolve("condition", g.condition.type)
+                except ConfigError as e:
+                    yield self._issue((*gl, "condition", "type"), str(e))
+            yield from self._check_goals((*gl, "prerequisites"), g.prerequisites, mutexes)
+            yield from self._check_goals((*gl, "corequisites"), g.corequisites, mutexes)
+
+    # -- the shared layout ---------------------------------------------------------------
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    def host(self, name: str) -> HostSpec:
+        """The spec of host ``name``."""
+        for h in self.spec.hosts:
+            if h.name == name:
+                return h
+        raise ConfigError(
+            f"no host {name!r} in {self.source} (hosts: {', '.join(self.host_names)})"
+        )
+
+    @property
+    def host_names(self) -> tuple[str, ...]:
+        return tuple(h.name for h in self.spec.hosts)
+
+    @property
+    def clock(self) -> str:
+        """The host that opens each cycle."""
+        for h in self.spec.hosts:
+            if h.clock:
+                return h.name
+        for h in self.spec.hosts:
+            if h.simulator:
+                return h.name
+        for h in self.spec.hosts:
+            if h.devices is not None:
+                return h.name
+        for h in self.spec.hosts:
+            if h.mutexes:
+                return h.name
+        raise ConfigError("no host can be the clock: give one host devices, mutexes or clock: true")
+
+    def guards(self, h: HostSpec) -> tuple[str, ...]:
+        if h.guards is not None:
+            return tuple(h.guards)
+        return tuple(h.mutexes) if (h.simulator or h.devices is not None) else ()
+
+    def layout(self) -> Layout:
+        """The :class:`Layout` every host of this deployment shares."""
+        d = self.spec
+        c = d.cycle
+        return Layout(
+            deployment=d.name,
+            hosts=self.host_names,
+            behavior_hosts=tuple(h.name for h in d.hosts if h.goals or h.discovery),
+            mutex_hosts={h.name: tuple(h.mutexes) for h in d.hosts if h.mutexes},
+            device_hosts={
+                h.name: self.guards(h) for h in d.hosts if h.simulator or h.devices is not None
+            },
+            clock=self.clock,
+            maxima=d.maxima,
+            cycle=CycleSettings(
+                mode=c.mode,
+                step=c.step,
+                period=c.period,
+                deadline=c.deadline,
+                phase_timeout=c.phase_timeout,
+                startup_timeout=c.startup_timeout,
+                max_cycles=c.max_cycles,
+                until_goals_met=c.until == "goals_met",
+            ),
+        )
+
+    @property
+    def vocabulary(self) -> Vocabulary:
+        return Vocabulary.standard().extended(self.spec.vocabulary)
+
+    @property
+    def mutexes(self) -> tuple[str, ...]:
+        return tuple(m for h in self.spec.hosts for m in h.mutexes)
+
+    # -- building a host's parts ---------------------------------------------------------
+    def _positions(self) -> dict[tuple[str, str], int]:
+        """Deployment order of every user goal and discovery rule, across hosts."""
+        out: dict[tuple[str, str], int] = {}
+        for h in self.spec.hosts:
+            for g in h.goals:
+                out[(h.name, g.name)] = len(out)
+            for r in h.discovery:
+                out[(h.name, "rule:" + r.name)] = len(out)
+        return out
+
+    def build_goal(self, spec: GoalSpec) -> Goal:
+        """A goal, its behavior and sub-goals, from their spec (fresh objects)."""
+        if spec.behavior is None:
+            raise ConfigError(f"goal {spec.name!r} has no behavior")
+        cls = _resolve("behavior", spec.behavior.type)
+        behavior = cls(name=spec.behavior_name or spec.name, **spec.behavior.params)
+        if not isinstance(behavior, Behavior):
+            raise ConfigError(f"behavior type {spec.behavior.type!r} did not build a Behavior")
+        condition = None
+        if spec.condition is not None:
+            condition = _resolve("condition", spec.condition.type)(**spec.condition.params)
+        return Goal(
+            spec.name,
+            behavior,
+            condition,
+            prerequisites=[self.build_goal(p) for p in spec.prerequisites],
+            corequisites=[self.build_goal(c) for c in spec.corequisites],
+            latch=spec.latch,
+        )
+
+    def goal_set(self, host: str) -> GoalSet | None:
+        """The goal set of ``host`` (``None`` if it runs no goals)."""
+        h = self.host(host)
+        if not h.goals and not h.discovery:
+            return None
+        gs = GoalSet(vocabulary=self.vocabulary, mutexes=self.mutexes)
+        self._fill(gs, h)
+        return gs
+
+    def _fill(self, gs: GoalSet, h: HostSpec) -> None:
+        pos = self._positions()
+        for g in h.goals:
+            gs.add_goal(self.build_goal(g), position=pos[(h.name, g.name)])
+        for r in h.discovery:
+            rule = _resolve("discovery", r.type)(name=r.name, **r.params)
+            if not isinstance(rule, DiscoveryRule):
+                raise ConfigError(f"discovery type {r.type!r} did not build a DiscoveryRule")
+            gs.add_rule(rule, position=pos[(h.name, "rule:" + r.name)])
+
+    def device_set(self, host: str) -> DeviceSet | None:
+        """The devices of ``host``: the simulated world, a device type, or ``None``."""
+        h = self.host(host)
+        if h.simulator:
+            return self.world_devices()
+        if h.devices is not None:
+            made: DeviceSet = _resolve("devices", h.devices.type)(**h.devices.params)
+            return made
+        return None
+
+    def world_devices(self) -> DeviceSet:
+        """The simulator's world as a device set."""
+        from sim.deviceset import SimDeviceSet
+
+        from sim.world import World
+
+        assert self.spec.world is not None
+        return SimDeviceSet(World.from_file(self.base / self.spec.world))  # type: ignore[no-any-return]
+
+    def engine(self) -> tuple[Engine, list[DeviceSet]]:
+        """The in-process reference: one engine with every host's goals, and the devices."""
+        eng = Engine(mutexes=self.mutexes, maxima=self.spec.maxima, vocabulary=self.vocabulary)
+        for h in self.spec.hosts:
+            self._fill(eng.goals, h)
+        devices = [d for d in (self.device_set(h) for h in self.host_names) if d is not None]
+        return eng, devices
+
+    def describe(self) -> str:
+        """The plan in words: which host runs what, which mutex lives where."""
+        lay = self.layout()
+        out = [
+            f"deployment {self.name!r} ({self.source}): {len(lay.hosts)} hosts,"
+            f" mode {lay.cycle.mode.value}, maxima {lay.maxima.value}"
+        ]
+        for h in self.spec.hosts:
+            roles = []
+            if h.name == lay.clock:
+                roles.append("clock")
+            if h.simulator:
+                roles.append(f"simulator ({self.spec.world})")
+            if h.devices is not None:
+                roles.append(f"devices {h.devices.type}")
+            if h.mutexes:
+                roles.append("mutexes " + ", ".join(h.mutexes))
+            if self.guards(h):
+                roles.append("drives " + ", ".join(self.guards(h)))
+            out.append(f"  host {h.name}: " + ("; ".join(roles) or "behaviors"))
+            for g in h.goals:
+                out.extend("    " + line for line in _goal_lines(g))
+            for r in h.discovery:
+                out.append(f"    discovery {r.name} ({r.type} {json.dumps(r.params)})")
+        return "\n".join(out)
+
+
+def _goal_lines(g: GoalSpec, depth: int = 0) -> list[str]:
+    b = g.behavior.type if g.behavior else "?"
+    pad = "  " * depth
+    lines = [f"{pad}goal {g.name} -> {b}"]
+    for p in g.prerequisites:
+        lines += [f"{pad}  prerequisite:", *_goal_lines(p, depth + 2)]
+    for c in g.corequisites:
+        lines += [f"{pad}  co-requisite:", *_goal_lines(c, depth + 2)]
+    return lines
