@@ -475,12 +475,12 @@ class Plan:
 
     def world_devices(self) -> DeviceSet:
         """The simulator's world as a device set."""
-        from sim.deviceset import SimDeviceSet
-
-        from sim.world import World
-
+        # The simulator is imported only by deployments that use it.
+        deviceset = importlib.import_module("sim.deviceset")
+        world = importlib.import_module("sim.world")
         assert self.spec.world is not None
-        return SimDeviceSet(World.from_file(self.base / self.spec.world))  # type: ignore[no-any-return]
+        made: DeviceSet = deviceset.SimDeviceSet(world.World.from_file(self.base / self.spec.world))
+        return made
 
     def engine(self) -> tuple[Engine, list[DeviceSet]]:
         """The in-process reference: one engine with every host's goals, and the devices."""
