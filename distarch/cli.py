@@ -19,6 +19,33 @@ def _demo(args: argparse.Namespace) -> int:
     return corridor_main()
 
 
+def _check(args: argparse.Namespace) -> int:
+    from .runtime.deployment import load_deployment
+
+    print(load_deployment(args.deployment).describe())
+    return 0
+
+
+def _host(args: argparse.Namespace) -> int:
+    import json
+
+    from .hosts.process import main as host_main
+
+    endpoints = json.loads(args.endpoints) if args.endpoints else None
+    return host_main(args.deployment, args.host, endpoints)
+
+
+def _run(args: argparse.Namespace) -> int:
+    import asyncio
+
+    from .hosts.launcher import launch
+
+    try:
+        return asyncio.run(launch(args.deployment))
+    except KeyboardInterrupt:
+        return 130
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every sub-command."""
     p = argparse.ArgumentParser(
@@ -28,13 +55,30 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
     demo = sub.add_parser("demo", help="run the in-process corridor example and print awards")
     demo.set_defaults(func=_demo)
+    check = sub.add_parser("check", help="validate a deployment file and print its plan")
+    check.add_argument("deployment")
+    check.set_defaults(func=_check)
+    run = sub.add_parser("run", help="launch every host of a deployment on this machine")
+    run.add_argument("deployment")
+    run.set_defaults(func=_run)
+    host = sub.add_parser("host", help="run one host of a deployment")
+    host.add_argument("deployment")
+    host.add_argument("--host", required=True, help="the host's name in the file")
+    host.add_argument("--endpoints", help=argparse.SUPPRESS)  # set by `distarch run`
+    host.set_defaults(func=_host)
     return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``distarch`` console script."""
     args = build_parser().parse_args(argv)
-    code: int = args.func(args)
+    from .errors import DistarchError
+
+    try:
+        code: int = args.func(args)
+    except DistarchError as e:  # a bad file or setting: the message says what to fix
+        print(f"distarch {args.command}: {e}", file=sys.stderr)
+        return 2
     return code
 
 

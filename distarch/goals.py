@@ -284,8 +284,14 @@ class GoalSet:
         )
 
     def unmet_user_goals(self) -> int:
-        """User goals not met at their last evaluation (or not evaluated yet)."""
-        return sum(1 for n in self._user if self._state.get(n) is not _State.MET)
+        """User goals with a condition not met at their last evaluation (or not yet
+        evaluated). Standing goals (no condition) never count: they never end."""
+        return sum(
+            1
+            for n, ug in self._user.items()
+            if ug.goal.condition is not None or type(ug.goal).is_met is not Goal.is_met
+            if self._state.get(n) is not _State.MET
+        )
 
     def knows(self, goal: str) -> bool:
         """Whether a goal of this name was ever added (discovery adds a goal once)."""

@@ -1,0 +1,117 @@
+"""One host of a deployment, as an OS process: ``distarch host DEPLOYMENT --host NAME``.
+
+Builds the host's parts from the deployment file, opens its Zenoh session, takes
+part in every cycle, and always closes the session on the way out (Ctrl-C,
+SIGTERM, an exception): an open session would keep Zenoh's threads, and the
+process, alive.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import signal
+import sys
+from collections.abc import Mapping
+from pathlib import Path
+
+from distarch.errors import DistarchError
+from distarch.runtime.deployment import Plan, load_deployment
+from distarch.runtime.host import CycleReport, Host, HostParts
+from distarch.runtime.zenoh_transport import ZenohSettings, ZenohTransport
+
+__all__ = ["host_parts", "run_host", "zenoh_settings"]
+
+log = logging.getLogger("distarch.hosts")
+
+
+def zenoh_settings(plan: Plan, host: str, endpoints: Mapping[str, str] | None) -> ZenohSettings:
+    """The Zenoh session of ``host``: the file's settings, or the launcher's endpoints.
+
+    With ``endpoints`` (host -> its listening endpoint, from ``distarch run``), a
+    host with no listen/connect of its own listens on its endpoint and connects to
+    the endpoints of the hosts listed before it: one link per pair, a full mesh.
+    """
+    spec = plan.host(host).zenoh or plan.spec.zenoh
+    listen = tuple(spec.listen)
+    connect = tuple(spec.connect)
+    if endpoints and not listen and not connect:
+        names = plan.host_names
+        listen = (endpoints[host],)
+        connect = tuple(endpoints[h] for h in names[: names.index(host)] if h in endpoints)
+    return ZenohSettings(mode=spec.mode, listen=listen, connect=connect, lease_ms=spec.lease_ms)
+
+
+def host_parts(plan: Plan, host: str) -> HostParts:
+    """What ``host`` runs, built from the plan (fresh objects)."""
+    spec = plan.host(host)
+    return HostParts(
+        name=host,
+        goals=plan.goal_set(host),
+        auctions=tuple(spec.mutexes),
+        devices=plan.device_set(host),
+    )
+
+
+def _progress(report: CycleReport, every: int) -> None:
+    met = [e.goal for e in report.events if e.event == "met"]
+    added = [e.goal for e in report.events if e.event == "added" and report.cycle > 0]
+    if report.cycle % every == 0 or met or added:
+        owners = "  ".join(f"{m}->{a.winner or '-'}" for m, a in report.auctions.items())
+        extra = "".join(
+            [
+                f"  met: {', '.join(met)}" if met else "",
+                f"  added: {', '.join(added)}" if added else "",
+            ]
+        )
+        print(f"cycle {report.cycle:5d}  t={report.t:7.2f}s  {owners}{extra}", flush=True)
+
+
+async def run_host(
+    path: str | Path,
+    host: str,
+    endpoints: Mapping[str, str] | None = None,
+    *,
+    progress_every: int = 50,
+) -> int:
+    """Run ``host`` of the deployment at ``path`` until the run stops; the exit code."""
+    plan = load_deployment(path)
+    layout = plan.layout()
+    parts = host_parts(plan, host)
+    transport = ZenohTransport(zenoh_settings(plan, host, endpoints), name=host)
+    on_cycle = (lambda r: _progress(r, progress_every)) if layout.clock == host else None
+    node = Host(layout, parts, transport, on_cycle=on_cycle)
+    loop = asyncio.get_running_loop()
+    task = asyncio.current_task()
+    if task is not None:
+        for sig in (signal.SIGTERM,):
+            loop.add_signal_handler(sig, task.cancel)
+    await transport.start()
+    try:
+        stats = await node.run()
+    finally:
+        await transport.close()
+    if layout.clock == host and node.reports:
+        last = node.reports[-1]
+        met = [(e.goal, e.cycle, e.t) for r in node.reports for e in r.events if e.event == "met"]
+        print(f"run ended after {stats.cycles} cycles (t={last.t:.2f}s)")
+        for goal, cycle, t in met:
+            print(f"  goal {goal} met at cycle {cycle}, t={t:.2f}s")
+        if stats.rejected_messages or stats.rejected_commands:
+            print(
+                f"  rejected messages: {dict(stats.rejected_messages)},"
+                f" rejected commands: {stats.rejected_commands}"
+            )
+    return 0
+
+
+def main(path: str, host: str, endpoints: Mapping[str, str] | None) -> int:
+    """Blocking entry point: run the host, turn errors into a message and exit code 1."""
+    logging.basicConfig(level=logging.WARNING, format=f"[{host}] %(levelname)s %(message)s")
+    try:
+        return asyncio.run(run_host(path, host, endpoints))
+    except DistarchError as e:
+        print(f"host {host}: {e}", file=sys.stderr, flush=True)
+        return 1
+    except (KeyboardInterrupt, asyncio.CancelledError):
+        return 130
