@@ -32,7 +32,7 @@ def _host(args: argparse.Namespace) -> int:
     from .hosts.process import main as host_main
 
     endpoints = json.loads(args.endpoints) if args.endpoints else None
-    return host_main(args.deployment, args.host, endpoints)
+    return host_main(args.deployment, args.host, endpoints, args.record)
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -41,7 +41,7 @@ def _run(args: argparse.Namespace) -> int:
     from .hosts.launcher import launch
 
     try:
-        return asyncio.run(launch(args.deployment))
+        return asyncio.run(launch(args.deployment, args.record))
     except KeyboardInterrupt:
         return 130
 
@@ -60,11 +60,13 @@ def build_parser() -> argparse.ArgumentParser:
     check.set_defaults(func=_check)
     run = sub.add_parser("run", help="launch every host of a deployment on this machine")
     run.add_argument("deployment")
+    run.add_argument("--record", help="write each cycle's awards to this JSON-lines file")
     run.set_defaults(func=_run)
     host = sub.add_parser("host", help="run one host of a deployment")
     host.add_argument("deployment")
     host.add_argument("--host", required=True, help="the host's name in the file")
     host.add_argument("--endpoints", help=argparse.SUPPRESS)  # set by `distarch run`
+    host.add_argument("--record", help="(clock host) write each cycle's awards as JSON lines")
     host.set_defaults(func=_host)
     return p
 

@@ -48,13 +48,17 @@ async def _stop(procs: dict[str, asyncio.subprocess.Process], grace: float = 5.0
             await p.wait()
 
 
-async def launch(path: str | Path) -> int:
-    """Run every host of the deployment at ``path``; 0 when all ended cleanly."""
+async def launch(path: str | Path, record: str | Path | None = None) -> int:
+    """Run every host of the deployment at ``path``; 0 when all ended cleanly.
+
+    ``record``: the clock host writes each cycle's awards there as JSON lines.
+    """
     plan = load_deployment(path)
     endpoints = {h: loopback_endpoint(free_tcp_port()) for h in plan.host_names}
     procs: dict[str, asyncio.subprocess.Process] = {}
     tails: dict[str, deque[str]] = {}
     pumps: list[asyncio.Task[None]] = []
+    clock = plan.layout().clock
     for h in plan.host_names:
         procs[h] = await asyncio.create_subprocess_exec(
             sys.executable,
@@ -66,6 +70,7 @@ async def launch(path: str | Path) -> int:
             h,
             "--endpoints",
             json.dumps(endpoints),
+            *(["--record", str(record)] if record and h == clock else []),
             stdout=asyncio.subprocess.PIPE,
             stderr=asyncio.subprocess.PIPE,
         )

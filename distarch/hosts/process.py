@@ -9,15 +9,18 @@ process, alive.
 from __future__ import annotations
 
 import asyncio
+import json
 import logging
 import signal
 import sys
 from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 from distarch.errors import DistarchError
 from distarch.runtime.deployment import Plan, load_deployment
 from distarch.runtime.host import CycleReport, Host, HostParts
+from distarch.runtime.messages import auction_to_msg
 from distarch.runtime.zenoh_transport import ZenohSettings, ZenohTransport
 
 __all__ = ["host_parts", "run_host", "zenoh_settings"]
@@ -53,6 +56,18 @@ def host_parts(plan: Plan, host: str) -> HostParts:
     )
 
 
+def report_json(r: CycleReport) -> dict[str, Any]:
+    """A cycle report as JSON data (awards with every challenger's numbers)."""
+    return {
+        "cycle": r.cycle,
+        "t": r.t,
+        "auctions": [auction_to_msg(a).model_dump(mode="json") for a in r.auctions.values()],
+        "applied": {m: c.behavior for m, c in r.applied.items()},
+        "events": [{"goal": e.goal, "event": e.event.value} for e in r.events],
+        "missed": {k: list(v) for k, v in r.missed.items()},
+    }
+
+
 def _progress(report: CycleReport, every: int) -> None:
     met = [e.goal for e in report.events if e.event == "met"]
     added = [e.goal for e in report.events if e.event == "added" and report.cycle > 0]
@@ -73,14 +88,22 @@ async def run_host(
     endpoints: Mapping[str, str] | None = None,
     *,
     progress_every: int = 50,
+    record: str | Path | None = None,
 ) -> int:
     """Run ``host`` of the deployment at ``path`` until the run stops; the exit code."""
     plan = load_deployment(path)
     layout = plan.layout()
     parts = host_parts(plan, host)
     transport = ZenohTransport(zenoh_settings(plan, host, endpoints), name=host)
-    on_cycle = (lambda r: _progress(r, progress_every)) if layout.clock == host else None
-    node = Host(layout, parts, transport, on_cycle=on_cycle)
+    sink = open(record, "w", encoding="utf-8") if record and layout.clock == host else None  # noqa: SIM115
+
+    def on_cycle(r: CycleReport) -> None:
+        _progress(r, progress_every)
+        if sink is not None:  # one line per cycle, flushed: a crash keeps what was done
+            sink.write(json.dumps(report_json(r)) + "\n")
+            sink.flush()
+
+    node = Host(layout, parts, transport, on_cycle=on_cycle if layout.clock == host else None)
     loop = asyncio.get_running_loop()
     task = asyncio.current_task()
     if task is not None:
@@ -91,6 +114,8 @@ async def run_host(
         stats = await node.run()
     finally:
         await transport.close()
+        if sink is not None:
+            sink.close()
     if layout.clock == host and node.reports:
         last = node.reports[-1]
         met = [(e.goal, e.cycle, e.t) for r in node.reports for e in r.events if e.event == "met"]
@@ -105,11 +130,13 @@ async def run_host(
     return 0
 
 
-def main(path: str, host: str, endpoints: Mapping[str, str] | None) -> int:
+def main(
+    path: str, host: str, endpoints: Mapping[str, str] | None, record: str | None = None
+) -> int:
     """Blocking entry point: run the host, turn errors into a message and exit code 1."""
     logging.basicConfig(level=logging.WARNING, format=f"[{host}] %(levelname)s %(message)s")
     try:
-        return asyncio.run(run_host(path, host, endpoints))
+        return asyncio.run(run_host(path, host, endpoints, record=record))
     except DistarchError as e:
         print(f"host {host}: {e}", file=sys.stderr, flush=True)
         return 1

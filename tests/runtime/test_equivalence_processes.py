@@ -1,0 +1,70 @@
+"""Hosts as OS processes over real Zenoh award exactly what the in-process engine awards."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from distarch.runtime.deployment import load_deployment
+from distarch.runtime.messages import AuctionMsg, auction_from_msg
+from distarch.runtime.reference import run_reference
+
+DEPLOY = Path(__file__).resolve().parents[2] / "deploy"
+
+
+def variants(src: Path) -> dict[str, dict]:
+    """The corridor deployment as written, and arranged differently."""
+    base = yaml.safe_load(src.read_text())
+    robot, *behavior_hosts = base["hosts"]
+    all_goals = [g for h in behavior_hosts for g in h["goals"]]
+    one_host = dict(base, hosts=[robot, {"name": "brain", "goals": all_goals}])
+    split = dict(
+        base,
+        hosts=[
+            dict(robot, mutexes=["motor"], guards=["motor", "camera"]),
+            {"name": "camhost", "mutexes": ["camera"]},
+            *behavior_hosts,
+        ],
+    )
+    own = dict(
+        base,
+        hosts=[robot, *({"name": f"g{i}", "goals": [g]} for i, g in enumerate(all_goals))],
+    )
+    return {
+        "as-written": base,
+        "one-behavior-host": one_host,
+        "mutexes-split": split,
+        "goal-per-host": own,
+    }
+
+
+@pytest.mark.parametrize(
+    "variant", ["as-written", "one-behavior-host", "mutexes-split", "goal-per-host"]
+)
+def test_processes_over_zenoh_match_the_engine(tmp_path: Path, variant: str) -> None:
+    spec = variants(DEPLOY / "corridor.yaml")[variant]
+    spec["cycle"] = dict(spec["cycle"], until="never", max_cycles=300)
+    path = tmp_path / "dep.yaml"
+    path.write_text(yaml.safe_dump(spec, sort_keys=False))
+    record = tmp_path / "run.jsonl"
+    proc = subprocess.run(
+        [sys.executable, "-m", "distarch.cli", "run", str(path), "--record", str(record)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    lines = [json.loads(x) for x in record.read_text().splitlines()]
+    ref = run_reference(load_deployment(path))
+    assert len(lines) == len(ref) == 300
+    for got, want in zip(lines, ref, strict=True):
+        auctions = {
+            a["mutex"]: auction_from_msg(AuctionMsg.model_validate(a)) for a in got["auctions"]
+        }
+        assert auctions == dict(want.auctions), f"cycle {want.cycle}"
+        assert got["applied"] == {m: c.behavior for m, c in want.applied.items()}
