@@ -21,10 +21,12 @@ neither can hang the event loop nor the interpreter's exit.
 from __future__ import annotations
 
 import asyncio
+import atexit
 import contextlib
 import json
 import logging
 import threading
+import weakref
 from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -330,6 +332,19 @@ class ZenohToken:
             tok.undeclare()  # type: ignore[no-untyped-call]
 
 
+# Transports whose session is open, closed by an atexit hook if their owner forgot.
+# Process-wide by nature (atexit is): measured, a process that exits with a
+# Zenoh session still open is killed by SIGABRT about one time in ten, during the
+# Rust runtime's teardown (its token still goes: the kernel closes the socket).
+_OPEN: weakref.WeakSet[ZenohTransport] = weakref.WeakSet()
+
+
+@atexit.register
+def _close_forgotten_sessions() -> None:
+    for t in list(_OPEN):
+        t._close_at_exit()
+
+
 class ZenohTransport:
     """A Zenoh session behind the :class:`~distarch.runtime.transport.Transport` interface."""
 
@@ -386,12 +401,26 @@ class ZenohTransport:
         self._loop = loop
         self._bridge = _Bridge(loop, self._counters, self._settings.batch, self._settings.max_batch)
         self._session = session
+        _OPEN.add(self)
 
     async def close(self) -> None:
         """Undeclare everything and close the session; idempotent, bounded in time."""
-        if self._closed:
+        session = self._begin_close()
+        if session is None:
             return
+        # session.close() undeclares subscribers, publishers and tokens (remote
+        # watchers see DELETE) and joins Zenoh's tasks: done off the loop, bounded.
+        try:
+            await _in_daemon_thread(session.close, self._settings.close_timeout, "close")
+        except TimeoutError:
+            _log.warning("%s: zenoh session.close() timed out; abandoning it", self._name)
+
+    def _begin_close(self) -> zenoh.Session | None:
+        """Make the transport closed at once; return the session still to close."""
+        if self._closed:
+            return None
         self._closed = True
+        _OPEN.discard(self)
         for sub in list(self._subs):
             sub._entry.active = False
         if self._bridge is not None:
@@ -402,14 +431,15 @@ class ZenohTransport:
         self._tokens.clear()
         self._counters.subscriptions = 0
         self._counters.tokens = 0
+        return session
+
+    def _close_at_exit(self) -> None:
+        session = self._begin_close()
         if session is None:
             return
-        # session.close() undeclares subscribers, publishers and tokens (remote
-        # watchers see DELETE) and joins Zenoh's tasks: done off the loop, bounded.
-        try:
-            await _in_daemon_thread(session.close, self._settings.close_timeout, "close")
-        except TimeoutError:
-            _log.warning("%s: zenoh session.close() timed out; abandoning it", self._name)
+        closer = threading.Thread(target=session.close, name="distarch-close", daemon=True)
+        closer.start()
+        closer.join(self._settings.close_timeout)
 
     def publish(self, key: str, payload: bytes) -> None:
         """Put *payload* on *key*: reliable, ``CongestionControl.BLOCK``.
