@@ -5,9 +5,12 @@ or calling Zenoh there. Our callbacks therefore only copy the key and payload ou
 of the sample and hand them to the event loop with ``call_soon_threadsafe``; the
 user's handler then runs on the loop thread. With ``batch=True`` (the default)
 the Zenoh callback appends to a deque and schedules one drain call only if none
-is pending, so a burst of samples costs one loop wake-up instead of one each
-(see ``tests/runtime/test_transport_zenoh.py`` and the report in
-``bench/bare_cycle.py`` for the measured effect).
+is pending, so a burst of samples costs one loop wake-up instead of one each.
+Measured between two processes on a 2-core machine: the ping-pong round trip is
+the same either way (about 340-380 us median, 480-500 us p99: a lone sample gains
+nothing), and a one-way flood of 64 B samples reaches the handlers at about
+46-52 k/s with batching against 31-32 k/s without (1.5x), with 7-50 % of the
+wake-ups.
 
 Exit hang: a Python callback that Zenoh runs "indirectly" lives on a non-daemon
 thread, so an uncaught exception or ``sys.exit`` leaves the process hanging with
@@ -404,7 +407,14 @@ class ZenohTransport:
         _OPEN.add(self)
 
     async def close(self) -> None:
-        """Undeclare everything and close the session; idempotent, bounded in time."""
+        """Undeclare everything and close the session; idempotent, bounded in time.
+
+        Publications still queued are not guaranteed to leave: measured, a process
+        that closed right after a few thousand puts delivered them all, but one that
+        closed right after 20 000 puts to a slower receiver lost the tail. A host
+        whose last message matters should wait for its acknowledgement first.
+        A transport still open at interpreter exit is closed by an atexit hook.
+        """
         session = self._begin_close()
         if session is None:
             return
