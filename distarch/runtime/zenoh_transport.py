@@ -306,8 +306,9 @@ class ZenohSubscription:
         self._entry.active = False
         sub, self._sub = self._sub, None
         t = self._entry.transport
-        t._counters.subscriptions -= 1
-        t._subs.discard(self)
+        if self in t._subs:  # not already forgotten by the transport's close()
+            t._subs.discard(self)
+            t._counters.subscriptions -= 1
         if not t._session_closed():
             # zenoh's stub leaves undeclare() unannotated, hence the ignore.
             sub.undeclare()  # type: ignore[no-untyped-call]
@@ -329,8 +330,9 @@ class ZenohToken:
             return
         tok, self._token = self._token, None
         t = self._transport
-        t._counters.tokens -= 1
-        t._tokens.discard(self)
+        if self in t._tokens:
+            t._tokens.discard(self)
+            t._counters.tokens -= 1
         if not t._session_closed():
             tok.undeclare()  # type: ignore[no-untyped-call]
 
@@ -366,6 +368,7 @@ class ZenohTransport:
         self._bridge: _Bridge | None = None
         self._session: zenoh.Session | None = None
         self._closed = False
+        self._starting = False
         self._publishers: dict[str, zenoh.Publisher] = {}
         self._subs: set[ZenohSubscription] = set()
         self._tokens: set[ZenohToken] = set()
@@ -393,11 +396,17 @@ class ZenohTransport:
             raise TransportClosedError(f"{self._name}: closed transports cannot restart")
         if self._session is not None:
             return
+        if self._starting:
+            raise TransportError(f"{self._name}: start() is already running")
+        self._starting = True
         loop = asyncio.get_running_loop()
         config = build_config(self._settings)
-        session = await _in_daemon_thread(
-            lambda: zenoh.open(config), self._settings.open_timeout, "open"
-        )
+        try:
+            session = await _in_daemon_thread(
+                lambda: zenoh.open(config), self._settings.open_timeout, "open"
+            )
+        finally:
+            self._starting = False
         if self._closed:  # close() was called while we were opening
             session.close()
             raise TransportClosedError(f"{self._name}: closed while starting")

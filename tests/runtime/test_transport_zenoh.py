@@ -182,10 +182,14 @@ async def test_closed_subscription_and_transport() -> None:
         assert await asyncio.wait_for(last.get(), T) == b"2"
         assert got == [b"1"]
         assert b.statistics().subscriptions == 1  # (the watch made by _ready is closed)
+        tok = b.declare_token("late/token")
     finally:
         await b.close()
         await b.close()
         await a.close()
+    sub.close()
+    tok.undeclare()  # after close: harmless, counters stay consistent
+    assert (b.statistics().subscriptions, b.statistics().tokens) == (0, 0)
     with pytest.raises(TransportClosedError):
         a.publish("k", b"")
     with pytest.raises(TransportClosedError):
