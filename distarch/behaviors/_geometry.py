@@ -1,0 +1,123 @@
+"""Small planar geometry shared by the behaviors: bearings, laser corridors, object memory.
+
+Pure arithmetic on the readings of :mod:`distarch.devices`; no simulator, no numpy.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from ..devices import Blob, Blobs, LaserScan, Odometry, wrap_angle
+
+__all__ = [
+    "ObjectMemory",
+    "Point",
+    "bearing_to",
+    "clamp",
+    "corridor_free",
+    "find_blob",
+    "scan_points",
+]
+
+
+@dataclass(frozen=True)
+class Point:
+    """A point in the odometry frame, m."""
+
+    x: float
+    y: float
+
+
+def clamp(value: float, limit: float) -> float:
+    """``value`` clipped to ``[-limit, limit]``."""
+    return max(-limit, min(limit, value))
+
+
+def bearing_to(pose: Odometry, x: float, y: float) -> tuple[float, float]:
+    """``(distance, bearing)`` from ``pose`` to ``(x, y)``; the bearing is relative to the
+    robot's heading, in (-pi, pi]."""
+    dx, dy = x - pose.x, y - pose.y
+    return math.hypot(dx, dy), wrap_angle(math.atan2(dy, dx) - pose.yaw)
+
+
+def scan_points(scan: LaserScan, within: float = math.inf) -> list[tuple[float, float]]:
+    """The scan's returns closer than ``within`` as points in the robot's frame
+    (x ahead, y left). Rays with no return (``range_max``) are left out."""
+    out: list[tuple[float, float]] = []
+    for i, r in enumerate(scan.ranges):
+        if r >= scan.range_max or r >= within:
+            continue
+        a = scan.angle(i)
+        out.append((r * math.cos(a), r * math.sin(a)))
+    return out
+
+
+def corridor_free(points: Sequence[tuple[float, float]], direction: float,
+                  half_width: float) -> float:
+    """How far (m) a disc of radius ``half_width`` at the robot's centre can travel
+    along ``direction`` (rad, relative to the heading) before it touches one of
+    ``points`` (robot frame). ``inf`` when nothing is in the way."""
+    c, s = math.cos(direction), math.sin(direction)
+    r2 = half_width * half_width
+    free = math.inf
+    for px, py in points:
+        along = px * c + py * s
+        if along <= -half_width:
+            continue
+        lat = py * c - px * s
+        if abs(lat) >= half_width:
+            continue
+        d = max(0.0, along - math.sqrt(r2 - lat * lat))
+        if d < free:
+            free = d
+    return free
+
+
+def find_blob(blobs: Blobs, *, object_id: str | None = None,
+              colors: Sequence[str] = (), max_range: float = math.inf) -> Blob | None:
+    """The nearest blob that matches ``object_id`` (if given) and one of ``colors`` (if
+    given) within ``max_range``, or ``None``."""
+    for b in blobs.blobs:  # nearest first
+        if object_id is not None and b.object_id != object_id:
+            continue
+        if colors and b.color not in colors:
+            continue
+        if b.range <= max_range:
+            return b
+    return None
+
+
+class ObjectMemory:
+    """Where an object was last seen, in the odometry frame.
+
+    The camera does not always see what a behavior works on (it may pan away, the
+    object may leave the field of view); remembering the object's position in the
+    odometry frame lets the behavior still compute its range and bearing by dead
+    reckoning.
+    """
+
+    def __init__(self) -> None:
+        self.position: Point | None = None
+        self.seen_at: float | None = None
+
+    def clear(self) -> None:
+        """Forget the object."""
+        self.position = None
+        self.seen_at = None
+
+    def update(self, pose: Odometry, blob: Blob | None, t: float) -> None:
+        """Remember ``blob`` seen from ``pose`` at time ``t`` (no-op for ``None``)."""
+        if blob is None:
+            return
+        a = pose.yaw + blob.bearing
+        self.position = Point(pose.x + blob.range * math.cos(a),
+                              pose.y + blob.range * math.sin(a))
+        self.seen_at = t
+
+    def relative(self, pose: Odometry) -> tuple[float, float] | None:
+        """``(distance, bearing)`` of the remembered object from ``pose``, or ``None``."""
+        if self.position is None:
+            return None
+        return bearing_to(pose, self.position.x, self.position.y)

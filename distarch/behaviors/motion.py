@@ -1,0 +1,250 @@
+"""Behaviors that drive the base: go to a target, and smart wander around walls.
+
+Both read only the robot's own devices (``position2d``, ``laser``); a target's
+position comes in the parameters (a deployment file copies it from the world),
+never from the simulator.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+from ..activation import CounterSpec
+from ..behavior import Behavior, Snapshot
+from ..devices import LASER, POSITION2D, LaserScan, Odometry, VelocityCommand, wrap_angle
+from ..errors import ConfigError
+from ._geometry import bearing_to, clamp, corridor_free, scan_points
+from .conditions import DEFAULT_MARGIN, ROBOT_RADIUS
+
+__all__ = ["DEFAULT_TIME_TO_START", "GoToTarget", "SmartWander", "TargetRef", "target_ref"]
+
+#: Default start time of a go-to (s). Experiments A and C give both go-tos this same
+#: value, so their ``time_to_start_s`` are equal in every cycle (ratio 1, or 0 when both
+#: reach 0) and distance and yaw alone decide; experiment B gives red a much smaller one.
+DEFAULT_TIME_TO_START = 60.0
+
+MOTOR = "motor"
+
+
+class TargetRef:
+    """A named point the robot should go to, in the odometry frame (m)."""
+
+    __slots__ = ("label", "x", "y")
+
+    def __init__(self, label: str, x: float, y: float) -> None:
+        self.label = label
+        self.x = float(x)
+        self.y = float(y)
+
+    def __repr__(self) -> str:
+        return f"TargetRef({self.label!r}, {self.x}, {self.y})"
+
+
+def target_ref(target: str | Mapping[str, Any] | TargetRef | None, x: float | None,
+               y: float | None) -> TargetRef:
+    """Build a :class:`TargetRef` from a behavior's parameters.
+
+    Accepted forms (as a deployment file writes them)::
+
+        target: blue, x: 5.0, y: 6.0
+        target: {name: blue, x: 5.0, y: 6.0}
+        x: 5.0, y: 6.0                      # unnamed
+    """
+    if isinstance(target, TargetRef):
+        return target
+    if isinstance(target, Mapping):
+        try:
+            return TargetRef(str(target.get("name", "target")), float(target["x"]),
+                             float(target["y"]))
+        except KeyError as e:
+            raise ConfigError(f"target {dict(target)!r} needs keys x and y") from e
+    if x is None or y is None:
+        raise ConfigError(
+            f"target {target!r} has no position: give x and y (the behavior does not read"
+            " the world; copy the target's coordinates from the world file)"
+        )
+    return TargetRef(target or "target", x, y)
+
+
+def _steer(heading_error: float, speed: float, turn_gain: float, max_turn: float,
+           turn_in_place: float) -> VelocityCommand:
+    """Turn toward ``heading_error``; drive forward only when roughly facing it."""
+    w = clamp(turn_gain * heading_error, max_turn)
+    v = speed * max(0.0, 1.0 - abs(heading_error) / turn_in_place)
+    return VelocityCommand(v, w)
+
+
+class GoToTarget(Behavior):
+    """Drive to a target point; competes for the ``motor`` mutex (paper Table I).
+
+    State distances (``sensors``: ``position2d``):
+
+    * ``distance_m``: Euclidean distance from the robot's centre to the target, less
+      ``arrive_radius`` (at least 0): the distance still to travel to the goal state.
+      :func:`~distarch.behaviors.visit_target_goal` sets it to the visit radius, so the
+      distance is 0 exactly when the goal is met. Why it matters: in experiment A the
+      robot starts facing between the targets, nearer blue in distance but nearer red
+      in heading; with the bare centre distances (4.47 m vs 7.76 m) red's smaller yaw
+      outbids blue's smaller distance in cycle 0 (0.110 vs 0.106), the winner turns
+      toward its target and its yaw term then holds the motor -- red first, against
+      the paper. Measured to the visit circle (3.97 m vs 7.26 m) blue's distance term
+      wins cycle 0 (0.113) and the run settles on blue;
+    * ``yaw_rad``: ``|heading error|``, the turn needed to face the target;
+    * ``time_to_start_s``: ``max(0, time_to_start - t)``; ``time_to_start`` is the
+      time (s, from the start of the run) by which the goal should start. The default
+      :data:`DEFAULT_TIME_TO_START` is the same for every go-to, so that distance
+      decides unless a deployment sets a smaller one on some goal.
+
+    Counters: the motor mutex's denial counter (:class:`CounterSpec` ``()``).
+
+    Act: while it owns the motor, turn toward the target (in place when the error
+    exceeds ``turn_in_place`` rad) and drive at up to ``speed`` m/s. It does not
+    avoid obstacles itself: give its goal a "clear of obstacles" prerequisite served
+    by :class:`SmartWander` (see :func:`distarch.behaviors.visit_target_goal`).
+
+    Parameters: ``target`` / ``x`` / ``y`` (see :func:`target_ref`), ``time_to_start``,
+    ``speed``, ``turn_gain``, ``max_turn`` (rad/s), ``turn_in_place`` (rad),
+    ``arrive_radius`` (m).
+    """
+
+    mutexes = (MOTOR,)
+    sensors = (POSITION2D,)
+    denial = CounterSpec()
+
+    def __init__(self, name: str | None = None, *,
+                 target: str | Mapping[str, Any] | TargetRef | None = None,
+                 x: float | None = None, y: float | None = None,
+                 time_to_start: float = DEFAULT_TIME_TO_START, speed: float = 0.45,
+                 turn_gain: float = 2.0, max_turn: float = 1.5,
+                 turn_in_place: float = math.radians(60.0),
+                 arrive_radius: float = 0.0) -> None:
+        self.target = target_ref(target, x, y)
+        super().__init__(name or f"go_to_{self.target.label}")
+        self.arrive_radius = float(arrive_radius)
+        self.time_to_start = float(time_to_start)
+        self.speed = float(speed)
+        self.turn_gain = float(turn_gain)
+        self.max_turn = float(max_turn)
+        self.turn_in_place = float(turn_in_place)
+
+    def distances(self, snap: Snapshot) -> Mapping[str, float]:
+        pose = snap.reading(POSITION2D, Odometry)
+        dist, bearing = bearing_to(pose, self.target.x, self.target.y)
+        return {
+            "distance_m": max(0.0, dist - self.arrive_radius),
+            "yaw_rad": abs(bearing),
+            "time_to_start_s": max(0.0, self.time_to_start - snap.t),
+        }
+
+    def act(self, snap: Snapshot, owned: frozenset[str]) -> Mapping[str, Any]:
+        if MOTOR not in owned:
+            return {}
+        pose = snap.reading(POSITION2D, Odometry)
+        _, bearing = bearing_to(pose, self.target.x, self.target.y)
+        return {MOTOR: _steer(bearing, self.speed, self.turn_gain, self.max_turn,
+                              self.turn_in_place)}
+
+
+class SmartWander(Behavior):
+    """Steer round obstacles toward a target; runs only by delegation of the motor.
+
+    It is the behavior of a go-to's "clear of obstacles" prerequisite
+    (:class:`~distarch.behaviors.ClearOfObstacles` toward the same target): it never
+    requests the motor itself (the goal set sees that its parent's behavior needs the
+    motor too and delegates), and acts in the cycles where its parent won the motor
+    and the way to the target is blocked.
+
+    How it gets round a wall (a tangent-bug style boundary follower on the laser):
+
+    1. Every cycle it looks, over the laser's field of view in steps of ``step`` rad,
+       for the directions in which the robot (radius + ``margin``) can drive
+       ``lookahead`` m (or up to the target) without touching a laser return.
+    2. The first time it finds the target's direction blocked, it picks a side: the
+       side (left/right of the target's bearing) with the smaller turn to a free
+       direction. It remembers that side until its goal is met (the way to the
+       target is clear again) -- this memory is what keeps the wall on one side
+       and carries the robot round the wall's end instead of dithering in front of it.
+    3. It steers toward the free direction nearest the target on that side. Hugging
+       the boundary of the free directions follows the wall at about ``margin`` from
+       it; once past the wall's end the target's own direction is free, the goal is
+       met, and the parent go-to drives straight at the target.
+
+    With no free direction on its side it turns in place toward that side.
+    Parameters: ``target`` / ``x`` / ``y`` (the parent's target), ``lookahead`` (m; give
+    it the prerequisite's ``min_range``), ``margin`` (m), ``robot_radius`` (m),
+    ``speed`` (m/s), ``turn_gain``, ``max_turn`` (rad/s), ``step`` (rad).
+    """
+
+    mutexes = (MOTOR,)
+    sensors = (POSITION2D, LASER)
+
+    def __init__(self, name: str | None = None, *,
+                 target: str | Mapping[str, Any] | TargetRef | None = None,
+                 x: float | None = None, y: float | None = None,
+                 lookahead: float = 1.0, margin: float = DEFAULT_MARGIN,
+                 robot_radius: float = ROBOT_RADIUS, speed: float = 0.4,
+                 turn_gain: float = 2.0, max_turn: float = 1.5,
+                 step: float = math.radians(5.0)) -> None:
+        self.target = target_ref(target, x, y)
+        super().__init__(name or f"smart_wander_{self.target.label}")
+        self.lookahead = float(lookahead)
+        self.margin = float(margin)
+        self.robot_radius = float(robot_radius)
+        self.speed = float(speed)
+        self.turn_gain = float(turn_gain)
+        self.max_turn = float(max_turn)
+        self.step = float(step)
+        self.side: int = 0
+        """+1: keeps the obstacle on its right (goes round it to the left); -1: the
+        other way; 0: not chosen yet."""
+
+    def initialise(self, snap: Snapshot) -> None:
+        self.side = 0
+
+    def terminate(self, snap: Snapshot) -> None:
+        self.side = 0
+
+    def choose(self, pose: Odometry, scan: LaserScan) -> float | None:
+        """The direction (rad, relative to the heading) to drive in now, or ``None``
+        when no direction on the chosen side is free (then turn toward the side)."""
+        dist, bearing = bearing_to(pose, self.target.x, self.target.y)
+        length = min(self.lookahead, dist)
+        half = self.robot_radius + self.margin
+        points = scan_points(scan, within=length + half + 0.01)
+        lo, hi = scan.angle_min, scan.angle(len(scan.ranges) - 1)
+        n = int((hi - lo) / self.step)
+        candidates = [lo + k * (hi - lo) / n for k in range(n + 1)]
+        if lo <= bearing <= hi:
+            candidates.append(bearing)
+        free = [a for a in candidates if corridor_free(points, a, half) >= length]
+
+        def turn(a: float, side: int) -> float:
+            """The turn from the target's bearing to ``a`` going round ``side``."""
+            return (side * (a - bearing)) % math.tau
+
+        if self.side == 0:
+            best: tuple[float, int] | None = None
+            for side in (1, -1):
+                for a in free:
+                    if best is None or turn(a, side) < best[0]:
+                        best = (turn(a, side), side)
+            if best is None:
+                return None
+            self.side = best[1]
+        if not free:
+            return None
+        return min(free, key=lambda a: turn(a, self.side))
+
+    def act(self, snap: Snapshot, owned: frozenset[str]) -> Mapping[str, Any]:
+        if MOTOR not in owned:
+            return {}
+        pose = snap.reading(POSITION2D, Odometry)
+        scan = snap.reading(LASER, LaserScan)
+        direction = self.choose(pose, scan)
+        if direction is None:
+            side = self.side or 1
+            return {MOTOR: VelocityCommand(0.0, side * self.max_turn)}
+        return {MOTOR: _steer(wrap_angle(direction), self.speed, self.turn_gain,
+                              self.max_turn, math.radians(60.0))}
