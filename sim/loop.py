@@ -89,20 +89,21 @@ class InProcessRun:
 
 def run_in_process(world: World, goals: Sequence[Goal], discovery: Sequence[DiscoveryRule] = (),
                    *, step: float = 0.1, max_cycles: int = 1500,
-                   until_all_met: bool = True) -> InProcessRun:
+                   until_all_met: bool = True, wait_for: Iterable[str] = ()) -> InProcessRun:
     """Run ``goals`` (and ``discovery`` rules) on ``world`` with the in-process engine.
 
     The engine's mutexes are those of :class:`~sim.deviceset.SimDeviceSet` (motor,
     camera, gripper). With ``until_all_met``, the run stops after the cycle in which
     every user goal that has a condition -- those given and those discovered -- is
     met (standing goals, with no condition, never are); otherwise after
-    ``max_cycles`` cycles.
+    ``max_cycles`` cycles. ``wait_for`` names more goals to wait for (goals a
+    discovery rule is expected to add, or sub-goals).
     """
     devices = SimDeviceSet(world)
     engine = Engine(goals, mutexes=devices.mutexes, discovery=discovery)
     run = InProcessRun(engine)
     given = {g.name for g in goals}
-    waiting = {g.name for g in goals if g.condition is not None}
+    waiting = {g.name for g in goals if g.condition is not None} | set(wait_for)
     for n in range(max_cycles):
         result = engine.step(Snapshot(n, n * step, devices.readings()))
         run.results.append(result)
