@@ -36,14 +36,9 @@ def _host(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    import asyncio
+    from .hosts.launcher import main as launcher_main
 
-    from .hosts.launcher import launch
-
-    try:
-        return asyncio.run(launch(args.deployment, args.record))
-    except KeyboardInterrupt:
-        return 130
+    return launcher_main(args.deployment, args.record)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -18,7 +18,7 @@ from pathlib import Path
 from distarch.runtime.deployment import load_deployment
 from distarch.runtime.ports import free_tcp_port, loopback_endpoint
 
-__all__ = ["launch"]
+__all__ = ["launch", "main"]
 
 
 async def _pump(name: str, stream: asyncio.StreamReader, tail: deque[str], err: bool) -> None:
@@ -100,3 +100,11 @@ async def launch(path: str | Path, record: str | Path | None = None) -> int:
         print(f"distarch run: host {host!r} failed (exit code {code}):\n  {last}", file=sys.stderr)
         return 1
     return 0
+
+
+def main(path: str | Path, record: str | Path | None = None) -> int:
+    """Blocking entry point of ``distarch run``; 130 on Ctrl-C."""
+    try:
+        return asyncio.run(launch(path, record))
+    except KeyboardInterrupt:
+        return 130
