@@ -230,7 +230,7 @@ class Host:
     def _send(self, msg: M._Base) -> None:
         kind: str = msg.kind  # every message class has one
         self.transport.publish(
-            keys.cycle_key(self.layout.deployment, kind, self.name), M.encode(msg)
+            keys.key(self.layout.deployment, kind, self.name), M.encode(msg)
         )
 
     def _kinds(self) -> list[str]:
@@ -288,7 +288,7 @@ class Host:
         """Take part in cycles until the clock's stop; returns this host's statistics."""
         dep = self.layout.deployment
         subs = [
-            self.transport.subscribe(keys.cycle_keys(dep, kind), self._on_message)
+            self.transport.subscribe(keys.of_kind(dep, kind), self._on_message)
             for kind in self._kinds()
         ]
         token = self.transport.declare_token(keys.host_token(dep, self.name))

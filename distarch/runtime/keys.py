@@ -1,30 +1,35 @@
 """Every Zenoh key expression distarch uses, built in one place.
 
-Layout: ``distarch/<deployment>/<phase>/<...>``. The first chunk is a fixed
+Layout: ``distarch/<deployment>/<kind>/<host>``. The first chunk is a fixed
 prefix, so that one Zenoh network can carry other traffic; the second isolates
-deployments from each other; the third names the phase of the control cycle (or
-the service) and tells every subscriber at a glance what a message is.
+deployments from each other; the third names the kind of message (a phase of the
+cycle, or a service); the fourth is the host that publishes it. The runtime
+batches: one message per host, kind and cycle, so a subscriber takes one kind
+from every host with ``distarch/<dep>/<kind>/*``.
 
-=========  ==========================================  ===============================
-phase      key                                         published by -> to
-=========  ==========================================  ===============================
-tick       ``distarch/<dep>/tick``                     clock -> every host
-request    ``distarch/<dep>/request/<mutex>/<beh>``    behavior host -> mutex host
-maxima     ``distarch/<dep>/maxima/<mutex_host>``      mutex host -> other mutex hosts
-award      ``distarch/<dep>/award/<mutex>``            mutex host -> behavior hosts
-command    ``distarch/<dep>/command/<mutex>/<beh>``    behavior host -> actuator
-ack        ``distarch/<dep>/ack/<host>``               every host -> clock
-control    ``distarch/<dep>/control``                  operator -> every host (goals)
-host       ``distarch/<dep>/host/<host>``              liveliness token of a host
-=========  ==========================================  ===============================
+==========  ====================================  =======================================
+kind        published by                          to
+==========  ====================================  =======================================
+hello       every host, before cycle 0            every host
+tick        the clock                             every host
+sense       device hosts but the clock            behavior hosts
+requests    behavior hosts                        mutex hosts, the clock
+maxima      mutex hosts                           the other mutex hosts
+awards      mutex hosts                           behavior hosts, device hosts, the clock
+commands    behavior hosts                        device hosts
+done        device hosts but the clock            the clock
+stop        the clock                             every host
+control     an operator (``distarch goal``)       the clock
+host        liveliness token of a host            anyone watching membership
+==========  ====================================  =======================================
 
-The cycle number is never part of a key: it travels in the payload. Keys in the
-key space stay a small fixed set (Zenoh can then cache routes and declared
-publishers) and a late message is recognised by its payload, not its key.
+The cycle number is never part of a key: it travels in the payload. Keys stay a
+small fixed set (Zenoh can cache routes and declared publishers) and a late
+message is recognised by its payload, not its key.
 
-Every name (deployment, host, mutex, behavior) is a single chunk of
-``[A-Za-z0-9_.-]``, so that no name can inject ``/``, a wildcard, or Zenoh's
-``@`` verbatim marker; builders raise :class:`InvalidNameError` otherwise.
+Every name (deployment, host) is a single chunk of ``[A-Za-z0-9_.-]``, so that no
+name can inject ``/``, a wildcard, or Zenoh's ``@`` verbatim marker; builders
+raise :class:`InvalidNameError` otherwise.
 
 The module also holds :func:`intersects`, a pure re-implementation of Zenoh's
 key-expression intersection for ``*`` and ``**`` that the in-memory transport
@@ -42,25 +47,15 @@ __all__ = [
     "PREFIX",
     "InvalidKeyExprError",
     "InvalidNameError",
+    "Kind",
     "ParsedKey",
-    "Phase",
-    "ack",
-    "acks",
-    "award",
-    "awards",
-    "command",
-    "commands",
-    "control",
     "deployment",
     "host_token",
     "host_tokens",
     "intersects",
-    "maxima",
-    "maxima_all",
+    "key",
+    "of_kind",
     "parse",
-    "request",
-    "requests",
-    "tick",
     "validate_keyexpr",
     "validate_name",
 ]
@@ -80,38 +75,31 @@ class InvalidKeyExprError(ValueError):
     """A string that is not a canonical key expression this module understands."""
 
 
-class Phase(enum.StrEnum):
+class Kind(enum.StrEnum):
     """The third chunk of a key: what the message is."""
 
+    HELLO = "hello"
+    """Start-up: a host's subscribers are declared; the hosts it has heard."""
     TICK = "tick"
-    """Start of a cycle; payload carries the cycle number."""
-    REQUEST = "request"
-    """A behavior's activation request for a mutex."""
+    """The clock opens a cycle."""
+    SENSE = "sense"
+    """A device host's readings of the cycle."""
+    REQUESTS = "requests"
+    """A behavior host's requests of the cycle."""
     MAXIMA = "maxima"
-    """A mutex host's local maxima, shared with the other mutex hosts."""
-    AWARD = "award"
-    """The winner of a mutex for a cycle."""
-    COMMAND = "command"
-    """The winning behavior's command for the actuator behind a mutex."""
-    ACK = "ack"
-    """A host's end-of-cycle acknowledgement."""
+    """A mutex host's local maxima, for the exchange."""
+    AWARDS = "awards"
+    """A mutex host's auction results."""
+    COMMANDS = "commands"
+    """A behavior host's commands."""
+    DONE = "done"
+    """A device host applied the cycle's commands."""
+    STOP = "stop"
+    """The run ends."""
     CONTROL = "control"
-    """Operator messages: goals added or removed."""
+    """A person's goal change."""
     HOST = "host"
     """Liveliness token of a host (declared once its subscribers are ready)."""
-
-
-# How many name chunks follow the phase chunk, for parse().
-_ARITY: dict[Phase, int] = {
-    Phase.TICK: 0,
-    Phase.REQUEST: 2,
-    Phase.MAXIMA: 1,
-    Phase.AWARD: 1,
-    Phase.COMMAND: 2,
-    Phase.ACK: 1,
-    Phase.CONTROL: 0,
-    Phase.HOST: 1,
-}
 
 
 def validate_name(name: str, what: str = "name") -> str:
@@ -130,56 +118,35 @@ def validate_name(name: str, what: str = "name") -> str:
     return name
 
 
-def _key(dep: str, phase: Phase, *names: tuple[str, str]) -> str:
-    chunks = [PREFIX, validate_name(dep, "deployment"), phase.value]
-    chunks.extend(validate_name(value, what) for what, value in names)
-    return "/".join(chunks)
+def _kind(kind: Kind | str) -> Kind:
+    try:
+        return Kind(kind)
+    except ValueError:
+        raise InvalidNameError(f"unknown message kind {kind!r}") from None
 
 
-# --- concrete keys (publish / declare_token) ---------------------------------
+def key(dep: str, kind: Kind | str, host: str) -> str:
+    """``distarch/<dep>/<kind>/<host>``: where ``host`` publishes its ``kind`` messages."""
+    k = _kind(kind)
+    return "/".join(
+        (PREFIX, validate_name(dep, "deployment"), k.value, validate_name(host, "host"))
+    )
 
 
-def tick(dep: str) -> str:
-    """Key of the cycle tick of deployment *dep*."""
-    return _key(dep, Phase.TICK)
-
-
-def request(dep: str, mutex: str, behavior: str) -> str:
-    """Key on which *behavior* sends its activation request for *mutex*."""
-    return _key(dep, Phase.REQUEST, ("mutex", mutex), ("behavior", behavior))
-
-
-def maxima(dep: str, mutex_host: str) -> str:
-    """Key on which mutex host *mutex_host* shares its local maxima."""
-    return _key(dep, Phase.MAXIMA, ("host", mutex_host))
-
-
-def award(dep: str, mutex: str) -> str:
-    """Key on which the award (winner) of *mutex* is announced."""
-    return _key(dep, Phase.AWARD, ("mutex", mutex))
-
-
-def command(dep: str, mutex: str, behavior: str) -> str:
-    """Key on which *behavior*, having won *mutex*, sends its command."""
-    return _key(dep, Phase.COMMAND, ("mutex", mutex), ("behavior", behavior))
-
-
-def ack(dep: str, host: str) -> str:
-    """Key on which *host* acknowledges the end of its part of a cycle."""
-    return _key(dep, Phase.ACK, ("host", host))
-
-
-def control(dep: str) -> str:
-    """Key of operator control messages (goal add/remove) of *dep*."""
-    return _key(dep, Phase.CONTROL)
+def of_kind(dep: str, kind: Kind | str) -> str:
+    """``distarch/<dep>/<kind>/*``: ``kind`` messages from every host."""
+    k = _kind(kind)
+    return "/".join((PREFIX, validate_name(dep, "deployment"), k.value, "*"))
 
 
 def host_token(dep: str, host: str) -> str:
     """Liveliness token key of *host*."""
-    return _key(dep, Phase.HOST, ("host", host))
+    return key(dep, Kind.HOST, host)
 
 
-# --- wildcard forms (subscribe / watch_liveliness) ---------------------------
+def host_tokens(dep: str) -> str:
+    """Liveliness tokens of every host (for ``watch_liveliness``)."""
+    return of_kind(dep, Kind.HOST)
 
 
 def deployment(dep: str) -> str:
@@ -187,74 +154,33 @@ def deployment(dep: str) -> str:
     return f"{PREFIX}/{validate_name(dep, 'deployment')}/**"
 
 
-def requests(dep: str, mutex: str | None = None) -> str:
-    """Requests for *mutex* from any behavior, or for any mutex if *mutex* is None."""
-    m = "*" if mutex is None else validate_name(mutex, "mutex")
-    return f"{PREFIX}/{validate_name(dep, 'deployment')}/{Phase.REQUEST.value}/{m}/*"
-
-
-def maxima_all(dep: str) -> str:
-    """Maxima from every mutex host."""
-    return f"{PREFIX}/{validate_name(dep, 'deployment')}/{Phase.MAXIMA.value}/*"
-
-
-def awards(dep: str) -> str:
-    """Awards of every mutex."""
-    return f"{PREFIX}/{validate_name(dep, 'deployment')}/{Phase.AWARD.value}/*"
-
-
-def commands(dep: str, mutex: str | None = None) -> str:
-    """Commands for *mutex* from any behavior, or for any mutex if *mutex* is None."""
-    m = "*" if mutex is None else validate_name(mutex, "mutex")
-    return f"{PREFIX}/{validate_name(dep, 'deployment')}/{Phase.COMMAND.value}/{m}/*"
-
-
-def acks(dep: str) -> str:
-    """Acks of every host."""
-    return f"{PREFIX}/{validate_name(dep, 'deployment')}/{Phase.ACK.value}/*"
-
-
-def host_tokens(dep: str) -> str:
-    """Liveliness tokens of every host (for ``watch_liveliness``)."""
-    return f"{PREFIX}/{validate_name(dep, 'deployment')}/{Phase.HOST.value}/*"
-
-
-# --- parsing -----------------------------------------------------------------
-
-
 @dataclass(frozen=True, slots=True)
 class ParsedKey:
     """A concrete distarch key taken apart by :func:`parse`."""
 
     deployment: str
-    phase: Phase
-    names: tuple[str, ...]
-    """The name chunks after the phase, e.g. ``(mutex, behavior)`` for a request."""
+    kind: Kind
+    host: str
 
 
-def parse(key: str) -> ParsedKey:
+def parse(k: str) -> ParsedKey:
     """Take a concrete distarch key apart (e.g. a handler's key argument).
 
-    Raises :class:`InvalidKeyExprError` if *key* was not built by this module.
+    Raises :class:`InvalidKeyExprError` if *k* was not built by this module.
     """
-    chunks = key.split("/")
-    if len(chunks) < 3 or chunks[0] != PREFIX:
-        raise InvalidKeyExprError(f"{key!r} is not a distarch key ({PREFIX}/<dep>/<phase>/...)")
+    chunks = k.split("/")
+    if len(chunks) != 4 or chunks[0] != PREFIX:
+        raise InvalidKeyExprError(f"{k!r} is not a distarch key ({PREFIX}/<dep>/<kind>/<host>)")
     try:
-        phase = Phase(chunks[2])
+        kind = Kind(chunks[2])
     except ValueError:
-        raise InvalidKeyExprError(f"{key!r}: unknown phase {chunks[2]!r}") from None
-    names = tuple(chunks[3:])
-    if len(names) != _ARITY[phase]:
-        raise InvalidKeyExprError(
-            f"{key!r}: phase {phase.value!r} takes {_ARITY[phase]} name(s), got {len(names)}"
-        )
+        raise InvalidKeyExprError(f"{k!r}: unknown kind {chunks[2]!r}") from None
     try:
-        for n in (chunks[1], *names):
+        for n in (chunks[1], chunks[3]):
             validate_name(n)
     except InvalidNameError as e:
-        raise InvalidKeyExprError(f"{key!r}: {e}") from None
-    return ParsedKey(chunks[1], phase, names)
+        raise InvalidKeyExprError(f"{k!r}: {e}") from None
+    return ParsedKey(chunks[1], kind, chunks[3])
 
 
 # --- Zenoh key-expression semantics ------------------------------------------
@@ -323,39 +249,3 @@ def intersects(a: str, b: str) -> bool:
         return ok and go(i + 1, j + 1)
 
     return go(0, 0)
-
-
-# --- the runtime's per-host cycle messages ------------------------------------
-#
-# The runtime batches: one message per host, phase and cycle, on
-# ``distarch/<dep>/<kind>/<host>``. A subscriber takes one kind from every host.
-
-CYCLE_KINDS: frozenset[str] = frozenset(
-    {
-        "hello",
-        "tick",
-        "sense",
-        "requests",
-        "maxima",
-        "awards",
-        "commands",
-        "done",
-        "stop",
-        "control",
-    }
-)
-"""The message kinds of :mod:`distarch.runtime.messages`, each its own third chunk."""
-
-
-def cycle_key(dep: str, kind: str, host: str) -> str:
-    """``distarch/<dep>/<kind>/<host>``: where ``host`` publishes its ``kind`` messages."""
-    if kind not in CYCLE_KINDS:
-        raise InvalidNameError(f"unknown message kind {kind!r}")
-    return "/".join((PREFIX, validate_name(dep, "deployment"), kind, validate_name(host, "host")))
-
-
-def cycle_keys(dep: str, kind: str) -> str:
-    """``distarch/<dep>/<kind>/*``: ``kind`` messages from every host."""
-    if kind not in CYCLE_KINDS:
-        raise InvalidNameError(f"unknown message kind {kind!r}")
-    return "/".join((PREFIX, validate_name(dep, "deployment"), kind, "*"))

@@ -102,7 +102,7 @@ async def test_malformed_messages_are_counted_and_the_run_goes_on() -> None:
     evil = bus.transport("evil")
     for t in (robot.transport, nav.transport, evil):
         await t.start()
-    key = keys.cycle_key("t", "requests", "nav")
+    key = keys.key("t", "requests", "nav")
     good = M.Requests(v=M.PROTOCOL_VERSION, host="nav", cycle=30, requests=[])
     bad = [
         b"\x00\xffnot msgpack",

@@ -11,51 +11,46 @@ from distarch.runtime import keys
 
 
 def test_layout_of_concrete_keys() -> None:
-    assert keys.tick("d") == "distarch/d/tick"
-    assert keys.request("d", "wheels", "avoid") == "distarch/d/request/wheels/avoid"
-    assert keys.maxima("d", "mh1") == "distarch/d/maxima/mh1"
-    assert keys.award("d", "wheels") == "distarch/d/award/wheels"
-    assert keys.command("d", "wheels", "avoid") == "distarch/d/command/wheels/avoid"
-    assert keys.ack("d", "h1") == "distarch/d/ack/h1"
-    assert keys.control("d") == "distarch/d/control"
+    assert keys.key("d", "tick", "sim") == "distarch/d/tick/sim"
+    assert keys.key("d", keys.Kind.REQUESTS, "nav") == "distarch/d/requests/nav"
     assert keys.host_token("d", "h1") == "distarch/d/host/h1"
+    with pytest.raises(keys.InvalidNameError, match="unknown message kind"):
+        keys.key("d", "gossip", "h1")
 
 
 def test_wildcards_match_their_concrete_keys_and_nothing_else() -> None:
-    pairs = [
-        (keys.requests("d"), keys.request("d", "m", "b")),
-        (keys.requests("d", "m"), keys.request("d", "m", "b")),
-        (keys.maxima_all("d"), keys.maxima("d", "h")),
-        (keys.awards("d"), keys.award("d", "m")),
-        (keys.commands("d"), keys.command("d", "m", "b")),
-        (keys.commands("d", "m"), keys.command("d", "m", "b")),
-        (keys.acks("d"), keys.ack("d", "h")),
-        (keys.host_tokens("d"), keys.host_token("d", "h")),
-        (keys.deployment("d"), keys.tick("d")),
-    ]
-    for wild, concrete in pairs:
+    for kind in keys.Kind:
+        wild, concrete = keys.of_kind("d", kind), keys.key("d", kind, "h")
         assert keys.intersects(wild, concrete)
         assert zenoh.KeyExpr(wild).intersects(concrete)
-    assert not keys.intersects(keys.requests("d", "m"), keys.request("d", "other", "b"))
-    assert not keys.intersects(keys.deployment("d"), keys.tick("e"))
-    assert not keys.intersects(keys.acks("d"), keys.host_token("d", "h"))
+        assert keys.intersects(keys.deployment("d"), concrete)
+        others = [k for k in keys.Kind if k is not kind]
+        for other in others:
+            assert not keys.intersects(wild, keys.key("d", other, "h"))
+    assert not keys.intersects(keys.deployment("d"), keys.key("e", "tick", "h"))
 
 
 @pytest.mark.parametrize("bad", ["", "a/b", "*", "**", "a b", "é", "@x", "x$", "a#", "x" * 129])
 def test_invalid_names_are_rejected(bad: str) -> None:
     with pytest.raises(keys.InvalidNameError):
-        keys.ack("d", bad)
+        keys.key("d", "tick", bad)
     with pytest.raises(keys.InvalidNameError):
-        keys.tick(bad)
+        keys.key(bad, "tick", "h")
 
 
 def test_parse_round_trips() -> None:
-    assert keys.parse(keys.request("d", "m", "b")) == keys.ParsedKey(
-        "d", keys.Phase.REQUEST, ("m", "b")
+    assert keys.parse(keys.key("d", "requests", "b")) == keys.ParsedKey(
+        "d", keys.Kind.REQUESTS, "b"
     )
-    assert keys.parse(keys.tick("d")).phase is keys.Phase.TICK
-    assert keys.parse(keys.host_token("d", "h.1")).names == ("h.1",)
-    for bad in ["x/d/tick", "distarch/d", "distarch/d/nope", "distarch/d/ack", "distarch/*/tick"]:
+    assert keys.parse(keys.host_token("d", "h.1")).host == "h.1"
+    for bad in [
+        "x/d/tick/h",
+        "distarch/d",
+        "distarch/d/nope/h",
+        "distarch/d/tick",
+        "distarch/*/tick/h",
+        "distarch/d/tick/h/x",
+    ]:
         with pytest.raises(keys.InvalidKeyExprError):
             keys.parse(bad)
 
