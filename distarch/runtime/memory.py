@@ -24,6 +24,7 @@ from __future__ import annotations
 import asyncio
 import itertools
 from collections import Counter
+from collections.abc import Callable
 
 from distarch.runtime import keys
 from distarch.runtime.transport import (
@@ -106,12 +107,39 @@ class MemoryBus:
         self._alive: Counter[str] = Counter()
         self._loop: asyncio.AbstractEventLoop | None = None
         self._ids = itertools.count(1)
+        self._pending = 0
+        self._idle: asyncio.Event | None = None
 
     def transport(
         self, name: str = "", *, on_handler_error: ErrorHandler | None = None
     ) -> MemoryTransport:
         """A new transport on this bus (call ``await t.start()`` before use)."""
         return MemoryTransport(self, name or f"mem{next(self._ids)}", on_handler_error)
+
+    async def settled(self) -> None:
+        """Wait until every delivery scheduled so far has run, including those that
+        handlers scheduled while this waited (tests await this instead of sleeping)."""
+        while self._pending:
+            if self._idle is None:
+                self._idle = asyncio.Event()
+            self._idle.clear()
+            await self._idle.wait()
+
+    def _schedule(
+        self, fn: Callable[[str, bytes | bool], None], key: str, value: bytes | bool
+    ) -> None:
+        loop = self._loop
+        assert loop is not None
+        self._pending += 1
+        loop.call_soon(self._run, fn, key, value)
+
+    def _run(self, fn: Callable[[str, bytes | bool], None], key: str, value: bytes | bool) -> None:
+        try:
+            fn(key, value)
+        finally:
+            self._pending -= 1
+            if self._pending == 0 and self._idle is not None:
+                self._idle.set()
 
     def kill(self, transport: MemoryTransport) -> None:
         """Simulate the abrupt death of *transport*'s process."""
@@ -130,18 +158,14 @@ class MemoryBus:
             raise TransportError("all transports of a MemoryBus must share one event loop")
 
     def _route(self, key: str, payload: bytes) -> None:
-        loop = self._loop
-        assert loop is not None
         for sub in self._subs:
             if keys.intersects(key, sub.keyexpr):
-                loop.call_soon(sub._deliver, key, payload)
+                self._schedule(sub._deliver, key, payload)
 
     def _liveliness_changed(self, key: str, alive: bool) -> None:
-        loop = self._loop
-        assert loop is not None
         for w in self._watchers:
             if keys.intersects(key, w.keyexpr):
-                loop.call_soon(w._deliver, key, alive)
+                self._schedule(w._deliver, key, alive)
 
     def _add_token(self, key: str) -> None:
         self._alive[key] += 1
@@ -155,12 +179,10 @@ class MemoryBus:
             self._liveliness_changed(key, False)
 
     def _add_watcher(self, w: MemorySubscription) -> None:
-        loop = self._loop
-        assert loop is not None
         self._watchers.append(w)
         for key in sorted(self._alive):
             if keys.intersects(key, w.keyexpr):
-                loop.call_soon(w._deliver, key, True)
+                self._schedule(w._deliver, key, True)
 
 
 class MemoryTransport:

@@ -31,13 +31,6 @@ async def pair() -> AsyncIterator[tuple[MemoryBus, MemoryTransport, MemoryTransp
         await b.close()
 
 
-async def _settle() -> None:
-    # Let every callback already scheduled with call_soon run (deterministic: the
-    # memory bus schedules deliveries directly with call_soon, no threads).
-    for _ in range(3):
-        await asyncio.sleep(0)
-
-
 def test_memory_transport_satisfies_the_protocol() -> None:
     t: Transport = MemoryBus().transport("x")
     assert t.name == "x"
@@ -47,13 +40,13 @@ def test_memory_transport_satisfies_the_protocol() -> None:
 async def test_publish_is_asynchronous_and_ordered(
     pair: tuple[MemoryBus, MemoryTransport, MemoryTransport],
 ) -> None:
-    _, a, b = pair
+    bus, a, b = pair
     got: list[tuple[str, bytes]] = []
     b.subscribe("x/*", lambda k, p: got.append((k, p)))
     for i in range(100):
         a.publish("x/y", str(i).encode())
     assert got == []  # never delivered inside publish
-    await _settle()
+    await bus.settled()
     assert got == [("x/y", str(i).encode()) for i in range(100)]
 
 
@@ -61,14 +54,14 @@ async def test_publish_is_asynchronous_and_ordered(
 async def test_matching_and_own_delivery(
     pair: tuple[MemoryBus, MemoryTransport, MemoryTransport],
 ) -> None:
-    _, a, b = pair
+    bus, a, b = pair
     got_a: list[str] = []
     got_b: list[str] = []
     a.subscribe("r/**", lambda k, p: got_a.append(k))
     b.subscribe("r/*/z", lambda k, p: got_b.append(k))
     for k in ["r", "r/q/z", "r/q/w", "s/q/z"]:
         a.publish(k, b"")
-    await _settle()
+    await bus.settled()
     assert got_a == ["r", "r/q/z", "r/q/w"]  # own publications too, as Zenoh
     assert got_b == ["r/q/z"]
 
@@ -77,7 +70,7 @@ async def test_matching_and_own_delivery(
 async def test_routing_is_decided_at_publish_and_close_stops_delivery(
     pair: tuple[MemoryBus, MemoryTransport, MemoryTransport],
 ) -> None:
-    _, a, b = pair
+    bus, a, b = pair
     early: list[bytes] = []
     a.publish("k", b"before")
     b.subscribe("k", lambda k, p: early.append(p))  # declared after the publish
@@ -86,7 +79,7 @@ async def test_routing_is_decided_at_publish_and_close_stops_delivery(
     a.publish("k", b"after")
     sub.close()  # closed before the loop delivers: must not be called
     sub.close()
-    await _settle()
+    await bus.settled()
     assert early == [b"after"]
     assert late == []
     assert b.statistics().dropped == 1
@@ -96,13 +89,13 @@ async def test_routing_is_decided_at_publish_and_close_stops_delivery(
 async def test_payload_is_copied(
     pair: tuple[MemoryBus, MemoryTransport, MemoryTransport],
 ) -> None:
-    _, a, b = pair
+    bus, a, b = pair
     got: list[bytes] = []
     b.subscribe("k", lambda k, p: got.append(p))
     buf = bytearray(b"abc")
     a.publish("k", buf)  # type: ignore[arg-type]  # robustness against callers
     buf[0] = ord("X")
-    await _settle()
+    await bus.settled()
     assert got == [b"abc"]
 
 
@@ -114,23 +107,23 @@ async def test_liveliness_history_put_delete_and_kill(
     ta = a.declare_token(keys.host_token("d", "a"))
     events: list[tuple[str, bool]] = []
     b.watch_liveliness(keys.host_tokens("d"), lambda k, alive: events.append((k, alive)))
-    await _settle()
+    await bus.settled()
     assert events == [(keys.host_token("d", "a"), True)]  # history
     c = bus.transport("c")
     await c.start()
     c.declare_token(keys.host_token("d", "c"))
     c.declare_token(keys.host_token("other", "c"))  # not watched
-    await _settle()
+    await bus.settled()
     assert events[-1] == (keys.host_token("d", "c"), True)
     bus.kill(c)
-    await _settle()
+    await bus.settled()
     assert events[-1] == (keys.host_token("d", "c"), False)
     assert c.killed
     c.publish("k", b"ignored")  # a dead process's publications reach nobody
     await c.close()
     ta.undeclare()
     ta.undeclare()
-    await _settle()
+    await bus.settled()
     assert events[-1] == (keys.host_token("d", "a"), False)
     assert bus.alive_tokens() == frozenset()
 
@@ -144,7 +137,7 @@ async def test_killed_transport_handlers_never_run(
     b.subscribe("k", lambda k, p: got.append(p))
     a.publish("k", b"in flight")
     bus.kill(b)
-    await _settle()
+    await bus.settled()
     assert got == []
 
 
@@ -152,16 +145,16 @@ async def test_killed_transport_handlers_never_run(
 async def test_duplicate_tokens_count_once(
     pair: tuple[MemoryBus, MemoryTransport, MemoryTransport],
 ) -> None:
-    _, a, b = pair
+    bus, a, b = pair
     events: list[bool] = []
     a.watch_liveliness("t/*", lambda k, alive: events.append(alive))
     t1 = a.declare_token("t/x")
     t2 = b.declare_token("t/x")
     t1.undeclare()
-    await _settle()
+    await bus.settled()
     assert events == [True]
     t2.undeclare()
-    await _settle()
+    await bus.settled()
     assert events == [True, False]
 
 
@@ -176,7 +169,7 @@ async def test_close_withdraws_tokens_and_is_idempotent() -> None:
     b.declare_token("t/b")
     await b.close()
     await b.close()
-    await _settle()
+    await bus.settled()
     assert events == [True, False]
     with pytest.raises(TransportClosedError):
         b.publish("k", b"")
@@ -209,7 +202,7 @@ async def test_handler_errors_are_counted_and_reported() -> None:
     a.subscribe("k", lambda k, p: got.append(p))
     a.publish("k", b"1")
     a.publish("k", b"2")
-    await _settle()
+    await bus.settled()
     assert got == [b"1", b"2"]  # one bad handler does not stop the others
     assert [str(e) for e in errors] == ["b'1'", "b'2'"]
     s = a.statistics()
@@ -227,10 +220,10 @@ async def test_wait_for_tokens() -> None:
     await b.start()
     names = [keys.host_token("d", h) for h in ("b1", "b2")]
     waiter = asyncio.create_task(wait_for_tokens(a, keys.host_tokens("d"), names, timeout=1.0))
-    await _settle()
+    await bus.settled()
     assert not waiter.done()
     b.declare_token(names[0])
-    await _settle()
+    await bus.settled()
     assert not waiter.done()
     b.declare_token(names[1])
     await asyncio.wait_for(waiter, 1.0)
