@@ -229,9 +229,7 @@ class Host:
     # -- sending ---------------------------------------------------------------------
     def _send(self, msg: M._Base) -> None:
         kind: str = msg.kind  # every message class has one
-        self.transport.publish(
-            keys.key(self.layout.deployment, kind, self.name), M.encode(msg)
-        )
+        self.transport.publish(keys.key(self.layout.deployment, kind, self.name), M.encode(msg))
 
     def _kinds(self) -> list[str]:
         """The message kinds this host's roles need (it subscribes to those only)."""

@@ -35,7 +35,7 @@ from distarch.runtime.transport import (
     TransportClosedError,
     TransportError,
     TransportStatistics,
-    run_handler,
+    deliver,
 )
 
 __all__ = ["MemoryBus", "MemorySubscription", "MemoryToken", "MemoryTransport"]
@@ -67,18 +67,18 @@ class MemorySubscription:
 
     def _deliver(self, key: str, value: bytes | bool) -> None:
         owner = self._owner
-        c = owner._counters
-        if not self.active:
-            c.dropped += 1
-            return
-        c.received += 1
-        c.loop_wakeups += 1
-        if self._live:
-            c.liveliness_events += 1
-        else:
-            c.delivered += 1
-        handler = self._handler
-        run_handler(owner._require_loop(), owner._on_error, c, lambda: handler(key, value))  # type: ignore[arg-type]
+        if self.active:
+            owner._counters.loop_wakeups += 1
+        deliver(
+            owner._require_loop(),
+            owner._on_error,
+            owner._counters,
+            active=self.active,
+            live=self._live,
+            handler=self._handler,
+            key=key,
+            value=value,
+        )
 
 
 class MemoryToken:

@@ -48,6 +48,7 @@ __all__ = [
     "TransportClosedError",
     "TransportError",
     "TransportStatistics",
+    "deliver",
     "run_handler",
     "wait_for_tokens",
 ]
@@ -232,6 +233,30 @@ def run_handler(
             loop.call_exception_handler(
                 {"message": "distarch transport handler raised", "exception": exc}
             )
+
+
+def deliver(
+    loop: asyncio.AbstractEventLoop,
+    on_error: ErrorHandler | None,
+    counters: Counters,
+    *,
+    active: bool,
+    live: bool,
+    handler: PayloadHandler | LivelinessHandler,
+    key: str,
+    value: bytes | bool,
+) -> None:
+    """Hand one sample (or liveliness change) to its handler on the loop thread,
+    counting it; the one delivery path of every implementation."""
+    if not active:
+        counters.dropped += 1
+        return
+    counters.received += 1
+    if live:
+        counters.liveliness_events += 1
+    else:
+        counters.delivered += 1
+    run_handler(loop, on_error, counters, lambda: handler(key, value))  # type: ignore[arg-type]
 
 
 async def wait_for_tokens(

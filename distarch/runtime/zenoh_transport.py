@@ -46,7 +46,7 @@ from distarch.runtime.transport import (
     TransportClosedError,
     TransportError,
     TransportStatistics,
-    run_handler,
+    deliver,
 )
 
 __all__ = [
@@ -276,17 +276,16 @@ class _Entry:
 
     def dispatch(self, key: str, value: bytes | bool) -> None:
         t = self.transport
-        c = t._counters
-        if not self.active:
-            c.dropped += 1
-            return
-        c.received += 1
-        if self.live:
-            c.liveliness_events += 1
-        else:
-            c.delivered += 1
-        handler = self.handler
-        run_handler(t._require_loop(), t._on_error, c, lambda: handler(key, value))  # type: ignore[arg-type]
+        deliver(
+            t._require_loop(),
+            t._on_error,
+            t._counters,
+            active=self.active,
+            live=self.live,
+            handler=self.handler,
+            key=key,
+            value=value,
+        )
 
 
 class ZenohSubscription:
