@@ -63,7 +63,21 @@ def build_parser() -> argparse.ArgumentParser:
     host.add_argument("--endpoints", help=argparse.SUPPRESS)  # set by `distarch run`
     host.add_argument("--record", help="(clock host) write each cycle's awards as JSON lines")
     host.set_defaults(func=_host)
+    _add_optional(sub, "distarch.record.commands")
     return p
+
+
+def _add_optional(sub: argparse._SubParsersAction[argparse.ArgumentParser], module: str) -> None:
+    """Let a sub-package add its own sub-commands (``add_commands(sub)``) if present."""
+    import importlib
+
+    try:
+        mod = importlib.import_module(module)
+    except ModuleNotFoundError as e:
+        if e.name != module and not module.startswith(str(e.name)):
+            raise
+        return
+    mod.add_commands(sub)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
