@@ -187,6 +187,7 @@ class _Cycle:
     snap: Snapshot
     running: dict[str, Running] = field(default_factory=dict)
     faults: list[BehaviorFault] = field(default_factory=list)
+    requests: list[Request] = field(default_factory=list)
 
 
 class GoalSet:
@@ -471,7 +472,12 @@ class GoalSet:
                         custom_activation=b.custom_activation,
                     )
                 )
+        cyc.requests = out
         return out
+
+    def requests_made(self, cycle: int) -> list[Request]:
+        """The requests :meth:`requests` returned for ``cycle``."""
+        return list(self._current(cycle).requests)
 
     # -- phase 4 (part): custom activations ------------------------------------------
     def custom_activation(

@@ -5,14 +5,17 @@ A host may run any of four roles, as its deployment entry says:
 * behavior host: a :class:`~distarch.goals.GoalSet` (goals, requests, act);
 * mutex host: :class:`~distarch.auction.MutexAuction` s (maxima, award);
 * device host: a :class:`DeviceSet` whose actuators it gates and drives;
-* clock: opens each cycle (one host in the deployment; the simulator by default).
+* clock: opens each cycle (one host in the deployment; the simulator by default),
+  schedules people's goal changes, keeps the record and stops the run.
 
-Messages per cycle ``n`` (one per host and phase, batched; see ``messages.py``)::
+Messages per cycle ``n`` (one per host and phase, batched; see ``keys.py``)::
 
-    clock        --tick(n, t, readings)-->   everyone
+    clock        --tick(n, t, readings, goal changes)-->  everyone
     device hosts --sense(n, readings)--->    behavior hosts      (device hosts but the clock)
     behavior     --requests(n)---------->    mutex hosts (and the clock, for the record)
     mutex hosts  --maxima(n)------------>    other mutex hosts   (only if there are several)
+    mutex hosts  --scoring(n)----------->    behavior hosts      (only for custom activations)
+    behavior     --scores(n)------------>    mutex hosts
     mutex hosts  --awards(n)------------>    behavior hosts, device hosts, clock
     behavior     --commands(n)---------->    device hosts
     device hosts --done(n)-------------->    clock               (device hosts but the clock)
@@ -33,23 +36,32 @@ import time
 from collections import Counter as Tally
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
+from typing import Any, TypeVar
 
 from distarch.activation import merge_maxima
 from distarch.auction import AuctionResult, MutexAuction, Request
 from distarch.behavior import Snapshot
 from distarch.commands import Command, Rejection, gate
 from distarch.engine import MaximaMode
-from distarch.errors import DistarchError
-from distarch.goals import BehaviorFault, GoalEvent, GoalSet
+from distarch.errors import ConfigError, DistarchError
+from distarch.goals import BehaviorFault, Goal, GoalEvent, GoalSet
 
 from . import keys
 from . import messages as M
 from .layout import CycleMode, DeviceSet, Layout
 from .transport import Transport
 
-__all__ = ["CycleReport", "Host", "HostFailure", "HostParts", "HostStatistics"]
+__all__ = ["CycleReport", "GoalBuilder", "Host", "HostFailure", "HostParts", "HostStatistics"]
 
 log = logging.getLogger("distarch.host")
+
+#: Builds a goal from a deployment file's goal entry (a ``GoalSpec`` as a dict).
+GoalBuilder = Callable[[Mapping[str, Any]], Goal]
+
+#: Goals added while running are ranked after every goal of the file.
+ADDED_POSITION_BASE = 1_000_000
+
+_T = TypeVar("_T", bound=M._Base)
 
 
 class HostFailure(DistarchError):
@@ -76,10 +88,22 @@ class CycleReport:
     auctions: Mapping[str, AuctionResult]
     events: tuple[GoalEvent, ...]
     applied: Mapping[str, Command]
+    """Commands applied by the clock host's own actuators."""
+    applied_elsewhere: Mapping[str, str]
+    """Mutex -> behavior whose command another device host applied."""
     rejected: tuple[Rejection, ...]
     faults: tuple[BehaviorFault, ...]
     missed: Mapping[str, tuple[str, ...]]
     """Realtime: phase -> hosts left out of this cycle."""
+    tick_wall: float
+    """``time.monotonic()`` on the clock host when the tick was sent."""
+
+    @property
+    def owners(self) -> dict[str, str]:
+        """Mutex -> the behavior whose command was applied this cycle."""
+        out = dict(self.applied_elsewhere)
+        out.update({m: c.behavior for m, c in self.applied.items()})
+        return dict(sorted(out.items()))
 
 
 @dataclass(frozen=True)
@@ -94,19 +118,39 @@ class HostStatistics:
     faults: int
 
 
-_PHASES = ("tick", "sense", "requests", "maxima", "awards", "commands", "done")
-
-
 @dataclass
 class _Inbox:
-    """Messages of one phase, by cycle and sender; wakes waiters when one arrives."""
+    """Messages of one kind, by cycle and sender; wakes waiters when one arrives."""
 
     by_cycle: dict[int, dict[str, M.Message]] = field(default_factory=dict)
     changed: asyncio.Event = field(default_factory=asyncio.Event)
 
 
+@dataclass
+class _Cycle:
+    """The state of one cycle on this host, phase to phase."""
+
+    n: int
+    t: float
+    start: float
+    tick: M.Tick
+    readings: dict[str, object] = field(default_factory=dict)
+    missed: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    requests: dict[str, M.Requests] = field(default_factory=dict)
+    awards: dict[str, AuctionResult] = field(default_factory=dict)
+    applied: dict[str, Command] = field(default_factory=dict)
+    rejected: list[Rejection] = field(default_factory=list)
+    applied_elsewhere: dict[str, str] = field(default_factory=dict)
+
+
 class Host:
-    """Runs one host's share of every cycle until the clock stops the run."""
+    """Runs one host's share of every cycle until the clock stops the run.
+
+    ``goal_builder`` turns a goal entry of a control message into a goal (the
+    clock uses it to check a person's change before scheduling it; behavior hosts
+    to build it). ``manual=True`` makes the clock wait for :meth:`permit` before
+    each cycle, so a test can step a deployment cycle by cycle.
+    """
 
     def __init__(
         self,
@@ -115,6 +159,8 @@ class Host:
         transport: Transport,
         *,
         on_cycle: Callable[[CycleReport], None] | None = None,
+        goal_builder: GoalBuilder | None = None,
+        manual: bool = False,
     ) -> None:
         if parts.name not in layout.hosts:
             raise HostFailure(f"host {parts.name!r} is not in deployment {layout.deployment!r}")
@@ -123,8 +169,10 @@ class Host:
         self.name = parts.name
         self.transport = transport
         self.on_cycle = on_cycle
+        self.goal_builder = goal_builder
         self.auctions = {m: MutexAuction(m) for m in parts.auctions}
         self.is_clock = layout.clock == self.name
+        self.reports: list[CycleReport] = []
         self._inbox: dict[str, _Inbox] = {}
         self._heard: dict[str, set[str]] = {}
         self._hello_changed: asyncio.Event | None = None
@@ -136,7 +184,14 @@ class Host:
         self._cycles = 0
         self._floor = -1  # cycles at or below this are over: their messages are stale
         self._t0 = 0.0
-        self.reports: list[CycleReport] = []
+        # Clock only: people's goal changes waiting for their cycle, goal states.
+        self._changes: list[M.GoalChange] = []
+        self._added = 0
+        self._next_cycle = 0
+        self._goal_states: dict[str, M.GoalState] = {}
+        self._manual = manual
+        self._permits: asyncio.Semaphore | None = asyncio.Semaphore(0) if manual else None
+        self._report_waiters: dict[int, asyncio.Future[CycleReport]] = {}
 
     # -- statistics ------------------------------------------------------------------
     def statistics(self) -> HostStatistics:
@@ -151,6 +206,33 @@ class Host:
             faults,
         )
 
+    # -- stepping (manual clock) -----------------------------------------------------
+    def permit(self, cycles: int = 1) -> None:
+        """Manual clock: allow ``cycles`` more cycles to start."""
+        if self._permits is None:
+            raise HostFailure(f"host {self.name}: permit() needs a manual clock")
+        for _ in range(cycles):
+            self._permits.release()
+
+    async def wait_report(self, cycle: int) -> CycleReport:
+        """Clock: the report of ``cycle``, once that cycle is over."""
+        for r in reversed(self.reports):
+            if r.cycle == cycle:
+                return r
+        fut = self._report_waiters.get(cycle)
+        if fut is None:
+            fut = asyncio.get_running_loop().create_future()
+            self._report_waiters[cycle] = fut
+        return await fut
+
+    def stop(self, reason: str = "stopped") -> None:
+        """Clock: end the run after the current cycle (every host stops)."""
+        if not self.is_clock:
+            raise HostFailure(f"host {self.name}: only the clock stops a run")
+        msg = M.Stop(v=M.PROTOCOL_VERSION, host=self.name, cycle=self._next_cycle, reason=reason)
+        self._send(msg)
+        self._stopped(msg)
+
     # -- receiving -------------------------------------------------------------------
     def _on_message(self, key: str, payload: bytes) -> None:
         try:
@@ -158,23 +240,28 @@ class Host:
         except M.MessageError as e:
             self._reject(e.kind, f"{key}: {e}")
             return
+        if isinstance(msg, M.Control):
+            if self.is_clock:
+                self._on_control(msg)
+            return
+        if isinstance(msg, M.Reply):
+            return  # for operators
+        if msg.host not in self.layout.hosts:
+            self._reject("stranger", f"{key}: message from unknown host {msg.host!r}")
+            return
         if isinstance(msg, M.Hello):
             self._heard[msg.host] = set(msg.heard)
             if self._hello_changed is not None:
                 self._hello_changed.set()
             return
         if isinstance(msg, M.Stop):
-            self._stop = msg
-            for box in self._inbox.values():
-                box.changed.set()
-            return
-        if isinstance(msg, M.Control):
-            return  # goal changes reach the clock's control queue (see run())
-        if msg.host not in self.layout.hosts:
-            self._reject("stranger", f"{key}: message from unknown host {msg.host!r}")
+            if msg.host == self.layout.clock:
+                self._stopped(msg)
             return
         if msg.cycle <= self._floor:
             self._stale += 1
+            return
+        if isinstance(msg, M.Scoring | M.Scores) and msg.to != self.name:
             return
         box = self._inbox.setdefault(msg.kind, _Inbox())
         senders = box.by_cycle.setdefault(msg.cycle, {})
@@ -184,11 +271,107 @@ class Host:
         senders[msg.host] = msg
         box.changed.set()
 
+    def _stopped(self, msg: M.Stop) -> None:
+        self._stop = msg
+        for box in self._inbox.values():
+            box.changed.set()
+        if self._permits is not None:
+            self._permits.release()
+        for fut in self._report_waiters.values():
+            if not fut.done():
+                fut.set_exception(HostFailure(f"run stopped: {msg.reason}"))
+
     def _reject(self, kind: str, detail: str) -> None:
         self._rejected[kind] += 1
         if self._rejected[kind] == 1:
             log.warning("host %s: rejected a message (%s): %s", self.name, kind, detail)
 
+    # -- people's goal changes (clock) -----------------------------------------------
+    def _reply(self, ctl: M.Control, ok: bool, detail: str, cycle: int | None = None) -> None:
+        goals = sorted(self._goal_states.values(), key=lambda g: g.goal) if ctl.op == "list" else []
+        self._send(
+            M.Reply(
+                v=M.PROTOCOL_VERSION,
+                host=self.name,
+                request=ctl.request,
+                ok=ok,
+                detail=detail,
+                cycle=cycle,
+                goals=goals,
+            )
+        )
+
+    def _on_control(self, ctl: M.Control) -> None:
+        """Check a person's request and schedule it at a cycle boundary."""
+        if ctl.op == "list":
+            self._reply(ctl, True, f"{len(self._goal_states)} goals", self._next_cycle)
+            return
+        change = ctl.change
+        if change is None or change.op != ctl.op:
+            self._reply(ctl, False, f"{ctl.op} needs a matching change")
+            return
+        host = change.host or (
+            self.layout.behavior_hosts[0] if self.layout.behavior_hosts else None
+        )
+        if host is None or host not in self.layout.behavior_hosts:
+            self._reply(ctl, False, f"host {host!r} is not a behavior host of this deployment")
+            return
+        cycle = max(change.cycle if change.cycle is not None else 0, self._next_cycle)
+        if change.cycle is not None and change.cycle < self._next_cycle:
+            self._reply(ctl, False, f"cycle {change.cycle} has already started")
+            return
+        if ctl.op == "add":
+            if change.spec is None:
+                self._reply(ctl, False, "add needs a goal spec")
+                return
+            if (
+                change.goal in self._goal_states
+                and self._goal_states[change.goal].state != "removed"
+            ):
+                self._reply(ctl, False, f"goal {change.goal!r} exists already")
+                return
+            if self.goal_builder is not None:
+                try:
+                    self.goal_builder(change.spec)
+                except (DistarchError, TypeError, ValueError) as e:
+                    self._reply(ctl, False, f"bad goal: {e}")
+                    return
+            self._added += 1
+            change = change.model_copy(
+                update={"host": host, "cycle": cycle, "position": ADDED_POSITION_BASE + self._added}
+            )
+        else:
+            state = self._goal_states.get(change.goal)
+            if state is None or state.state == "removed":
+                self._reply(ctl, False, f"no goal {change.goal!r}")
+                return
+            change = change.model_copy(update={"host": state.host, "cycle": cycle})
+        self._changes.append(change)
+        self._reply(ctl, True, f"{ctl.op} {change.goal} at cycle {cycle}", cycle)
+
+    def _apply_changes(self, tick: M.Tick) -> None:
+        """Behavior hosts: the changes of this cycle that are ours join now."""
+        gs = self.parts.goals
+        if gs is None:
+            return
+        for ch in tick.changes:
+            if ch.host != self.name:
+                continue
+            try:
+                if ch.op == "add":
+                    if self.goal_builder is None or ch.spec is None:
+                        raise ConfigError("this host cannot build goals from specs")
+                    gs.add_goal(
+                        self.goal_builder(ch.spec),
+                        position=ch.position,
+                        join_cycle=tick.cycle,
+                    )
+                else:
+                    gs.remove_goal(ch.goal)
+            except (DistarchError, TypeError, ValueError) as e:
+                log.warning("host %s: goal change %s %s failed: %s", self.name, ch.op, ch.goal, e)
+
+    # -- waiting ---------------------------------------------------------------------
     async def _gather(
         self, kind: str, cycle: int, senders: Iterable[str], deadline: float | None
     ) -> tuple[dict[str, M.Message], tuple[str, ...]]:
@@ -210,10 +393,8 @@ class Host:
             remaining = None if limit is None else limit - time.monotonic()
             if remaining is not None and remaining <= 0:
                 break
-            try:
+            with contextlib.suppress(TimeoutError):
                 await asyncio.wait_for(box.changed.wait(), remaining)
-            except TimeoutError:
-                break
         have = box.by_cycle.get(cycle, {})
         missing = tuple(sorted(want - have.keys()))
         if missing and self._stop is None:
@@ -226,18 +407,44 @@ class Host:
                 self._missed[f"{kind}:{h}"] += 1
         return {h: m for h, m in have.items() if h in want}, missing
 
+    async def _collect(
+        self, cyc: _Cycle, kind: str, senders: Iterable[str], stage: int, cls: type[_T]
+    ) -> list[tuple[str, _T]]:
+        """:meth:`_gather`, recording misses in the cycle; messages in sender order."""
+        got, miss = await self._gather(kind, cyc.n, senders, self._deadline(cyc.start, stage))
+        if miss:
+            cyc.missed[kind] = miss
+        out: list[tuple[str, _T]] = []
+        for h in sorted(got):
+            msg = got[h]
+            assert isinstance(msg, cls)
+            out.append((h, msg))
+        return out
+
+    def _deadline(self, start: float, stage: int) -> float | None:
+        """Realtime: when the wait of ``stage`` ends (0 requests ... 4 done).
+
+        Requests get ``deadline`` of the period; the later stages share the rest in
+        quarters, so a cycle's last wait ends just before the next tick.
+        """
+        cyc = self.layout.cycle
+        if cyc.mode is CycleMode.LOCKSTEP:
+            return None
+        d = cyc.deadline
+        fraction = d + (1 - d) * stage / 4 if stage < 4 else 0.98
+        return start + cyc.period * fraction
+
     # -- sending ---------------------------------------------------------------------
     def _send(self, msg: M._Base) -> None:
-        kind: str = msg.kind  # every message class has one
-        self.transport.publish(keys.key(self.layout.deployment, kind, self.name), M.encode(msg))
+        self.transport.publish(keys.key(self.layout.deployment, msg.kind, self.name), M.encode(msg))
 
     def _kinds(self) -> list[str]:
         """The message kinds this host's roles need (it subscribes to those only)."""
         kinds = {"hello", "stop", "tick"}
         if self.parts.goals is not None:
-            kinds |= {"sense", "awards"}
+            kinds |= {"sense", "awards", "scoring"}
         if self.auctions:
-            kinds |= {"requests", "maxima"}
+            kinds |= {"requests", "maxima", "scores"}
         if self.parts.devices is not None:
             kinds |= {"awards", "commands"}
         if self.is_clock:
@@ -256,16 +463,12 @@ class Host:
         everyone = set(self.layout.hosts)
         deadline = time.monotonic() + self.layout.cycle.startup_timeout
         delay = 0.01
-        while True:
+        while self._stop is None:
             heard = sorted(h for h in self._heard if h in everyone)
             self._send(M.Hello(v=M.PROTOCOL_VERSION, host=self.name, heard=heard))
-            if self.is_clock:
-                ready = all(everyone <= self._heard.get(h, set()) for h in everyone)
-                if ready:
-                    return
-            elif self._inbox.get("tick") and self._inbox["tick"].by_cycle:
+            if self.is_clock and all(everyone <= self._heard.get(h, set()) for h in everyone):
                 return
-            if self._stop is not None:
+            if not self.is_clock and self._ticked():
                 return
             if time.monotonic() > deadline:
                 silent = sorted(everyone - self._heard.keys())
@@ -277,11 +480,15 @@ class Host:
             self._hello_changed.clear()
             with contextlib.suppress(TimeoutError):
                 await asyncio.wait_for(self._hello_changed.wait(), delay)
-            if self._inbox.get("tick") and self._inbox["tick"].by_cycle and not self.is_clock:
+            if not self.is_clock and self._ticked():
                 return
             delay = min(delay * 2, 0.2)
 
-    # -- the cycle -------------------------------------------------------------------
+    def _ticked(self) -> bool:
+        box = self._inbox.get("tick")
+        return bool(box and box.by_cycle)
+
+    # -- the run ---------------------------------------------------------------------
     async def run(self) -> HostStatistics:
         """Take part in cycles until the clock's stop; returns this host's statistics."""
         dep = self.layout.deployment
@@ -308,19 +515,6 @@ class Host:
             for s in subs:
                 s.close()
 
-    def _deadline(self, start: float, stage: int) -> float | None:
-        """Realtime: when the wait of ``stage`` ends (0 requests ... 4 done).
-
-        Requests get ``deadline`` of the period; the later stages share the rest in
-        quarters, so a cycle's last wait ends just before the next tick.
-        """
-        cyc = self.layout.cycle
-        if cyc.mode is CycleMode.LOCKSTEP:
-            return None
-        d = cyc.deadline
-        fraction = d + (1 - d) * stage / 4 if stage < 4 else 0.98
-        return start + cyc.period * fraction
-
     async def _wait_tick(self, n: int) -> int | None:
         """Non-clock hosts: the cycle to run next, from the ticks received.
 
@@ -329,7 +523,10 @@ class Host:
         """
         box = self._inbox.setdefault("tick", _Inbox())
         lockstep = self.layout.cycle.mode is CycleMode.LOCKSTEP
-        limit = time.monotonic() + self.layout.cycle.phase_timeout
+        # A manually stepped deployment may idle between cycles as long as it likes.
+        limit = (
+            None if self._manual_deployment else time.monotonic() + self.layout.cycle.phase_timeout
+        )
         while self._stop is None:
             ready = [c for c in box.by_cycle if c >= n]
             if ready:
@@ -342,8 +539,8 @@ class Host:
                         del box.by_cycle[c]
                 return newest
             box.changed.clear()
-            remaining = limit - time.monotonic()
-            if remaining <= 0:
+            remaining = None if limit is None else limit - time.monotonic()
+            if remaining is not None and remaining <= 0:
                 raise HostFailure(
                     f"host {self.name}: no tick from clock {self.layout.clock!r} for"
                     f" {self.layout.cycle.phase_timeout} s (after cycle {n - 1})"
@@ -352,36 +549,21 @@ class Host:
                 await asyncio.wait_for(box.changed.wait(), remaining)
         return None
 
-    async def _cycle(self, n: int) -> None:
-        lay = self.layout
-        parts = self.parts
-        if self.is_clock:
-            if lay.cycle.mode is CycleMode.REALTIME:
-                wake = self._t0 + n * lay.cycle.period
-                delay = wake - time.monotonic()
-                if delay > 0:
-                    await asyncio.sleep(delay)
-                t = n * lay.cycle.period
-            else:
-                t = n * lay.cycle.step
-            own = parts.devices.readings() if parts.devices else {}
-            tick = M.Tick(
-                v=M.PROTOCOL_VERSION,
-                host=self.name,
-                cycle=n,
-                t=t,
-                readings=M.readings_to_wire(own),
-            )
-            self._send(tick)
-        dep_start = time.monotonic()
-        ticks, _ = await self._gather("tick", n, [lay.clock], None)
-        if self._stop is not None or lay.clock not in ticks:
-            return
-        tick_msg = ticks[lay.clock]
-        assert isinstance(tick_msg, M.Tick)
-        t = tick_msg.t
+    @property
+    def _manual_deployment(self) -> bool:
+        return self.layout.cycle.manual
 
-        # Device hosts other than the clock publish their readings.
+    def _dt(self) -> float:
+        cyc = self.layout.cycle
+        return cyc.step if cyc.mode is CycleMode.LOCKSTEP else cyc.period
+
+    # -- one cycle -------------------------------------------------------------------
+    async def _cycle(self, n: int) -> None:
+        cyc = await self._open(n)
+        if cyc is None:
+            return
+        parts = self.parts
+        self._apply_changes(cyc.tick)
         if parts.devices is not None and not self.is_clock:
             self._send(
                 M.Sense(
@@ -391,235 +573,296 @@ class Host:
                     readings=M.readings_to_wire(parts.devices.readings()),
                 )
             )
-
-        missed: dict[str, tuple[str, ...]] = {}
-        behavior_hosts = lay.behavior_hosts
-        mutex_hosts = tuple(h for h in lay.hosts if lay.mutex_hosts.get(h))
-        readings: dict[str, object] = {}
-
-        # Phase 1-2: goals and requests.
         if parts.goals is not None:
-            readings.update(M.readings_from_wire(tick_msg.readings))
-            others = [h for h in lay.hosts if h in lay.device_hosts and h != lay.clock]
-            if others:
-                senses, miss = await self._gather("sense", n, others, self._deadline(dep_start, 0))
-                if miss:
-                    missed["sense"] = miss
-                for h in sorted(senses):
-                    s = senses[h]
-                    assert isinstance(s, M.Sense)
-                    readings.update(M.readings_from_wire(s.readings))
-            snap = Snapshot(n, t, readings)
-            phase = parts.goals.evaluate(snap)
-            reqs = parts.goals.requests(n)
-            self._send(
-                M.Requests(
-                    v=M.PROTOCOL_VERSION,
-                    host=self.name,
-                    cycle=n,
-                    requests=[M.request_to_msg(r) for r in reqs],
-                    events=[M.event_to_msg(e) for e in phase.events],
-                    running=list(phase.running),
-                    faults=[M.fault_to_msg(f) for f in parts.goals.faults(n)],
-                    unmet=parts.goals.unmet_user_goals(),
-                )
-            )
-
-        # Phase 3-4: maxima exchange and award.
-        results: dict[str, AuctionResult] = {}
-        requests_by_host: dict[str, M.Message] = {}
+            await self._goals_and_requests(cyc, parts.goals)
         if self.auctions or self.is_clock:
-            requests_by_host, miss = await self._gather(
-                "requests", n, behavior_hosts, self._deadline(dep_start, 0)
-            )
-            if miss:
-                missed["requests"] = miss
+            for h, rm in await self._collect(
+                cyc, "requests", self.layout.behavior_hosts, 0, M.Requests
+            ):
+                cyc.requests[h] = rm
         if self.auctions:
-            by_mutex: dict[str, list[Request]] = {m: [] for m in self.auctions}
-            for h in sorted(requests_by_host):
-                rm = requests_by_host[h]
-                assert isinstance(rm, M.Requests)
-                for r in rm.requests:
-                    if r.mutex in by_mutex:
-                        by_mutex[r.mutex].append(M.request_from_msg(r))
-            local = {m: MutexAuction.local_maxima(rs) for m, rs in by_mutex.items()}
-            if lay.maxima is MaximaMode.GLOBAL:
-                shared_parts = [local[m] for m in local]
-                others = [h for h in mutex_hosts if h != self.name]
-                if others:
-                    self._send(
-                        M.Maxima(v=M.PROTOCOL_VERSION, host=self.name, cycle=n, maxima=local)
-                    )
-                    got, miss = await self._gather(
-                        "maxima", n, others, self._deadline(dep_start, 1)
-                    )
-                    if miss:
-                        missed["maxima"] = miss
-                    for h in sorted(got):
-                        mm = got[h]
-                        assert isinstance(mm, M.Maxima)
-                        shared_parts.extend(mm.maxima.values())
-                shared = merge_maxima(shared_parts)
-                maxima = {m: dict(shared) for m in local}
-            else:
-                maxima = {m: dict(sorted(v.items())) for m, v in local.items()}
-            for m in sorted(self.auctions):
-                if any(r.custom_activation for r in by_mutex[m]):
-                    raise HostFailure(
-                        f"mutex {m!r}: custom activation functions are not supported by the"
-                        " distributed runtime yet; run in-process or use the equation"
-                    )
-                results[m] = self.auctions[m].run(n, by_mutex[m], maxima[m])
-            self._send(
-                M.Awards(
-                    v=M.PROTOCOL_VERSION,
-                    host=self.name,
-                    cycle=n,
-                    results=[M.auction_to_msg(r) for r in results.values()],
-                )
-            )
-
-        # Phase 5: act.
-        awards_needed = parts.goals is not None or parts.devices is not None or self.is_clock
-        all_awards: dict[str, AuctionResult] = {}
-        if awards_needed:
-            got, miss = await self._gather("awards", n, mutex_hosts, self._deadline(dep_start, 2))
-            if miss:
-                missed["awards"] = miss
-            for h in sorted(got):
-                am = got[h]
-                assert isinstance(am, M.Awards)
+            await self._award(cyc)
+        if parts.goals is not None or parts.devices is not None or self.is_clock:
+            for _, am in await self._collect(cyc, "awards", self._mutex_hosts, 2, M.Awards):
                 for a in am.results:
-                    all_awards[a.mutex] = M.auction_from_msg(a)
+                    cyc.awards[a.mutex] = M.auction_from_msg(a)
         if parts.goals is not None:
-            winners = {m: a.winner for m, a in all_awards.items()}
-            cmds = parts.goals.act(n, winners)
-            self._send(
-                M.Commands(
-                    v=M.PROTOCOL_VERSION,
-                    host=self.name,
-                    cycle=n,
-                    commands=[M.command_to_msg(c) for c in cmds],
-                    faults=[M.fault_to_msg(f) for f in parts.goals.faults(n)],
-                )
-            )
-
-        applied: dict[str, Command] = {}
-        rejected: list[Rejection] = []
+            self._act(cyc, parts.goals)
         if parts.devices is not None:
-            guarded = lay.device_hosts.get(self.name, ())
-            got, miss = await self._gather(
-                "commands", n, behavior_hosts, self._deadline(dep_start, 3)
-            )
-            if miss:
-                missed["commands"] = miss
-            per_mutex: dict[str, list[Command]] = {}
-            for h in sorted(got):
-                cm = got[h]
-                assert isinstance(cm, M.Commands)
-                for c in cm.commands:
-                    try:
-                        cmd = M.command_from_msg(n, c)
-                    except M.MessageError as e:
-                        self._reject(e.kind, str(e))
-                        continue
-                    per_mutex.setdefault(cmd.mutex, []).append(cmd)
-            for m in sorted(set(guarded) | per_mutex.keys()):
-                if m not in guarded:
-                    continue  # another device host's actuator
-                award = all_awards.get(m)
-                chosen, rej = gate(n, m, award.winner if award else None, per_mutex.get(m, []))
-                rejected.extend(rej)
-                if chosen is not None:
-                    applied[m] = chosen
-                    parts.devices.apply(m, chosen.payload)
-                else:
-                    parts.devices.idle(m)
-            self._rejected_commands += len(rejected)
-            if not self.is_clock:
-                self._send(
-                    M.Done(
-                        v=M.PROTOCOL_VERSION,
-                        host=self.name,
-                        cycle=n,
-                        applied={m: c.behavior for m, c in applied.items()},
-                        rejected=[
-                            (r.command.mutex, r.command.behavior, r.reason.value) for r in rejected
-                        ],
-                    )
-                )
-                parts.devices.step(
-                    lay.cycle.step if lay.cycle.mode is CycleMode.LOCKSTEP else lay.cycle.period
-                )
-
+            await self._drive(cyc, parts.devices)
         if self.is_clock:
-            others = [h for h in lay.hosts if h in lay.device_hosts and h != self.name]
-            if others:
-                _, miss = await self._gather("done", n, others, self._deadline(dep_start, 4))
-                if miss:
-                    missed["done"] = miss
-            self._finish_cycle(
-                n,
-                t,
-                readings or M.readings_from_wire(tick_msg.readings),
-                all_awards,
-                requests_by_host,
-                applied,
-                rejected,
-                missed,
-            )
-            if parts.devices is not None:
-                parts.devices.step(
-                    lay.cycle.step if lay.cycle.mode is CycleMode.LOCKSTEP else lay.cycle.period
-                )
+            await self._close(cyc)
         self._floor = n
         for box in self._inbox.values():
             for old in [c for c in box.by_cycle if c <= n]:
                 del box.by_cycle[old]
 
-    def _finish_cycle(
+    @property
+    def _mutex_hosts(self) -> tuple[str, ...]:
+        return tuple(h for h in self.layout.hosts if self.layout.mutex_hosts.get(h))
+
+    async def _open(self, n: int) -> _Cycle | None:
+        """Phase 0: the clock paces and sends the tick; everyone takes it."""
+        lay = self.layout
+        if self.is_clock:
+            if self._permits is not None:
+                await self._permits.acquire()
+                if self._stop is not None:
+                    return None
+            if lay.cycle.mode is CycleMode.REALTIME:
+                delay = self._t0 + n * lay.cycle.period - time.monotonic()
+                if delay > 0:
+                    await asyncio.sleep(delay)
+                t = n * lay.cycle.period
+            else:
+                t = n * lay.cycle.step
+            due = [c for c in self._changes if c.cycle == n]
+            self._changes = [c for c in self._changes if c.cycle != n]
+            self._next_cycle = n + 1
+            own = self.parts.devices.readings() if self.parts.devices else {}
+            self._send(
+                M.Tick(
+                    v=M.PROTOCOL_VERSION,
+                    host=self.name,
+                    cycle=n,
+                    t=t,
+                    readings=M.readings_to_wire(own),
+                    changes=due,
+                )
+            )
+        start = time.monotonic()
+        ticks, _ = await self._gather("tick", n, [lay.clock], None)
+        if self._stop is not None or lay.clock not in ticks:
+            return None
+        tick = ticks[lay.clock]
+        assert isinstance(tick, M.Tick)
+        return _Cycle(n, tick.t, start, tick)
+
+    async def _goals_and_requests(self, cyc: _Cycle, gs: GoalSet) -> None:
+        """Phases 1-2: snapshot, goals, requests (and custom activations if asked)."""
+        lay = self.layout
+        cyc.readings.update(M.readings_from_wire(cyc.tick.readings))
+        others = [h for h in lay.hosts if h in lay.device_hosts and h != lay.clock]
+        if others:
+            for _, s in await self._collect(cyc, "sense", others, 0, M.Sense):
+                cyc.readings.update(M.readings_from_wire(s.readings))
+        phase = gs.evaluate(Snapshot(cyc.n, cyc.t, cyc.readings))
+        reqs = gs.requests(cyc.n)
+        self._send(
+            M.Requests(
+                v=M.PROTOCOL_VERSION,
+                host=self.name,
+                cycle=cyc.n,
+                requests=[M.request_to_msg(r) for r in reqs],
+                events=[M.event_to_msg(e) for e in phase.events],
+                running=list(phase.running),
+                faults=[M.fault_to_msg(f) for f in gs.faults(cyc.n)],
+                unmet=gs.unmet_user_goals(),
+            )
+        )
+        custom = sorted({lay.mutexes[r.mutex] for r in reqs if r.custom_activation})
+        if custom:
+            await self._score(cyc, gs, custom)
+
+    async def _score(self, cyc: _Cycle, gs: GoalSet, mutex_hosts: list[str]) -> None:
+        """Phase 4 (part): custom activation levels, computed here with shared maxima."""
+        for h, sm in await self._collect(cyc, "scoring", mutex_hosts, 1, M.Scoring):
+            by_name = {(r.mutex, r.behavior): r for r in gs.requests_made(cyc.n)}
+            scores = []
+            for w in sm.wanted:
+                req = by_name.get((w.mutex, w.behavior))
+                value = (
+                    None
+                    if req is None
+                    else gs.custom_activation(
+                        cyc.n, req, M.counters_from_msg(w.counters), dict(w.maxima)
+                    )
+                )
+                scores.append(M.Score(mutex=w.mutex, behavior=w.behavior, activation=value))
+            self._send(
+                M.Scores(v=M.PROTOCOL_VERSION, host=self.name, cycle=cyc.n, to=h, scores=scores)
+            )
+
+    async def _award(self, cyc: _Cycle) -> None:
+        """Phases 3-4: maxima exchange, then every auction of this host."""
+        lay = self.layout
+        by_mutex: dict[str, list[Request]] = {m: [] for m in self.auctions}
+        sender: dict[tuple[str, str], str] = {}
+        for h in sorted(cyc.requests):
+            for r in cyc.requests[h].requests:
+                if r.mutex in by_mutex:
+                    by_mutex[r.mutex].append(M.request_from_msg(r))
+                    sender[(r.mutex, r.behavior)] = h
+        local = {m: MutexAuction.local_maxima(rs) for m, rs in by_mutex.items()}
+        if lay.maxima is MaximaMode.GLOBAL:
+            shared_parts = list(local.values())
+            others = [h for h in self._mutex_hosts if h != self.name]
+            if others:
+                self._send(
+                    M.Maxima(v=M.PROTOCOL_VERSION, host=self.name, cycle=cyc.n, maxima=local)
+                )
+                for _, mm in await self._collect(cyc, "maxima", others, 1, M.Maxima):
+                    shared_parts.extend(mm.maxima.values())
+            shared = merge_maxima(shared_parts)
+            maxima = {m: dict(shared) for m in local}
+        else:
+            maxima = {m: dict(sorted(v.items())) for m, v in local.items()}
+        custom = await self._custom_scores(cyc, by_mutex, maxima, sender)
+        results = []
+        for m in sorted(self.auctions):
+            kept = [
+                r
+                for r in by_mutex[m]
+                if not r.custom_activation or custom.get((m, r.behavior)) is not None
+            ]
+            levels = {b: v for (mm, b), v in custom.items() if mm == m and v is not None}
+            results.append(self.auctions[m].run(cyc.n, kept, maxima[m], levels))
+        self._send(
+            M.Awards(
+                v=M.PROTOCOL_VERSION,
+                host=self.name,
+                cycle=cyc.n,
+                results=[M.auction_to_msg(r) for r in results],
+            )
+        )
+
+    async def _custom_scores(
         self,
-        n: int,
-        t: float,
-        readings: Mapping[str, object],
-        awards: Mapping[str, AuctionResult],
-        requests_by_host: Mapping[str, M.Message],
-        applied: Mapping[str, Command],
-        rejected: list[Rejection],
-        missed: Mapping[str, tuple[str, ...]],
-    ) -> None:
+        cyc: _Cycle,
+        by_mutex: Mapping[str, list[Request]],
+        maxima: Mapping[str, Mapping[str, float]],
+        sender: Mapping[tuple[str, str], str],
+    ) -> dict[tuple[str, str], float | None]:
+        """Ask the hosts of behaviors with custom activations for their levels."""
+        wanted: dict[str, list[M.ScoreRequest]] = {}
+        for m in sorted(by_mutex):
+            for r in by_mutex[m]:
+                if r.custom_activation:
+                    counters = self.auctions[m].counters_for(r, cyc.n)
+                    wanted.setdefault(sender[(m, r.behavior)], []).append(
+                        M.ScoreRequest(
+                            mutex=m,
+                            behavior=r.behavior,
+                            counters=M.counters_to_msg(counters),
+                            maxima=dict(maxima[m]),
+                        )
+                    )
+        if not wanted:
+            return {}
+        for h, ws in wanted.items():
+            self._send(
+                M.Scoring(v=M.PROTOCOL_VERSION, host=self.name, cycle=cyc.n, to=h, wanted=ws)
+            )
+        out: dict[tuple[str, str], float | None] = {}
+        for _, sc in await self._collect(cyc, "scores", sorted(wanted), 1, M.Scores):
+            for s in sc.scores:
+                out[(s.mutex, s.behavior)] = s.activation
+        return out
+
+    def _act(self, cyc: _Cycle, gs: GoalSet) -> None:
+        """Phase 5 (behaviors): act with this cycle's awards, send the commands."""
+        cmds = gs.act(cyc.n, {m: a.winner for m, a in cyc.awards.items()})
+        self._send(
+            M.Commands(
+                v=M.PROTOCOL_VERSION,
+                host=self.name,
+                cycle=cyc.n,
+                commands=[M.command_to_msg(c) for c in cmds],
+                faults=[M.fault_to_msg(f) for f in gs.faults(cyc.n)],
+            )
+        )
+
+    async def _drive(self, cyc: _Cycle, devices: DeviceSet) -> None:
+        """Phase 5 (devices): gate the commands by the awards, apply, advance."""
+        guarded = self.layout.device_hosts.get(self.name, ())
+        per_mutex: dict[str, list[Command]] = {}
+        for _, cm in await self._collect(
+            cyc, "commands", self.layout.behavior_hosts, 3, M.Commands
+        ):
+            for c in cm.commands:
+                if c.mutex not in guarded:
+                    continue  # another device host's actuator
+                try:
+                    cmd = M.command_from_msg(cyc.n, c)
+                except M.MessageError as e:
+                    self._reject(e.kind, str(e))
+                    continue
+                per_mutex.setdefault(cmd.mutex, []).append(cmd)
+        for m in sorted(guarded):
+            award = cyc.awards.get(m)
+            chosen, rej = gate(cyc.n, m, award.winner if award else None, per_mutex.get(m, []))
+            cyc.rejected.extend(rej)
+            if chosen is not None:
+                cyc.applied[m] = chosen
+                devices.apply(m, chosen.payload)
+            else:
+                devices.idle(m)
+        self._rejected_commands += len(cyc.rejected)
+        if not self.is_clock:
+            self._send(
+                M.Done(
+                    v=M.PROTOCOL_VERSION,
+                    host=self.name,
+                    cycle=cyc.n,
+                    applied={m: c.behavior for m, c in cyc.applied.items()},
+                    rejected=[
+                        (r.command.mutex, r.command.behavior, r.reason.value) for r in cyc.rejected
+                    ],
+                )
+            )
+            devices.step(self._dt())
+
+    async def _close(self, cyc: _Cycle) -> None:
+        """Clock: wait for the other device hosts, report, advance, maybe stop."""
+        lay = self.layout
+        others = [h for h in lay.hosts if h in lay.device_hosts and h != self.name]
+        if others:
+            for _, dm in await self._collect(cyc, "done", others, 4, M.Done):
+                cyc.applied_elsewhere.update(dm.applied)
         events: list[GoalEvent] = []
         faults: list[BehaviorFault] = []
         unmet = 0
-        for h in self.layout.behavior_hosts:
-            rm = requests_by_host.get(h)
-            if not isinstance(rm, M.Requests):
+        for h in lay.behavior_hosts:
+            rm = cyc.requests.get(h)
+            if rm is None:
                 unmet += 1
                 continue
-            events.extend(M.event_from_msg(n, t, e) for e in rm.events)
-            faults.extend(M.fault_from_msg(n, f) for f in rm.faults)
+            events.extend(M.event_from_msg(cyc.n, cyc.t, e) for e in rm.events)
+            faults.extend(M.fault_from_msg(cyc.n, f) for f in rm.faults)
             unmet += rm.unmet
+            for e in rm.events:
+                self._goal_states[e.goal] = M.GoalState(
+                    goal=e.goal, host=h, state=str(e.event), cycle=cyc.n
+                )
         report = CycleReport(
-            cycle=n,
-            t=t,
-            readings=dict(readings),
-            auctions=dict(sorted(awards.items())),
+            cycle=cyc.n,
+            t=cyc.t,
+            readings=dict(cyc.readings) or M.readings_from_wire(cyc.tick.readings),
+            auctions=dict(sorted(cyc.awards.items())),
             events=tuple(events),
-            applied=dict(applied),
-            rejected=tuple(rejected),
+            applied=dict(cyc.applied),
+            applied_elsewhere=dict(cyc.applied_elsewhere),
+            rejected=tuple(cyc.rejected),
             faults=tuple(faults),
-            missed=dict(missed),
+            missed=dict(cyc.missed),
+            tick_wall=cyc.start,
         )
         self.reports.append(report)
         if self.on_cycle is not None:
             self.on_cycle(report)
-        cyc = self.layout.cycle
+        fut = self._report_waiters.pop(cyc.n, None)
+        if fut is not None and not fut.done():
+            fut.set_result(report)
+        if self.parts.devices is not None:
+            self.parts.devices.step(self._dt())
+        settings = lay.cycle
         reason = None
-        if cyc.until_goals_met and unmet == 0 and self.layout.behavior_hosts:
+        pending = any(c.op == "add" for c in self._changes)
+        if settings.until_goals_met and unmet == 0 and lay.behavior_hosts and not pending:
             reason = "all goals met"
-        elif cyc.max_cycles is not None and n + 1 >= cyc.max_cycles:
-            reason = f"cycle limit {cyc.max_cycles} reached"
+        elif settings.max_cycles is not None and cyc.n + 1 >= settings.max_cycles:
+            reason = f"cycle limit {settings.max_cycles} reached"
         if reason is not None:
-            stop = M.Stop(v=M.PROTOCOL_VERSION, host=self.name, cycle=n, reason=reason)
+            stop = M.Stop(v=M.PROTOCOL_VERSION, host=self.name, cycle=cyc.n, reason=reason)
             self._send(stop)
-            self._stop = stop
+            self._stopped(stop)

@@ -15,11 +15,14 @@ tick        the clock                             every host
 sense       device hosts but the clock            behavior hosts
 requests    behavior hosts                        mutex hosts, the clock
 maxima      mutex hosts                           the other mutex hosts
+scoring     mutex hosts (custom activations)      behavior hosts
+scores      behavior hosts                        mutex hosts
 awards      mutex hosts                           behavior hosts, device hosts, the clock
 commands    behavior hosts                        device hosts
 done        device hosts but the clock            the clock
 stop        the clock                             every host
 control     an operator (``distarch goal``)       the clock
+reply       the clock                             operators
 host        liveliness token of a host            anyone watching membership
 ==========  ====================================  =======================================
 
@@ -88,6 +91,10 @@ class Kind(enum.StrEnum):
     """A behavior host's requests of the cycle."""
     MAXIMA = "maxima"
     """A mutex host's local maxima, for the exchange."""
+    SCORING = "scoring"
+    """A mutex host asks for custom activation levels (only when a request needs one)."""
+    SCORES = "scores"
+    """A behavior host's custom activation levels."""
     AWARDS = "awards"
     """A mutex host's auction results."""
     COMMANDS = "commands"
@@ -97,7 +104,9 @@ class Kind(enum.StrEnum):
     STOP = "stop"
     """The run ends."""
     CONTROL = "control"
-    """A person's goal change."""
+    """A person's goal change or listing, to the clock."""
+    REPLY = "reply"
+    """The clock's answer to a control message."""
     HOST = "host"
     """Liveliness token of a host (declared once its subscribers are ready)."""
 

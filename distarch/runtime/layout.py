@@ -46,6 +46,9 @@ class CycleSettings:
     """Stop after this many cycles (``None``: no limit)."""
     until_goals_met: bool = True
     """Stop once every user goal is met."""
+    manual: bool = False
+    """The clock waits for a test's permission before each cycle (the pytest harness);
+    other hosts then wait for ticks without a timeout."""
 
 
 class DeviceSet(Protocol):

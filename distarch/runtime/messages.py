@@ -12,6 +12,7 @@ live here too, so the core stays free of wire concerns.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Annotated, Any, Literal
 
 import msgpack
@@ -32,11 +33,15 @@ __all__ = [
     "Commands",
     "Control",
     "Done",
+    "GoalChange",
     "Hello",
     "Maxima",
     "Message",
     "MessageError",
+    "Reply",
     "Requests",
+    "Scores",
+    "Scoring",
     "Sense",
     "Stop",
     "Tick",
@@ -128,13 +133,18 @@ class FaultMsg(_Model):
 
 
 class GoalChange(_Model):
-    """A person's change to the user goals, applied at ``cycle``."""
+    """A person's change to the user goals, applied at the start of ``cycle``.
+
+    ``spec`` is a deployment file's goal entry (see ``deployment.GoalSpec``);
+    ``position`` orders the goal for the tie rule (the clock assigns it).
+    """
 
     op: Literal["add", "remove"]
     goal: Name
     host: Name | None = None
     spec: dict[str, Any] | None = None
-    cycle: int | None = None
+    cycle: Annotated[int, Field(ge=0)] | None = None
+    position: int | None = None
 
 
 class _Base(_Model):
@@ -214,10 +224,65 @@ class Done(_CycleMsg):
 
 
 class Control(_Base):
-    """A person's goal change, to the clock, which schedules it."""
+    """A person's request to the clock: change the goals, or list them.
+
+    ``host`` is the operator's own name; the clock answers with a :class:`Reply`
+    carrying the same ``request``.
+    """
 
     kind: Literal["control"] = "control"
-    change: GoalChange
+    request: Name
+    op: Literal["add", "remove", "list"]
+    change: GoalChange | None = None
+
+
+class GoalState(_Model):
+    goal: Name
+    host: Name | None
+    state: str
+    cycle: int
+
+
+class Reply(_Base):
+    """The clock's answer to a :class:`Control`."""
+
+    kind: Literal["reply"] = "reply"
+    request: Name
+    ok: bool
+    detail: str
+    cycle: int | None = None
+    """The cycle the change takes effect (add, remove) or the current cycle (list)."""
+    goals: list[GoalState] = []
+
+
+class ScoreRequest(_Model):
+    mutex: Name
+    behavior: Name
+    counters: dict[str, CounterMsg]
+    maxima: dict[str, float]
+
+
+class Scoring(_CycleMsg):
+    """A mutex host asks a behavior host for custom activation levels."""
+
+    kind: Literal["scoring"] = "scoring"
+    to: Name
+    wanted: list[ScoreRequest]
+
+
+class Score(_Model):
+    mutex: Name
+    behavior: Name
+    activation: Annotated[float, Field(ge=0.0, le=1.0)] | None
+    """``None``: the behavior raised or returned a bad value and is withdrawn."""
+
+
+class Scores(_CycleMsg):
+    """A behavior host's custom activation levels for one mutex host."""
+
+    kind: Literal["scores"] = "scores"
+    to: Name
+    scores: list[Score]
 
 
 class Stop(_Base):
@@ -229,7 +294,19 @@ class Stop(_Base):
 
 
 Message = Annotated[
-    Hello | Tick | Sense | Requests | Maxima | Awards | Commands | Done | Control | Stop,
+    Hello
+    | Tick
+    | Sense
+    | Requests
+    | Maxima
+    | Scoring
+    | Scores
+    | Awards
+    | Commands
+    | Done
+    | Control
+    | Reply
+    | Stop,
     Field(discriminator="kind"),
 ]
 _ADAPTER: TypeAdapter[Message] = TypeAdapter(Message)
@@ -273,6 +350,14 @@ def _counter_msg(c: Counter) -> CounterMsg:
 
 def _counter(m: CounterMsg) -> Counter:
     return Counter(m.count, m.scalar, m.res)
+
+
+def counters_to_msg(counters: Mapping[str, Counter]) -> dict[str, CounterMsg]:
+    return {k: _counter_msg(c) for k, c in counters.items()}
+
+
+def counters_from_msg(counters: Mapping[str, CounterMsg]) -> dict[str, Counter]:
+    return {k: _counter(c) for k, c in counters.items()}
 
 
 def request_to_msg(r: Request) -> RequestMsg:
