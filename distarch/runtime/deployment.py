@@ -29,12 +29,12 @@ from __future__ import annotations
 
 import importlib
 import json
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from distarch.behavior import Behavior
 from distarch.engine import Engine, MaximaMode
@@ -138,6 +138,8 @@ class CycleSpec(_Model):
     startup_timeout: Annotated[float, Field(gt=0)] = 60.0
     max_cycles: Annotated[int, Field(gt=0)] | None = 5000
     until: Literal["goals_met", "never"] = "goals_met"
+    manual: bool = False
+    """Cycles start only when a test steps them (``distarch.testing``)."""
 
 
 class Deployment(_Model):
@@ -402,6 +404,7 @@ class Plan:
                 startup_timeout=c.startup_timeout,
                 max_cycles=c.max_cycles,
                 until_goals_met=c.until == "goals_met",
+                manual=c.manual,
             ),
         )
 
@@ -443,6 +446,16 @@ class Plan:
             corequisites=[self.build_goal(c) for c in spec.corequisites],
             latch=spec.latch,
         )
+
+    def goal_builder(self, spec: Mapping[str, Any]) -> Goal:
+        """A goal from a goal entry given as data (a person's ``distarch goal add``)."""
+        try:
+            parsed = GoalSpec.model_validate(dict(spec))
+        except ValidationError as e:
+            first = e.errors()[0]
+            loc = ".".join(str(x) for x in first["loc"])
+            raise ConfigError(f"goal spec {loc}: {first['msg']}") from None
+        return self.build_goal(parsed)
 
     def goal_set(self, host: str) -> GoalSet | None:
         """The goal set of ``host`` (``None`` if it runs no goals)."""
