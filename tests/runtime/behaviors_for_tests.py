@@ -1,0 +1,48 @@
+"""Behaviors the runtime tests name in deployment files (as ``module:attribute``)."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+
+from distarch import Counter
+from distarch.behavior import Snapshot
+from distarch.examples.corridor import GoTo1D, Position
+
+
+class Eager(GoTo1D):
+    """A go-to whose custom activation grows as it nears its target (not eq. 6)."""
+
+    def activation(
+        self,
+        distances: Mapping[str, float],
+        counters: Mapping[str, Counter],
+        maxima: Mapping[str, float],
+    ) -> float:
+        d = distances.get("distance_m", 0.0)
+        return 1.0 / (1.0 + d)
+
+
+class SlowGoTo(GoTo1D):
+    """A go-to that takes ``delay`` seconds to compute its distances while the robot
+    is between ``x_from`` and ``x_to`` (a deliberately slow behavior)."""
+
+    def __init__(
+        self,
+        name: str,
+        target: float,
+        delay: float = 0.3,
+        x_from: float = -1e9,
+        x_to: float = 1e9,
+        speed: float = 0.5,
+    ) -> None:
+        super().__init__(name, target, speed)
+        self.delay = delay
+        self.x_from = x_from
+        self.x_to = x_to
+
+    def distances(self, snap: Snapshot) -> Mapping[str, float]:
+        x = snap.reading("position", Position).x
+        if self.x_from <= x <= self.x_to:
+            time.sleep(self.delay)  # the fault under test: a behavior too slow for its deadline
+        return super().distances(snap)
