@@ -103,7 +103,13 @@ async def run_host(
             sink.write(json.dumps(report_json(r)) + "\n")
             sink.flush()
 
-    node = Host(layout, parts, transport, on_cycle=on_cycle if layout.clock == host else None)
+    node = Host(
+        layout,
+        parts,
+        transport,
+        on_cycle=on_cycle if layout.clock == host else None,
+        goal_builder=plan.goal_builder,
+    )
     loop = asyncio.get_running_loop()
     task = asyncio.current_task()
     if task is not None:
