@@ -5,12 +5,19 @@ snapshot as ``Snapshot(n, n * step, readings)``, runs :meth:`distarch.Engine.ste
 applies the applied command of each mutex (and idles the others), and advances the
 world by ``step``. Tests and quick experiments use it; the distributed runtime must
 give the same awards.
+
+:func:`run_in_process` takes goals built in Python; :func:`run_plan` takes a
+deployment file's :class:`~distarch.runtime.deployment.Plan` (every host's goals in
+one engine, as :func:`distarch.runtime.reference.run_reference` runs it) and keeps
+the world's trail for figures.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+import time
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from distarch.behavior import Snapshot
 from distarch.engine import CycleResult, Engine
@@ -18,7 +25,10 @@ from distarch.goals import DiscoveryRule, Goal, GoalEventKind
 from sim.deviceset import SimDeviceSet
 from sim.world import TrailPoint, World
 
-__all__ = ["InProcessRun", "MetGoal", "run_in_process"]
+if TYPE_CHECKING:
+    from distarch.runtime.deployment import Plan
+
+__all__ = ["InProcessRun", "MetGoal", "run_in_process", "run_plan"]
 
 
 @dataclass(frozen=True)
@@ -43,6 +53,20 @@ class InProcessRun:
     """Goals added during the run (by discovery), in order."""
     finished: bool = False
     """Whether every user goal with a condition was met before ``max_cycles``."""
+    step: float = 0.1
+    """Simulated seconds per cycle."""
+    wall_s: float = 0.0
+    """Wall-clock seconds the cycles took (engine, commands and world together)."""
+
+    @property
+    def sim_s(self) -> float:
+        """Simulated seconds run (cycles x step)."""
+        return self.cycles * self.step
+
+    @property
+    def speed(self) -> float:
+        """Simulated seconds per wall-clock second (``inf`` for an instant run)."""
+        return self.sim_s / self.wall_s if self.wall_s > 0 else float("inf")
 
     @property
     def cycles(self) -> int:
@@ -101,9 +125,43 @@ def run_in_process(world: World, goals: Sequence[Goal], discovery: Sequence[Disc
     """
     devices = SimDeviceSet(world)
     engine = Engine(goals, mutexes=devices.mutexes, discovery=discovery)
-    run = InProcessRun(engine)
-    given = {g.name for g in goals}
     waiting = {g.name for g in goals if g.condition is not None} | set(wait_for)
+    given = {g.name for g in goals}
+
+    def done(run: InProcessRun) -> bool:
+        return until_all_met and all(engine.goals.is_met(g) for g in waiting | set(run.added))
+
+    return _drive(engine, devices, given, step=step, max_cycles=max_cycles, done=done)
+
+
+def run_plan(plan: Plan, *, max_cycles: int | None = None) -> InProcessRun:
+    """Run a deployment's plan in process, as the distributed runtime would run it.
+
+    One engine holds every host's goals and discovery rules (``plan.engine()``); the
+    deployment's simulator world is the only device set. The run stops as the
+    deployment's clock stops it: once no user goal with a condition is unmet (with
+    ``until: goals_met``), or after ``max_cycles`` (default: the deployment's). Its
+    awards are those of :func:`distarch.runtime.reference.run_reference`.
+    """
+    engine, sets = plan.engine()
+    (devices,) = sets
+    if not isinstance(devices, SimDeviceSet):
+        raise TypeError(f"deployment {plan.name!r} has no simulator world")
+    cyc = plan.layout().cycle
+    limit = max_cycles if max_cycles is not None else (cyc.max_cycles or 5000)
+    given = set(engine.goals.user_goals)
+
+    def done(run: InProcessRun) -> bool:
+        return cyc.until_goals_met and engine.goals.unmet_user_goals() == 0
+
+    return _drive(engine, devices, given, step=cyc.step, max_cycles=limit, done=done)
+
+
+def _drive(engine: Engine, devices: SimDeviceSet, given: set[str], *, step: float,
+           max_cycles: int, done: Callable[[InProcessRun], bool]) -> InProcessRun:
+    """The lockstep loop: snapshot, engine step, commands (or idle), world step."""
+    run = InProcessRun(engine, step=step)
+    t0 = time.perf_counter()
     for n in range(max_cycles):
         result = engine.step(Snapshot(n, n * step, devices.readings()))
         run.results.append(result)
@@ -112,7 +170,6 @@ def run_in_process(world: World, goals: Sequence[Goal], discovery: Sequence[Disc
                 run.met.append(MetGoal(e.goal, e.cycle, e.t))
             elif e.event is GoalEventKind.ADDED and e.goal not in given:
                 run.added.append(e.goal)
-                waiting.add(e.goal)
         for mutex in devices.mutexes:
             cmd = result.applied.get(mutex)
             if cmd is None:
@@ -120,8 +177,9 @@ def run_in_process(world: World, goals: Sequence[Goal], discovery: Sequence[Disc
             else:
                 devices.apply(mutex, cmd.payload)
         devices.step(step)
-        if until_all_met and all(engine.goals.is_met(g) for g in waiting):
+        if done(run):
             run.finished = True
             break
-    run.trail = world.trail
+    run.wall_s = time.perf_counter() - t0
+    run.trail = devices.world.trail
     return run

@@ -58,13 +58,19 @@ def corridor_free(points: Sequence[tuple[float, float]], direction: float,
                   half_width: float) -> float:
     """How far (m) a disc of radius ``half_width`` at the robot's centre can travel
     along ``direction`` (rad, relative to the heading) before it touches one of
-    ``points`` (robot frame). ``inf`` when nothing is in the way."""
+    ``points`` (robot frame). ``inf`` when nothing is in the way.
+
+    A point behind the disc's centre (``along <= 0``) never blocks: moving along
+    ``direction`` only takes the disc away from it, even when the point lies
+    inside the disc already (a robot within its margin of a wall may still drive
+    away from the wall; otherwise every direction would look blocked and the robot
+    would turn in place for ever)."""
     c, s = math.cos(direction), math.sin(direction)
     r2 = half_width * half_width
     free = math.inf
     for px, py in points:
         along = px * c + py * s
-        if along <= -half_width:
+        if along <= 0.0:
             continue
         lat = py * c - px * s
         if abs(lat) >= half_width:

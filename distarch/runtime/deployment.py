@@ -20,9 +20,21 @@ Example (``deploy/corridor.yaml``)::
             latch: true
             behavior: {type: corridor_go_to, params: {target: 3.0}}
 
-Types (``behavior``, ``condition``, ``discovery``, ``devices``) name entries of the
-built-in registries (:func:`registry`), or any ``package.module:attribute`` that
+Types (``behavior``, ``condition``, ``discovery``, ``devices``, ``goal``) name entries
+of the built-in registries (:func:`registry`), or any ``package.module:attribute`` that
 accepts the ``params`` as keyword arguments.
+
+A goal whose tree is long to spell out (a go-to with its smart-wander prerequisite,
+both toward the same target) may name a **goal factory** instead of a behavior: a
+callable ``factory(name=<goal name>, **params) -> Goal`` that builds the whole tree
+(``distarch.behaviors.GOALS``: ``visit_target``, ``camera_tracking``)::
+
+    goals:
+      - name: visit_blue
+        factory: {type: visit_target, params: {target: blue, x: 5.0, y: 6.0}}
+
+Such a goal gives only ``name`` and ``factory``; ``distarch check`` prints the tree
+it builds.
 """
 
 from __future__ import annotations
@@ -88,6 +100,9 @@ class GoalSpec(_Model):
     corequisites: list[GoalSpec] = []
     behavior_name: Name | None = None
     """The behavior's name in records (default: the goal's name)."""
+    factory: ThingSpec | None = None
+    """A goal factory (kind ``goal``) that builds this goal's whole tree; then give
+    nothing but ``name``."""
 
 
 class DiscoverySpec(_Model):
@@ -164,7 +179,7 @@ def schema() -> dict[str, Any]:
 
 # -- registries -------------------------------------------------------------------------
 
-_KINDS = ("behavior", "condition", "discovery", "devices")
+_KINDS = ("behavior", "condition", "discovery", "devices", "goal")
 
 
 def registry() -> dict[str, dict[str, Callable[..., Any]]]:
@@ -177,6 +192,7 @@ def registry() -> dict[str, dict[str, Callable[..., Any]]]:
         "condition": {"corridor_at": corridor.at},
         "discovery": {},
         "devices": {"corridor": corridor.Corridor},
+        "goal": {},
     }
     try:
         lib = importlib.import_module("distarch.behaviors")
@@ -186,6 +202,7 @@ def registry() -> dict[str, dict[str, Callable[..., Any]]]:
         reg["behavior"].update(getattr(lib, "BEHAVIORS", {}))
         reg["condition"].update(getattr(lib, "CONDITIONS", {}))
         reg["discovery"].update(getattr(lib, "DISCOVERY", {}))
+        reg["goal"].update(getattr(lib, "GOALS", {}))
     return reg
 
 
@@ -316,6 +333,9 @@ class Plan:
     ) -> Iterator[ConfigIssue]:
         for k, g in enumerate(goals):
             gl = (*loc, k)
+            if g.factory is not None:
+                yield from self._check_factory(gl, g, mutexes)
+                continue
             if g.behavior is None:
                 yield self._issue(
                     gl, f"goal {g.name!r} has no behavior: add behavior: {{type: ...}}"
@@ -340,6 +360,47 @@ class Plan:
                     yield self._issue((*gl, "condition", "type"), str(e))
             yield from self._check_goals((*gl, "prerequisites"), g.prerequisites, mutexes)
             yield from self._check_goals((*gl, "corequisites"), g.corequisites, mutexes)
+
+    def _check_factory(
+        self, loc: Loc, g: GoalSpec, mutexes: dict[str, str]
+    ) -> Iterator[ConfigIssue]:
+        assert g.factory is not None
+        extra = sorted(
+            k
+            for k in (
+                "behavior",
+                "condition",
+                "latch",
+                "prerequisites",
+                "corequisites",
+                "behavior_name",
+            )
+            if k in g.model_fields_set
+        )
+        if extra:
+            yield self._issue(
+                (*loc, extra[0]),
+                f"goal {g.name!r} has a factory, which builds its whole tree: drop "
+                + ", ".join(extra),
+            )
+            return
+        try:
+            _resolve("goal", g.factory.type)
+            goal = self.build_goal(g)
+        except ConfigError as e:
+            yield self._issue((*loc, "factory"), str(e))
+            return
+        except TypeError as e:
+            yield self._issue((*loc, "factory", "params"), f"bad params: {e}")
+            return
+        for sub in goal.walk():
+            for m in sub.behavior.mutexes:
+                if m not in mutexes:
+                    yield self._issue(
+                        (*loc, "factory"),
+                        f"behavior {sub.behavior.name!r} of goal {sub.name!r} needs mutex"
+                        f" {m!r}, which no host runs",
+                    )
 
     # -- the shared layout ---------------------------------------------------------------
     @property
@@ -429,6 +490,13 @@ class Plan:
 
     def build_goal(self, spec: GoalSpec) -> Goal:
         """A goal, its behavior and sub-goals, from their spec (fresh objects)."""
+        if spec.factory is not None:
+            made = _resolve("goal", spec.factory.type)(name=spec.name, **spec.factory.params)
+            if not isinstance(made, Goal) or made.name != spec.name:
+                raise ConfigError(
+                    f"goal factory {spec.factory.type!r} did not build a Goal named {spec.name!r}"
+                )
+            return made
         if spec.behavior is None:
             raise ConfigError(f"goal {spec.name!r} has no behavior")
         cls = _resolve("behavior", spec.behavior.type)
@@ -524,7 +592,13 @@ class Plan:
                 roles.append("drives " + ", ".join(self.guards(h)))
             out.append(f"  host {h.name}: " + ("; ".join(roles) or "behaviors"))
             for g in h.goals:
-                out.extend("    " + line for line in _goal_lines(g))
+                if g.factory is not None:
+                    out.append(
+                        f"    goal {g.name} = {g.factory.type} {json.dumps(g.factory.params)}"
+                    )
+                    out.extend("      " + line for line in _tree_lines(self.build_goal(g)))
+                else:
+                    out.extend("    " + line for line in _goal_lines(g))
             for r in h.discovery:
                 out.append(f"    discovery {r.name} ({r.type} {json.dumps(r.params)})")
         return "\n".join(out)
@@ -538,4 +612,19 @@ def _goal_lines(g: GoalSpec, depth: int = 0) -> list[str]:
         lines += [f"{pad}  prerequisite:", *_goal_lines(p, depth + 2)]
     for c in g.corequisites:
         lines += [f"{pad}  co-requisite:", *_goal_lines(c, depth + 2)]
+    return lines
+
+
+def _tree_lines(g: Goal, depth: int = 0) -> list[str]:
+    """A built goal tree, as :func:`_goal_lines` prints a spec."""
+    pad = "  " * depth
+    met = "latched" if g.latch else ("standing" if g.condition is None else "")
+    lines = [
+        f"{pad}goal {g.name} -> {g.behavior.name} ({type(g.behavior).__name__}"
+        f"{', ' + met if met else ''}; mutexes {', '.join(g.behavior.mutexes) or '-'})"
+    ]
+    for p in g.prerequisites:
+        lines += [f"{pad}  prerequisite:", *_tree_lines(p, depth + 2)]
+    for c in g.corequisites:
+        lines += [f"{pad}  co-requisite:", *_tree_lines(c, depth + 2)]
     return lines

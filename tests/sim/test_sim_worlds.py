@@ -49,7 +49,8 @@ def test_goal_discovery_is_two_targets_plus_green() -> None:
 
 def test_green_is_hidden_at_the_start_and_seen_on_the_way_to_blue() -> None:
     world = World.from_file(WORLDS / "goal-discovery.yaml")
-    blue = next(t for t in world.config.targets if t.name == "blue")
+    targets = {t.name: t for t in world.config.targets}
+    blue = targets["blue"]
     green = world.config.objects[0]
 
     def sees_green(x: float, y: float) -> bool:
@@ -60,11 +61,25 @@ def test_green_is_hidden_at_the_start_and_seen_on_the_way_to_blue() -> None:
         return any(b.color == "green" and b.range < 3.0 for b in blobs.of_color("green"))
 
     assert not sees_green(world.config.robot.x, world.config.robot.y)
-    # Past the top end of W1 (x = 3, y 2.5 .. 5.8) on the way to blue, and near blue.
+    # Up W1's west side (x = 3, y 2.5 .. 5.8), past its top end, and near blue.
+    assert sees_green(2.4, 5.4)
     assert sees_green(3.3, 6.3)
     assert sees_green(blue.x - 0.5, blue.y)
-    # Past the bottom end too.
-    assert sees_green(3.4, 2.0)
+
+
+def test_green_lies_on_the_far_side_of_blue_from_red() -> None:
+    """The paper's story: after facing green, blue is closer and roughly ahead. From
+    anywhere on the way round W1's top, green's bearing is left of blue's and red's is
+    right of it, so the turn from green back to blue never sweeps across red's bearing
+    (where red's yaw distance would be 0 and its yaw term would outbid blue)."""
+    cfg = load_world_config(WORLDS / "goal-discovery.yaml")
+    targets = {t.name: (t.x, t.y) for t in cfg.targets}
+    green = (cfg.objects[0].x, cfg.objects[0].y)
+    for x, y in [(2.4, 5.4), (2.6, 6.0), (3.0, 6.3), (3.5, 6.3)]:
+        def bearing(p: Point, x: float = x, y: float = y) -> float:
+            return math.atan2(p[1] - y, p[0] - x)
+        assert bearing(green) > bearing(targets["blue"]) > bearing(targets["red"])
+        assert math.dist((x, y), targets["blue"]) < math.dist((x, y), targets["red"])
 
 
 def test_bench_world_has_20_wall_segments() -> None:
