@@ -83,6 +83,7 @@ class TimedTransport:
         self.events: list[Event] = []
         self.samples: dict[str, str] = {}  # kind/host -> one payload, base64
         self.reports: list[tuple[int, float]] = []
+        self.cpu: list[tuple[int, float]] = []  # (cycle, process CPU seconds at its tick)
         self._kinds: dict[str, tuple[str, str]] = {}
 
     def _kind(self, key: str) -> tuple[str, str]:
@@ -96,6 +97,7 @@ class TimedTransport:
         kind, host = self._kind(key)
         if kind == "tick" and self.is_clock:
             self.cycle += 1
+            self.cpu.append((self.cycle, time.process_time()))
         t = time.perf_counter()
         self.inner.publish(key, payload)
         if kind in CYCLE_KINDS and self.cycle >= 0:
@@ -110,6 +112,7 @@ class TimedTransport:
             kind, host = self._kind(key)
             if kind == "tick" and not self.is_clock:
                 self.cycle += 1
+                self.cpu.append((self.cycle, time.process_time()))
             handler(key, payload)
             if kind in CYCLE_KINDS and self.cycle >= 0:
                 self.events.append(
@@ -163,6 +166,7 @@ async def _host_main(args: argparse.Namespace) -> int:
         },
         "events": timed.events,
         "reports": timed.reports,
+        "cpu": timed.cpu,
         "samples": timed.samples,
     }
     Path(args.timings).write_text(json.dumps(doc))
@@ -367,7 +371,18 @@ def analyse(run: RuntimeRun, warmup: int) -> dict[str, Any]:
         if not d["clock"] and _has_out(by_host[h], "requests")
     }
     out["messages"] = _message_table(run, by_host, measured)
+    out["cpu_us_per_cycle"] = {h: _cpu_per_cycle(d["cpu"], measured) for h, d in run.hosts.items()}
+    out["cpu_us_per_cycle_total"] = sum(out["cpu_us_per_cycle"].values())
     return out
+
+
+def _cpu_per_cycle(cpu: list[list[float]], measured: list[int]) -> float:
+    """Process CPU time (every thread, Zenoh's included) per measured cycle, us."""
+    at = {int(c): t for c, t in cpu}
+    if not measured or measured[0] not in at or measured[-1] not in at:
+        return 0.0
+    n = measured[-1] - measured[0]
+    return (at[measured[-1]] - at[measured[0]]) / n * 1e6 if n > 0 else 0.0
 
 
 def _has_out(per: dict[int, list[Event]], kind: str) -> bool:
@@ -527,11 +542,13 @@ def summarise_profile(path: Path, top: int = 25) -> dict[str, Any]:
     """Self and inclusive sample shares from py-spy's raw (collapsed) output.
 
     Each line is ``frame;frame;...;frame COUNT``, outermost first; a frame is
-    ``function (file:line)``. Returns the functions with the most self samples
+    ``function (file:line)``. Only the event loop's samples while the host runs
+    count (start-up imports, the timings dump at exit and frameless native
+    threads are skipped). Returns the functions with the most self samples
     and the inclusive share of a few groups that matter for the cycle.
     """
     selfc: dict[str, int] = defaultdict(int)
-    total = 0
+    total = skipped = 0
     stacks: list[tuple[str, int]] = []
     lines = path.read_text(errors="replace").splitlines() if path.exists() else []
     for line in lines:
@@ -539,6 +556,9 @@ def summarise_profile(path: Path, top: int = 25) -> dict[str, Any]:
         if not n.isdigit():
             continue
         count = int(n)
+        if not _in_cycles(stack):
+            skipped += count
+            continue
         total += count
         frames = [_short(f) for f in stack.split(";")]
         if frames:
@@ -575,9 +595,21 @@ def summarise_profile(path: Path, top: int = 25) -> dict[str, Any]:
     ranked = sorted(selfc.items(), key=lambda kv: -kv[1])[:top]
     return {
         "samples": total,
+        "skipped_samples": skipped,
         "groups_inclusive": shares,
         "top_self": [{"frame": f, "share": c / total} for f, c in ranked] if total else [],
     }
+
+
+def _in_cycles(stack: str) -> bool:
+    if "run_forever" not in stack:
+        return False
+    # The host's task: only inside Host.run; other loop callbacks (the transport's
+    # drains, select) are the cycle's too.
+    return "Host.run (" in stack or "_host_main (" not in stack
+
+
+_STDLIB = f"python{sys.version_info.major}.{sys.version_info.minor}/"
 
 
 def _short(frame: str) -> str:
@@ -585,7 +617,7 @@ def _short(frame: str) -> str:
     name, _, loc = frame.partition(" (")
     loc = loc.rstrip(")")
     file = loc.rsplit(":", 1)[0]
-    for marker in ("site-packages/", f"{ROOT}/", "/lib/python3"):
+    for marker in ("site-packages/", f"{ROOT}/", _STDLIB):
         if marker in file:
             file = file.split(marker, 1)[1]
     return f"{name} ({file})"
