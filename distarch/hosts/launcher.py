@@ -4,11 +4,17 @@ Each host gets a free loopback port; hosts connect in a full mesh (multicast
 scouting off: nothing outside this machine is found or needed). The launcher
 prefixes each host's output with its name, stops every host at the first failure
 (or on Ctrl-C), and returns non-zero with the failing host's error.
+
+By default the clock host records the run (MCAP, see :mod:`distarch.record`) in
+``runs/<deployment>-<YYYYmmdd-HHMMSS>/run.mcap`` and the launcher draws the path
+and timeline figures beside it when the run ends (also after a failure: the
+record holds every cycle up to it).
 """
 
 from __future__ import annotations
 
 import asyncio
+import datetime as _dt
 import json
 import signal
 import sys
@@ -51,7 +57,7 @@ async def _stop(procs: dict[str, asyncio.subprocess.Process], grace: float = 5.0
 async def launch(path: str | Path, record: str | Path | None = None) -> int:
     """Run every host of the deployment at ``path``; 0 when all ended cleanly.
 
-    ``record``: the clock host writes each cycle's awards there as JSON lines.
+    ``record``: the clock host writes the run record there (MCAP, a cycle at a time).
     """
     plan = load_deployment(path)
     endpoints = {h: loopback_endpoint(free_tcp_port()) for h in plan.host_names}
@@ -102,9 +108,66 @@ async def launch(path: str | Path, record: str | Path | None = None) -> int:
     return 0
 
 
-def main(path: str | Path, record: str | Path | None = None) -> int:
-    """Blocking entry point of ``distarch run``; 130 on Ctrl-C."""
+def record_path(
+    deployment: str, record: str | Path | None, out: str | Path | None
+) -> tuple[Path, Path]:
+    """Where the record and its figures go: ``(record file, figures directory)``.
+
+    ``record`` given: there, figures in ``out`` or beside it. Else
+    ``out/run.mcap``, or ``runs/<deployment>-<YYYYmmdd-HHMMSS>/run.mcap``.
+    """
+    from .process import check_record_path
+
+    if record is not None:
+        rec = check_record_path(record).resolve()
+        return rec, Path(out).resolve() if out is not None else rec.parent
+    if out is None:
+        stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+        out = Path("runs") / f"{deployment}-{stamp}"
+    d = Path(out).resolve()
+    return d / "run.mcap", d
+
+
+def _figures(record: Path, out: Path) -> None:
+    """Draw the record's figures and print where everything is; never raises."""
+    print(f"record: {record}")
     try:
-        return asyncio.run(launch(path, record))
+        from distarch.record.plot import plot_run
+        from distarch.record.reader import read_record
+
+        rec = read_record(record)
+        if not rec.cycles:
+            print("figures: none (no cycle recorded)")
+            return
+        path, timeline = plot_run(rec, out)
+    except Exception as e:  # the run's outcome stands; say why there are no figures
+        print(f"figures: not drawn ({type(e).__name__}: {e})", file=sys.stderr)
+        return
+    print(f"figures: {path}")
+    print(f"         {timeline}")
+
+
+def main(
+    path: str | Path,
+    record: str | Path | None = None,
+    *,
+    out: str | Path | None = None,
+    no_record: bool = False,
+) -> int:
+    """Blocking entry point of ``distarch run``; 130 on Ctrl-C.
+
+    Records the run and draws its figures unless ``no_record`` (see
+    :func:`record_path` for where).
+    """
+    rec: Path | None = None
+    figs: Path | None = None
+    if not no_record:
+        rec, figs = record_path(load_deployment(path).name, record, out)
+        rec.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        code = asyncio.run(launch(path, rec))
     except KeyboardInterrupt:
-        return 130
+        code = 130
+    if rec is not None and figs is not None and rec.exists():
+        _figures(rec, figs)
+    return code

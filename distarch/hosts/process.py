@@ -9,21 +9,23 @@ process, alive.
 from __future__ import annotations
 
 import asyncio
-import json
+import contextlib
 import logging
 import signal
 import sys
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
-from distarch.errors import DistarchError
+from distarch.errors import ConfigError, DistarchError
 from distarch.runtime.deployment import Plan, load_deployment
 from distarch.runtime.host import CycleReport, Host, HostParts
-from distarch.runtime.messages import auction_to_msg
 from distarch.runtime.zenoh_transport import ZenohSettings, ZenohTransport
 
-__all__ = ["host_parts", "run_host", "zenoh_settings"]
+if TYPE_CHECKING:
+    from distarch.record.writer import RunRecorder
+
+__all__ = ["check_record_path", "host_parts", "open_recorder", "run_host", "zenoh_settings"]
 
 log = logging.getLogger("distarch.hosts")
 
@@ -56,16 +58,25 @@ def host_parts(plan: Plan, host: str) -> HostParts:
     )
 
 
-def report_json(r: CycleReport) -> dict[str, Any]:
-    """A cycle report as JSON data (awards with every challenger's numbers)."""
-    return {
-        "cycle": r.cycle,
-        "t": r.t,
-        "auctions": [auction_to_msg(a).model_dump(mode="json") for a in r.auctions.values()],
-        "applied": {m: c.behavior for m, c in r.applied.items()},
-        "events": [{"goal": e.goal, "event": e.event.value} for e in r.events],
-        "missed": {k: list(v) for k, v in r.missed.items()},
-    }
+def check_record_path(record: str | Path) -> Path:
+    """``record`` as a path for an MCAP run record; :class:`ConfigError` otherwise."""
+    p = Path(record)
+    if p.suffix != ".mcap":
+        raise ConfigError(
+            f"--record {record}: run records are MCAP files; give a path ending in .mcap"
+        )
+    if p.exists() and p.is_dir():
+        raise ConfigError(f"--record {record}: is a directory")
+    return p
+
+
+def open_recorder(plan: Plan, record: str | Path) -> RunRecorder:
+    """A :class:`~distarch.record.writer.RunRecorder` for a run of ``plan`` at ``record``."""
+    from distarch.record.writer import RunRecorder, meta_from_plan
+
+    p = check_record_path(record)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    return RunRecorder(p, deployment=plan.name, meta=meta_from_plan(plan))
 
 
 def _progress(report: CycleReport, every: int) -> None:
@@ -94,14 +105,13 @@ async def run_host(
     plan = load_deployment(path)
     layout = plan.layout()
     parts = host_parts(plan, host)
+    recorder = open_recorder(plan, record) if record and layout.clock == host else None
     transport = ZenohTransport(zenoh_settings(plan, host, endpoints), name=host)
-    sink = open(record, "w", encoding="utf-8") if record and layout.clock == host else None  # noqa: SIM115
 
     def on_cycle(r: CycleReport) -> None:
         _progress(r, progress_every)
-        if sink is not None:  # one line per cycle, flushed: a crash keeps what was done
-            sink.write(json.dumps(report_json(r)) + "\n")
-            sink.flush()
+        if recorder is not None:  # each cycle is on disk when write() returns
+            recorder.write(r)
 
     node = Host(
         layout,
@@ -115,13 +125,12 @@ async def run_host(
     if task is not None:
         for sig in (signal.SIGTERM,):
             loop.add_signal_handler(sig, task.cancel)
-    await transport.start()
-    try:
-        stats = await node.run()
-    finally:
-        await transport.close()
-        if sink is not None:
-            sink.close()
+    with recorder if recorder is not None else contextlib.nullcontext():
+        await transport.start()
+        try:
+            stats = await node.run()
+        finally:
+            await transport.close()
     if layout.clock == host and node.reports:
         last = node.reports[-1]
         met = [(e.goal, e.cycle, e.t) for r in node.reports for e in r.events if e.event == "met"]

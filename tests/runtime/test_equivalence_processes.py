@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import subprocess
 import sys
 from pathlib import Path
@@ -10,8 +9,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+from distarch.record import read_record
 from distarch.runtime.deployment import load_deployment
-from distarch.runtime.messages import AuctionMsg, auction_from_msg
 from distarch.runtime.reference import run_reference
 
 DEPLOY = Path(__file__).resolve().parents[2] / "deploy"
@@ -51,20 +50,24 @@ def test_processes_over_zenoh_match_the_engine(tmp_path: Path, variant: str) -> 
     spec["cycle"] = dict(spec["cycle"], until="never", max_cycles=300)
     path = tmp_path / "dep.yaml"
     path.write_text(yaml.safe_dump(spec, sort_keys=False))
-    record = tmp_path / "run.jsonl"
+    record = tmp_path / "run.mcap"
     proc = subprocess.run(
-        [sys.executable, "-m", "distarch.cli", "run", str(path), "--record", str(record)],
+        [
+            sys.executable, "-m", "distarch.cli", "run", str(path),
+            "--record", str(record), "--out", str(tmp_path / "figures"),
+        ],
         capture_output=True,
         text=True,
         timeout=120,
     )
     assert proc.returncode == 0, proc.stderr
-    lines = [json.loads(x) for x in record.read_text().splitlines()]
+    rec = read_record(record)
+    assert rec.complete
     ref = run_reference(load_deployment(path))
-    assert len(lines) == len(ref) == 300
-    for got, want in zip(lines, ref, strict=True):
-        auctions = {
-            a["mutex"]: auction_from_msg(AuctionMsg.model_validate(a)) for a in got["auctions"]
+    assert len(rec.cycles) == len(ref) == 300
+    for got, want in zip(rec.cycles, ref, strict=True):
+        assert got.cycle == want.cycle
+        assert got.auctions == dict(want.auctions), f"cycle {want.cycle}"
+        assert {m: c.behavior for m, c in got.applied.items()} == {
+            m: c.behavior for m, c in want.applied.items()
         }
-        assert auctions == dict(want.auctions), f"cycle {want.cycle}"
-        assert got["applied"] == {m: c.behavior for m, c in want.applied.items()}

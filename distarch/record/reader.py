@@ -1,0 +1,352 @@
+"""Read a run record back: per-cycle auctions (as core ``AuctionResult``), goal
+events, poses, commands.
+
+The reader is tolerant of a record cut short (its writer was killed, the disk
+filled): it reads the file up to its last complete MCAP record and keeps every
+cycle whose messages all made it (a cycle is one chunk, see
+:mod:`distarch.record.writer`). Anything else -- a missing or empty file, not MCAP,
+a chunk whose checksum fails, a message that is not what its channel says --
+raises :class:`RecordError` with a one-line reason.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import struct
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, ValidationError
+
+from distarch.auction import AuctionResult
+from distarch.errors import DistarchError
+from distarch.goals import BehaviorFault, GoalEvent
+from distarch.runtime.messages import AuctionMsg, auction_from_msg
+
+from .schema import (
+    FORMAT_VERSION,
+    TOPICS,
+    AuctionRecord,
+    CommandRecord,
+    CycleMarker,
+    EndRecord,
+    FaultRecord,
+    GoalRecord,
+    MetaRecord,
+    MissedRecord,
+    PoseRecord,
+    RejectedRecord,
+)
+
+__all__ = ["CycleRecord", "Record", "RecordError", "read_record"]
+
+_MAGIC = bytes((137, 77, 67, 65, 80, 48, 13, 10))
+_FOOTER = 0x02
+_CHANNEL = 0x04
+_MESSAGE = 0x05
+_CHUNK = 0x06
+_DATA_END = 0x0F
+_OPCODES = frozenset(range(0x01, 0x11))
+
+
+class RecordError(DistarchError):
+    """A record that cannot be read (missing, empty, not MCAP, corrupt, not distarch's)."""
+
+
+@dataclass(frozen=True)
+class CycleRecord:
+    """Everything recorded of one cycle."""
+
+    cycle: int
+    t: float
+    auctions: dict[str, AuctionResult]
+    """Mutex -> its auction, rebuilt as the core's result (``.explain()`` works)."""
+    events: tuple[GoalEvent, ...]
+    pose: PoseRecord | None
+    applied: dict[str, CommandRecord]
+    """Mutex -> the command its actuator applied."""
+    rejected: tuple[RejectedRecord, ...]
+    faults: tuple[BehaviorFault, ...]
+    missed: dict[str, tuple[str, ...]]
+    marker: CycleMarker
+
+    def owner(self, mutex: str) -> str | None:
+        """The behavior whose command the actuator behind ``mutex`` applied."""
+        return self.marker.owners.get(mutex)
+
+    def winner(self, mutex: str) -> str | None:
+        """The award's winner at ``mutex`` (``None``: no auction or no requests)."""
+        a = self.auctions.get(mutex)
+        return None if a is None else a.winner
+
+
+@dataclass(frozen=True)
+class Record:
+    """A run record, read back."""
+
+    path: Path
+    meta: MetaRecord
+    cycles: tuple[CycleRecord, ...]
+    end: EndRecord | None
+    """``/end``: present when the recorder was closed; ``None`` for a run cut short."""
+    finished: bool
+    """The file has its footer (the writer finished it)."""
+    dropped_bytes: int = 0
+    """Bytes after the last complete MCAP record (an incomplete chunk), ignored."""
+    _index: dict[int, int] = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def complete(self) -> bool:
+        """The recorder was closed normally (``/end`` and footer present)."""
+        return self.end is not None and self.finished
+
+    @property
+    def deployment(self) -> str:
+        return self.meta.deployment
+
+    @property
+    def mutexes(self) -> tuple[str, ...]:
+        """Every mutex with an auction in the record, in order of first appearance."""
+        seen: dict[str, None] = dict.fromkeys(self.meta.mutexes)
+        for c in self.cycles:
+            seen.update(dict.fromkeys(c.auctions))
+        return tuple(m for m in seen if any(m in c.auctions for c in self.cycles))
+
+    def cycle(self, n: int) -> CycleRecord:
+        """Cycle ``n``; :class:`RecordError` when the record does not hold it."""
+        i = self._index.get(n)
+        if i is None:
+            span = (
+                f"cycles {self.cycles[0].cycle}..{self.cycles[-1].cycle}"
+                if self.cycles
+                else "no cycles"
+            )
+            raise RecordError(f"{self.path}: no cycle {n} in the record ({span})")
+        return self.cycles[i]
+
+    def auction(self, n: int, mutex: str) -> AuctionResult:
+        """The auction of ``mutex`` in cycle ``n``; :class:`RecordError` if absent."""
+        c = self.cycle(n)
+        a = c.auctions.get(mutex)
+        if a is None:
+            have = ", ".join(c.auctions) or "none"
+            raise RecordError(f"{self.path}: no auction of mutex {mutex!r} in cycle {n} ({have})")
+        return a
+
+    @property
+    def events(self) -> list[GoalEvent]:
+        """Every goal event, in order."""
+        return [e for c in self.cycles for e in c.events]
+
+    @property
+    def poses(self) -> list[PoseRecord]:
+        """The pose of every cycle that has one."""
+        return [c.pose for c in self.cycles if c.pose is not None]
+
+    def owners(self, mutex: str) -> list[str | None]:
+        """The applied command's behavior at ``mutex``, per cycle."""
+        return [c.owner(mutex) for c in self.cycles]
+
+    def winners(self, mutex: str) -> list[str | None]:
+        """The award's winner at ``mutex``, per cycle."""
+        return [c.winner(mutex) for c in self.cycles]
+
+
+# -- reading ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Frame:
+    opcode: int
+    start: int
+    """Offset of the record's body (after its opcode and length)."""
+    end: int
+
+
+def _frames(data: bytes, path: Path) -> tuple[list[_Frame], int, bool]:
+    """The whole top-level MCAP records of ``data``, the length of the prefix they
+    make, and whether the footer (and closing magic) is in it.
+
+    A record that runs past the end of the file is where a record cut short ends.
+    A file that ends with the closing magic but whose records do not reach a
+    footer has had its framing damaged: :class:`RecordError`.
+    """
+    frames: list[_Frame] = []
+    pos = len(_MAGIC)
+    n = len(data)
+    finished = False
+    while pos + 9 <= n:
+        opcode, length = struct.unpack_from("<BQ", data, pos)
+        end = pos + 9 + length
+        if end > n:
+            break
+        if opcode not in _OPCODES:
+            raise RecordError(
+                f"{path}: corrupt MCAP data (unknown record type {opcode:#x} at byte {pos})"
+            )
+        frames.append(_Frame(opcode, pos + 9, end))
+        pos = end
+        if opcode == _FOOTER:
+            finished = data[pos : pos + len(_MAGIC)] == _MAGIC
+            if finished:
+                pos += len(_MAGIC)
+            break
+    if not finished and n >= 2 * len(_MAGIC) and data.endswith(_MAGIC):
+        raise RecordError(f"{path}: corrupt MCAP data (record framing broken at byte {pos})")
+    return frames, pos, finished
+
+
+def _records(data: bytes, frames: list[_Frame], path: Path) -> Iterator[Any]:
+    """Channels and messages of the data section, chunks broken up (CRCs checked)."""
+    from mcap.data_stream import ReadDataStream
+    from mcap.records import Channel, Chunk, Message
+    from mcap.stream_reader import breakup_chunk
+
+    for f in frames:
+        if f.opcode == _DATA_END:
+            return  # the summary section only repeats what came before
+        if f.opcode not in (_CHANNEL, _MESSAGE, _CHUNK):
+            continue
+        body = data[f.start : f.end]
+        stream = ReadDataStream(io.BytesIO(body))
+        try:
+            if f.opcode == _CHANNEL:
+                yield Channel.read(stream)
+            elif f.opcode == _MESSAGE:
+                yield Message.read(stream, len(body))
+            else:
+                yield from breakup_chunk(Chunk.read(stream), validate_crc=True)
+        except Exception as e:  # mcap's, struct's and the decompressors' errors alike
+            why = f"{type(e).__name__}: {e}" if str(e) else type(e).__name__
+            raise RecordError(f"{path}: corrupt MCAP data at byte {f.start - 9} ({why})") from None
+
+
+def _parse(path: Path, topic: str, payload: bytes) -> BaseModel:
+    model = TOPICS[topic]
+    try:
+        return model.model_validate(json.loads(payload))
+    except (ValueError, ValidationError) as e:
+        first = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise RecordError(f"{path}: bad {topic} message: {first}") from None
+
+
+@dataclass
+class _Pending:
+    auctions: dict[str, AuctionResult] = field(default_factory=dict)
+    events: list[GoalEvent] = field(default_factory=list)
+    pose: PoseRecord | None = None
+    applied: dict[str, CommandRecord] = field(default_factory=dict)
+    rejected: list[RejectedRecord] = field(default_factory=list)
+    faults: list[BehaviorFault] = field(default_factory=list)
+    missed: dict[str, tuple[str, ...]] = field(default_factory=dict)
+
+
+def _auction(rec: AuctionRecord) -> AuctionResult:
+    return auction_from_msg(
+        AuctionMsg(
+            cycle=rec.cycle,
+            mutex=rec.mutex,
+            maxima=rec.maxima,
+            bids=rec.requests,
+            winner=rec.winner,
+            reason=rec.reason,
+        )
+    )
+
+
+def read_record(path: str | Path) -> Record:
+    """Read the record at ``path``; see the module's docstring for what is tolerated."""
+    from mcap.records import Channel, Message
+
+    p = Path(path)
+    if not p.exists():
+        raise RecordError(f"{p}: no such file")
+    if p.is_dir():
+        raise RecordError(f"{p}: is a directory, not a record")
+    try:
+        data = p.read_bytes()
+    except OSError as e:
+        raise RecordError(f"{p}: cannot read ({e.strerror})") from None
+    if not data:
+        raise RecordError(f"{p}: empty file (not a record)")
+    if not data.startswith(_MAGIC):
+        raise RecordError(f"{p}: not an MCAP file")
+    frames, size, finished = _frames(data, p)
+    topics: dict[int, str] = {}
+    meta: MetaRecord | None = None
+    end: EndRecord | None = None
+    pending: dict[int, _Pending] = {}
+    cycles: list[CycleRecord] = []
+    for r in _records(data, frames, p):
+        if isinstance(r, Channel):
+            topics[r.id] = r.topic
+            continue
+        if not isinstance(r, Message):
+            continue
+        topic = topics.get(r.channel_id)
+        if topic is None:
+            raise RecordError(f"{p}: message on an undeclared channel {r.channel_id}")
+        if topic not in TOPICS:
+            continue  # a channel of a later format: skipped
+        msg = _parse(p, topic, r.data)
+        if isinstance(msg, MetaRecord):
+            meta = msg
+            continue
+        if isinstance(msg, EndRecord):
+            end = msg
+            continue
+        n: int = getattr(msg, "cycle")  # noqa: B009 (every other model has one)
+        t: float = getattr(msg, "t")  # noqa: B009
+        box = pending.setdefault(n, _Pending())
+        if isinstance(msg, AuctionRecord):
+            try:
+                box.auctions[msg.mutex] = _auction(msg)
+            except (ValueError, ValidationError) as e:
+                raise RecordError(f"{p}: bad /auction message in cycle {n}: {e}") from None
+        elif isinstance(msg, GoalRecord):
+            box.events.append(GoalEvent(n, t, msg.goal, msg.event))
+        elif isinstance(msg, PoseRecord):
+            box.pose = msg
+        elif isinstance(msg, CommandRecord):
+            box.applied[msg.mutex] = msg
+        elif isinstance(msg, RejectedRecord):
+            box.rejected.append(msg)
+        elif isinstance(msg, FaultRecord):
+            box.faults.append(BehaviorFault(n, msg.behavior, msg.hook, msg.error))
+        elif isinstance(msg, MissedRecord):
+            box.missed[msg.phase] = tuple(msg.hosts)
+        elif isinstance(msg, CycleMarker):
+            got = pending.pop(n)
+            cycles.append(
+                CycleRecord(
+                    cycle=n,
+                    t=t,
+                    auctions=got.auctions,
+                    events=tuple(got.events),
+                    pose=got.pose,
+                    applied=got.applied,
+                    rejected=tuple(got.rejected),
+                    faults=tuple(got.faults),
+                    missed=got.missed,
+                    marker=msg,
+                )
+            )
+    if meta is None:
+        raise RecordError(f"{p}: not a distarch run record (no /meta message)")
+    if meta.format > FORMAT_VERSION:
+        raise RecordError(
+            f"{p}: record format {meta.format} is newer than this distarch reads ({FORMAT_VERSION})"
+        )
+    index = {c.cycle: i for i, c in enumerate(cycles)}
+    return Record(
+        path=p,
+        meta=meta,
+        cycles=tuple(cycles),
+        end=end,
+        finished=finished,
+        dropped_bytes=len(data) - size,
+        _index=index,
+    )
