@@ -91,7 +91,13 @@ class GoToTarget(Behavior):
       toward its target and its yaw term then holds the motor -- red first, against
       the paper. Measured to the visit circle (3.97 m vs 7.26 m) blue's distance term
       wins cycle 0 (0.113) and the run settles on blue;
-    * ``yaw_rad``: ``|heading error|``, the turn needed to face the target;
+    * ``yaw_rad``: ``|heading error|``, the turn needed to face the target. With two
+      go-tos the better-aligned one has a yaw ratio of 0 and so a yaw term of 1, as
+      much as a whole distance term: a robot whose heading sweeps across a rival
+      target's bearing (turning back from something it faced) may hand that rival the
+      motor. This is the equation as the paper gives it; experiment C's world places
+      its green object so that the paper's story holds (see
+      ``deploy/worlds/goal-discovery.yaml``);
     * ``time_to_start_s``: ``max(0, time_to_start - t)``; ``time_to_start`` is the
       time (s, from the start of the run) by which the goal should start. The default
       :data:`DEFAULT_TIME_TO_START` is the same for every go-to, so that distance
