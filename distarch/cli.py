@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 __all__ = ["main"]
 
@@ -41,6 +42,53 @@ def _run(args: argparse.Namespace) -> int:
     return launcher_main(args.deployment, args.record)
 
 
+def _goal(args: argparse.Namespace) -> int:
+    import asyncio
+
+    import yaml
+
+    from .runtime.deployment import load_deployment
+    from .runtime.operator import OperatorError, run_goal_command
+    from .runtime.transport import TransportError
+
+    plan = load_deployment(args.deployment)
+    spec = None
+    if args.op == "add":
+        text = Path(args.spec[1:]).read_text() if args.spec.startswith("@") else args.spec
+        spec = yaml.safe_load(text)
+        if not isinstance(spec, dict):
+            print("distarch goal add: --spec must be a goal entry (a mapping)", file=sys.stderr)
+            return 2
+    try:
+        reply = asyncio.run(
+            run_goal_command(
+                plan,
+                args.op,
+                connect=args.connect,
+                spec=spec,
+                goal=getattr(args, "name", None),
+                host=getattr(args, "host", None),
+                cycle=getattr(args, "at_cycle", None),
+                timeout=args.timeout,
+            )
+        )
+    except OperatorError as e:
+        print(f"distarch goal {args.op}: {e}", file=sys.stderr)
+        return 1
+    except TransportError as e:
+        print(
+            f"distarch goal {args.op}: deployment {plan.name!r} not reachable: {e}", file=sys.stderr
+        )
+        return 1
+    if args.op == "list":
+        print(f"cycle {reply.cycle}: {reply.detail}")
+        for g in reply.goals:
+            print(f"  {g.goal:24s} {g.state:8s} on {g.host} (since cycle {g.cycle})")
+    else:
+        print(("ok: " if reply.ok else "refused: ") + reply.detail)
+    return 0 if reply.ok else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every sub-command."""
     p = argparse.ArgumentParser(
@@ -63,6 +111,25 @@ def build_parser() -> argparse.ArgumentParser:
     host.add_argument("--endpoints", help=argparse.SUPPRESS)  # set by `distarch run`
     host.add_argument("--record", help="(clock host) write each cycle's awards as JSON lines")
     host.set_defaults(func=_host)
+    goal = sub.add_parser("goal", help="add, remove or list the goals of a running deployment")
+    gsub = goal.add_subparsers(dest="op", required=True)
+    for op, text in (("add", "add a goal"), ("remove", "remove a goal"), ("list", "list goals")):
+        g = gsub.add_parser(op, help=text)
+        g.add_argument("deployment")
+        g.add_argument("--connect", action="append", help="a Zenoh endpoint of the deployment")
+        g.add_argument("--timeout", type=float, default=10.0)
+        if op == "add":
+            g.add_argument(
+                "--spec",
+                required=True,
+                help="the goal entry as YAML/JSON, or @FILE (as in a deployment)",
+            )
+            g.add_argument("--host", help="the behavior host to run it (default: the first)")
+        if op == "remove":
+            g.add_argument("name")
+        if op != "list":
+            g.add_argument("--at-cycle", type=int, help="the cycle it takes effect (default: next)")
+    goal.set_defaults(func=_goal)
     _add_optional(sub, "distarch.record.commands")
     return p
 

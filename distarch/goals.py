@@ -284,6 +284,10 @@ class GoalSet:
             )
         )
 
+    def user_goal_states(self) -> dict[str, str]:
+        """Each user goal's state at its last evaluation: idle, active or met."""
+        return {n: self._state.get(n, _State.IDLE).value for n in self.user_goals}
+
     def unmet_user_goals(self) -> int:
         """User goals with a condition not met at their last evaluation (or not yet
         evaluated). Standing goals (no condition) never count: they never end."""

@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 from distarch.errors import ConfigError, DistarchError
 from distarch.runtime.deployment import Plan, load_deployment
 from distarch.runtime.host import CycleReport, Host, HostParts
+from distarch.runtime.transport import TransportError
 from distarch.runtime.zenoh_transport import ZenohSettings, ZenohTransport
 
 if TYPE_CHECKING:
@@ -152,7 +153,7 @@ def main(
     logging.basicConfig(level=logging.WARNING, format=f"[{host}] %(levelname)s %(message)s")
     try:
         return asyncio.run(run_host(path, host, endpoints, record=record))
-    except DistarchError as e:
+    except (DistarchError, TransportError) as e:
         print(f"host {host}: {e}", file=sys.stderr, flush=True)
         return 1
     except (KeyboardInterrupt, asyncio.CancelledError):

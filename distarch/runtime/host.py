@@ -44,7 +44,7 @@ from distarch.behavior import Snapshot
 from distarch.commands import Command, Rejection, gate
 from distarch.engine import MaximaMode
 from distarch.errors import ConfigError, DistarchError
-from distarch.goals import BehaviorFault, Goal, GoalEvent, GoalSet
+from distarch.goals import BehaviorFault, Goal, GoalEvent, GoalEventKind, GoalSet
 
 from . import keys
 from . import messages as M
@@ -324,10 +324,8 @@ class Host:
             if change.spec is None:
                 self._reply(ctl, False, "add needs a goal spec")
                 return
-            if (
-                change.goal in self._goal_states
-                and self._goal_states[change.goal].state != "removed"
-            ):
+            known = self._goal_states.get(change.goal)
+            if known is not None and known.state not in ("removed", "removing"):
                 self._reply(ctl, False, f"goal {change.goal!r} exists already")
                 return
             if self.goal_builder is not None:
@@ -342,11 +340,17 @@ class Host:
             )
         else:
             state = self._goal_states.get(change.goal)
-            if state is None or state.state == "removed":
+            if state is None or state.state in ("removed", "removing"):
                 self._reply(ctl, False, f"no goal {change.goal!r}")
                 return
             change = change.model_copy(update={"host": state.host, "cycle": cycle})
         self._changes.append(change)
+        self._goal_states[change.goal] = M.GoalState(
+            goal=change.goal,
+            host=change.host,
+            state="scheduled" if ctl.op == "add" else "removing",
+            cycle=cycle,
+        )
         self._reply(ctl, True, f"{ctl.op} {change.goal} at cycle {cycle}", cycle)
 
     def _apply_changes(self, tick: M.Tick) -> None:
@@ -453,11 +457,13 @@ class Host:
 
     # -- start-up --------------------------------------------------------------------
     async def _startup(self) -> None:
-        """Hello exchange: every host hears every other before cycle 0.
+        """Hello exchange: before cycle 0, every host has heard every host it publishes to.
 
         Hearing a host's hello means its subscribers were declared before it (a
         session's declarations travel in order), so publications to it are not
-        lost. The clock waits until every host reports having heard all.
+        lost. The clock waits until every host reports having heard its whole
+        audience (:meth:`Layout.audience`): behavior hosts need not hear each
+        other, so they may all connect to one listening host only.
         """
         self._hello_changed = asyncio.Event()
         everyone = set(self.layout.hosts)
@@ -466,16 +472,24 @@ class Host:
         while self._stop is None:
             heard = sorted(h for h in self._heard if h in everyone)
             self._send(M.Hello(v=M.PROTOCOL_VERSION, host=self.name, heard=heard))
-            if self.is_clock and all(everyone <= self._heard.get(h, set()) for h in everyone):
+            if self.is_clock and all(
+                self.layout.audience(h) <= self._heard.get(h, set()) for h in everyone
+            ):
                 return
             if not self.is_clock and self._ticked():
                 return
             if time.monotonic() > deadline:
                 silent = sorted(everyone - self._heard.keys())
+                deaf = sorted(
+                    f"{h} (not {', '.join(sorted(self.layout.audience(h) - self._heard[h]))})"
+                    for h in self._heard
+                    if not self.layout.audience(h) <= self._heard[h]
+                )
                 raise HostFailure(
                     f"host {self.name}: start-up timed out after"
                     f" {self.layout.cycle.startup_timeout} s; not heard from:"
-                    f" {', '.join(silent) or 'none (some hosts do not hear all)'}"
+                    f" {', '.join(silent) or 'none'}; hosts that do not hear their audience:"
+                    f" {', '.join(deaf) or 'none'}. Check the Zenoh listen/connect endpoints"
                 )
             self._hello_changed.clear()
             with contextlib.suppress(TimeoutError):
@@ -658,6 +672,7 @@ class Host:
                 running=list(phase.running),
                 faults=[M.fault_to_msg(f) for f in gs.faults(cyc.n)],
                 unmet=gs.unmet_user_goals(),
+                goals=gs.user_goal_states(),
             )
         )
         custom = sorted({lay.mutexes[r.mutex] for r in reqs if r.custom_activation})
@@ -830,10 +845,15 @@ class Host:
             events.extend(M.event_from_msg(cyc.n, cyc.t, e) for e in rm.events)
             faults.extend(M.fault_from_msg(cyc.n, f) for f in rm.faults)
             unmet += rm.unmet
+            for g, state in rm.goals.items():
+                known = self._goal_states.get(g)
+                if known is None or known.state != state:
+                    self._goal_states[g] = M.GoalState(goal=g, host=h, state=state, cycle=cyc.n)
             for e in rm.events:
-                self._goal_states[e.goal] = M.GoalState(
-                    goal=e.goal, host=h, state=str(e.event), cycle=cyc.n
-                )
+                if e.event is GoalEventKind.REMOVED:
+                    self._goal_states[e.goal] = M.GoalState(
+                        goal=e.goal, host=h, state="removed", cycle=cyc.n
+                    )
         report = CycleReport(
             cycle=cyc.n,
             t=cyc.t,

@@ -191,6 +191,8 @@ class Requests(_CycleMsg):
     faults: list[FaultMsg] = []
     unmet: Annotated[int, Field(ge=0)] = 0
     """User goals of the host not met yet (the clock stops when no host has any)."""
+    goals: dict[str, str] = {}
+    """Every user goal of the host and its state (for ``distarch goal list``)."""
 
 
 class Maxima(_CycleMsg):

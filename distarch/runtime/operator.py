@@ -12,15 +12,29 @@ cycle every run.
 from __future__ import annotations
 
 import asyncio
+import json
+import os
 import secrets
+import tempfile
 from collections.abc import Mapping
-from typing import Any, Literal
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Literal
 
 from . import keys
 from . import messages as M
 from .transport import Transport, wait_for_tokens
 
-__all__ = ["Operator", "OperatorError"]
+if TYPE_CHECKING:
+    from .deployment import Plan
+
+__all__ = [
+    "Operator",
+    "OperatorError",
+    "endpoints_file",
+    "find_endpoints",
+    "run_goal_command",
+    "write_endpoints",
+]
 
 
 class OperatorError(RuntimeError):
@@ -30,7 +44,17 @@ class OperatorError(RuntimeError):
 class Operator:
     """Sends people's goal requests to a deployment's clock over ``transport``."""
 
-    def __init__(self, transport: Transport, deployment: str, clock: str, name: str | None = None):
+    def __init__(
+        self,
+        transport: Transport,
+        deployment: str,
+        clock: str,
+        name: str | None = None,
+        *,
+        timeout: float = 10.0,
+    ):
+        self.timeout = timeout
+        """Seconds to wait for the clock, and for its reply."""
         self.transport = transport
         self.deployment = deployment
         self.clock = clock
@@ -53,12 +77,13 @@ class Operator:
         op: Literal["add", "remove", "list"],
         change: M.GoalChange | None = None,
         *,
-        timeout: float = 10.0,
+        timeout: float | None = None,
     ) -> M.Reply:
         """Send one request and return the clock's reply.
 
         Raises :class:`OperatorError` if the clock is not found or does not answer.
         """
+        timeout = self.timeout if timeout is None else timeout
         try:
             await wait_for_tokens(
                 self.transport,
@@ -109,3 +134,73 @@ class Operator:
     def close(self) -> None:
         """Stop listening for replies."""
         self._sub.close()
+
+
+# -- finding a running deployment -------------------------------------------------------
+
+
+def endpoints_file(deployment: str) -> Path:
+    """Where ``distarch run`` leaves its hosts' endpoints for ``distarch goal``."""
+    base = Path(os.environ.get("XDG_RUNTIME_DIR") or tempfile.gettempdir())
+    return base / f"distarch-{keys.validate_name(deployment, 'deployment')}.endpoints.json"
+
+
+def write_endpoints(deployment: str, endpoints: Mapping[str, str]) -> Path:
+    """Record a launched deployment's endpoints (host -> endpoint)."""
+    path = endpoints_file(deployment)
+    path.write_text(json.dumps(dict(endpoints)))
+    return path
+
+
+def find_endpoints(plan: Plan) -> list[str]:
+    """Endpoints to reach ``plan``'s running hosts: the launcher's file, or the
+    ``listen`` endpoints the deployment file gives its hosts."""
+    path = endpoints_file(plan.name)
+    if path.exists():
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError):
+            data = {}
+        if isinstance(data, dict) and data:
+            return [str(v) for v in data.values()]
+    listen = [e for h in plan.spec.hosts for e in ((h.zenoh.listen if h.zenoh else []) or [])]
+    if not listen:
+        raise OperatorError(
+            f"no endpoints known for deployment {plan.name!r}: it is not running from"
+            f" `distarch run` here ({path} is missing) and its file names no listen"
+            " endpoints; give --connect ENDPOINT"
+        )
+    return listen
+
+
+async def run_goal_command(
+    plan: Plan,
+    op: Literal["add", "remove", "list"],
+    *,
+    connect: list[str] | None = None,
+    spec: Mapping[str, Any] | None = None,
+    goal: str | None = None,
+    host: str | None = None,
+    cycle: int | None = None,
+    timeout: float = 10.0,
+) -> M.Reply:
+    """``distarch goal``: one request to the running deployment over Zenoh."""
+    from .zenoh_transport import ZenohSettings, ZenohTransport
+
+    endpoints = tuple(connect or find_endpoints(plan))
+    transport = ZenohTransport(ZenohSettings(mode="client", connect=endpoints), name="operator")
+    await transport.start()
+    try:
+        operator = Operator(transport, plan.name, plan.clock, timeout=timeout)
+        try:
+            if op == "add":
+                assert spec is not None
+                return await operator.add(spec, host=host, cycle=cycle)
+            if op == "remove":
+                assert goal is not None
+                return await operator.remove(goal, cycle=cycle)
+            return await operator.list()
+        finally:
+            operator.close()
+    finally:
+        await transport.close()

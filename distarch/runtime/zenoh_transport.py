@@ -404,6 +404,8 @@ class ZenohTransport:
             session = await _in_daemon_thread(
                 lambda: zenoh.open(config), self._settings.open_timeout, "open"
             )
+        except zenoh.ZError as e:  # a busy port, a bad endpoint: say which, no traceback
+            raise TransportError(f"{self._name}: cannot open the Zenoh session: {e}") from None
         finally:
             self._starting = False
         if self._closed:  # close() was called while we were opening
