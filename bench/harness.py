@@ -148,28 +148,36 @@ async def _host_main(args: argparse.Namespace) -> int:
     task = asyncio.current_task()
     if task is not None:
         asyncio.get_running_loop().add_signal_handler(signal.SIGTERM, task.cancel)
+    error: str | None = None
     await inner.start()
     try:
-        stats = await node.run()
+        await node.run()
+    except BaseException as e:
+        error = f"{type(e).__name__}: {e}"
+        raise
     finally:
         with contextlib.suppress(Exception):
             await inner.close()
-    doc = {
-        "host": args.host,
-        "clock": timed.is_clock,
-        "cycles": stats.cycles,
-        "statistics": {
-            "rejected_messages": dict(stats.rejected_messages),
-            "stale_messages": stats.stale_messages,
-            "rejected_commands": stats.rejected_commands,
-            "faults": stats.faults,
-        },
-        "events": timed.events,
-        "reports": timed.reports,
-        "cpu": timed.cpu,
-        "samples": timed.samples,
-    }
-    Path(args.timings).write_text(json.dumps(doc))
+        # Written even when the host fails: which messages it saw tells why.
+        stats = node.statistics()
+        doc = {
+            "host": args.host,
+            "clock": timed.is_clock,
+            "error": error,
+            "last_cycle_seen": timed.cycle,
+            "cycles": stats.cycles,
+            "statistics": {
+                "rejected_messages": dict(stats.rejected_messages),
+                "stale_messages": stats.stale_messages,
+                "rejected_commands": stats.rejected_commands,
+                "faults": stats.faults,
+            },
+            "events": timed.events,
+            "reports": timed.reports,
+            "cpu": timed.cpu,
+            "samples": timed.samples,
+        }
+        Path(args.timings).write_text(json.dumps(doc))
     return 0
 
 
@@ -281,7 +289,11 @@ def run_deployment(
             bad = [h for h, c in codes.items() if c not in (None, 0)]
             if bad:
                 h = bad[0]
-                raise RuntimeError(f"host {h} failed (exit code {codes[h]}):\n{_tail(logs[h])}")
+                _stop(procs)  # the others write their timings as they go
+                raise RuntimeError(
+                    f"host {h} failed (exit code {codes[h]}):\n{_tail(logs[h])}"
+                    + _last_seen(tmp, names)
+                )
             if all(c == 0 for c in codes.values()):
                 break
             if time.monotonic() > deadline:
@@ -296,6 +308,20 @@ def run_deployment(
     wall = time.perf_counter() - t0
     hosts = {h: json.loads((tmp / f"{h}.timings.json").read_text()) for h in names}
     return RuntimeRun(spec, hosts, wall, profiles)
+
+
+def _last_seen(tmp: Path, names: Sequence[str]) -> str:
+    """Per host that wrote its timings: the last cycle it saw and its last events."""
+    out = []
+    for h in names:
+        f = tmp / f"{h}.timings.json"
+        try:
+            d = json.loads(f.read_text())
+        except (OSError, ValueError):
+            continue
+        last = [e[:4] for e in d["events"][-4:]]
+        out.append(f"\n  {h}: last cycle {d['last_cycle_seen']}, last events {last}")
+    return "".join(out)
 
 
 def _tail(path: Path, n: int = 15) -> str:
@@ -341,7 +367,7 @@ def analyse(run: RuntimeRun, warmup: int) -> dict[str, Any]:
     for h, d in run.hosts.items():
         per: dict[int, list[Event]] = defaultdict(list)
         for e in d["events"]:
-            per[e[0]].append(tuple(e))  # type: ignore[arg-type]
+            per[e[0]].append(tuple(e))
         by_host[h] = per
     reports = {c: t for c, t in clock["reports"]}
     ticks = {
@@ -365,6 +391,7 @@ def analyse(run: RuntimeRun, warmup: int) -> dict[str, Any]:
         "statistics": {h: d["statistics"] for h, d in run.hosts.items()},
     }
     out["stages"] = _clock_stages(by_host[clock_name], ticks, reports, measured)
+    out["clock_loopback_us"] = _loopback(by_host[clock_name], clock_name, measured)
     out["behavior_hosts"] = {
         h: _behavior_stages(by_host[h], by_host[clock_name], clock_name, measured)
         for h, d in run.hosts.items()
@@ -383,6 +410,19 @@ def _cpu_per_cycle(cpu: list[list[float]], measured: list[int]) -> float:
         return 0.0
     n = measured[-1] - measured[0]
     return (at[measured[-1]] - at[measured[0]]) / n * 1e6 if n > 0 else 0.0
+
+
+def _loopback(per: dict[int, list[Event]], me: str, measured: list[int]) -> dict[str, float]:
+    """The clock's own publications coming back to it through Zenoh and the loop (us)."""
+    gaps: dict[str, list[float]] = defaultdict(list)
+    for c in measured:
+        evs = per.get(c, [])
+        for kind in ("tick", "awards", "maxima"):
+            o = [e[4] for e in evs if e[1] == "out" and e[2] == kind]
+            i = [e[4] for e in evs if e[1] == "in" and e[2] == kind and e[3] == me]
+            if o and i:
+                gaps[kind].append(min(i) - min(o))
+    return {k: _median(v) * 1e6 for k, v in gaps.items()}
 
 
 def _has_out(per: dict[int, list[Event]], kind: str) -> bool:
@@ -523,7 +563,7 @@ def codec_costs(run: RuntimeRun, repeat: int = 300) -> dict[str, dict[str, float
             dec = (time.perf_counter() - t) / repeat
             t = time.perf_counter()
             for _ in range(repeat):
-                M.encode(msg)  # type: ignore[arg-type]
+                M.encode(msg)
             enc = (time.perf_counter() - t) / repeat
             t = time.perf_counter()
             for _ in range(repeat):
