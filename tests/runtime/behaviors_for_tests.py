@@ -7,7 +7,7 @@ from collections.abc import Mapping
 
 from distarch import Counter
 from distarch.behavior import Snapshot
-from distarch.examples.corridor import GoTo1D, Position
+from distarch.examples.corridor import GoTo1D
 
 
 class Eager(GoTo1D):
@@ -24,25 +24,24 @@ class Eager(GoTo1D):
 
 
 class SlowGoTo(GoTo1D):
-    """A go-to that takes ``delay`` seconds to compute its distances while the robot
-    is between ``x_from`` and ``x_to`` (a deliberately slow behavior)."""
+    """A go-to that takes ``delay`` seconds to compute its distances in cycles
+    ``slow_from`` to ``slow_to`` (a deliberately slow behavior)."""
 
     def __init__(
         self,
         name: str,
         target: float,
         delay: float = 0.3,
-        x_from: float = -1e9,
-        x_to: float = 1e9,
+        slow_from: int = 0,
+        slow_to: int = -1,
         speed: float = 0.5,
     ) -> None:
         super().__init__(name, target, speed)
         self.delay = delay
-        self.x_from = x_from
-        self.x_to = x_to
+        self.slow_from = slow_from
+        self.slow_to = slow_to
 
     def distances(self, snap: Snapshot) -> Mapping[str, float]:
-        x = snap.reading("position", Position).x
-        if self.x_from <= x <= self.x_to:
+        if self.slow_from <= snap.cycle <= self.slow_to:
             time.sleep(self.delay)  # the fault under test: a behavior too slow for its deadline
         return super().distances(snap)
