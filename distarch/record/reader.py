@@ -272,6 +272,8 @@ def read_record(path: str | Path) -> Record:
         raise RecordError(f"{p}: cannot read ({e.strerror})") from None
     if not data:
         raise RecordError(f"{p}: empty file (not a record)")
+    if len(data) < len(_MAGIC) and _MAGIC.startswith(data):
+        raise RecordError(f"{p}: not a distarch run record (cut short inside its header)")
     if not data.startswith(_MAGIC):
         raise RecordError(f"{p}: not an MCAP file")
     frames, size, finished = _frames(data, p)
