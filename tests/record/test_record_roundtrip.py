@@ -74,7 +74,7 @@ def test_channels_are_json_with_a_json_schema_each(tmp_path: Path) -> None:
         meta = [m for m in reader.iter_metadata() if m.name == "distarch"]
         assert meta and meta[0].metadata["deployment"] == "corridor"
     with path.open("rb") as f:
-        for _, channel, message in make_reader(f).iter_messages(topics=["/auction"]):
+        for _, _, message in make_reader(f).iter_messages(topics=["/auction"]):
             data = json.loads(message.data)
             AuctionRecord.model_validate(data)
             assert set(data) == {"cycle", "t", "mutex", "maxima", "requests", "winner", "reason"}
