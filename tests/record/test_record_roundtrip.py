@@ -116,3 +116,41 @@ def test_a_closed_recorder_refuses_more(tmp_path: Path) -> None:
     back = read_record(path)
     assert back.complete and back.cycles == () and back.end is not None
     assert back.end.reason == "done"
+
+
+def test_a_distributed_cycle_report_with_rejections_faults_and_misses(tmp_path: Path) -> None:
+    from types import SimpleNamespace
+
+    from distarch.auction import MutexAuction, Request
+    from distarch.commands import Command, Rejection, RejectReason
+    from distarch.devices import Odometry, VelocityCommand
+    from distarch.goals import BehaviorFault, GoalEvent
+
+    a = MutexAuction("motor").run(0, [Request("go", "motor", {"distance_m": 1.0})], {})
+    cmd = Command(0, "motor", "wander", "go", VelocityCommand(0.2, 0.1))
+    report = SimpleNamespace(  # a CycleReport as the clock host makes it
+        cycle=0,
+        t=0.0,
+        readings={"position2d": Odometry(1.0, 2.0, 0.5, 0.0, 0.0)},
+        auctions={"motor": a},
+        events=(GoalEvent(0, 0.0, "g", GoalEventKind.ADDED),),
+        applied={"motor": cmd},
+        applied_elsewhere={"camera": "sweep"},
+        rejected=(Rejection(Command(0, "motor", "go", "go", None), RejectReason.DUPLICATE),),
+        faults=(BehaviorFault(0, "bad", "distances", "ValueError: nan"),),
+        missed={"sense": ("eyes",)},
+    )
+    path = tmp_path / "r.mcap"
+    with RunRecorder(path, deployment="d", meta={"world": None, "hosts": ["a", "b"]}) as rec:
+        rec.write(report)  # type: ignore[arg-type]
+    c = read_record(path).cycle(0)
+    assert c.auctions == {"motor": a}
+    assert c.pose is not None and (c.pose.x, c.pose.y, c.pose.yaw) == (1.0, 2.0, 0.5)
+    assert c.applied["motor"].via == "go" and c.applied["motor"].local
+    assert c.applied["motor"].payload == encode_value(cmd.payload)
+    assert c.applied["camera"].behavior == "sweep" and not c.applied["camera"].local
+    assert c.owner("motor") == "wander" and c.winner("motor") == "go"
+    assert [(r.behavior, r.reason) for r in c.rejected] == [("go", "duplicate")]
+    assert c.faults == (BehaviorFault(0, "bad", "distances", "ValueError: nan"),)
+    assert c.missed == {"sense": ("eyes",)}
+    assert c.events == (GoalEvent(0, 0.0, "g", GoalEventKind.ADDED),)
