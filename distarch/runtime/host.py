@@ -137,7 +137,8 @@ class _Cycle:
     readings: dict[str, object] = field(default_factory=dict)
     missed: dict[str, tuple[str, ...]] = field(default_factory=dict)
     requests: dict[str, M.Requests] = field(default_factory=dict)
-    awards: dict[str, AuctionResult] = field(default_factory=dict)
+    winners: dict[str, str | None] = field(default_factory=dict)
+    auctions: dict[str, AuctionResult] = field(default_factory=dict)
     applied: dict[str, Command] = field(default_factory=dict)
     rejected: list[Rejection] = field(default_factory=list)
     applied_elsewhere: dict[str, str] = field(default_factory=dict)
@@ -192,6 +193,7 @@ class Host:
         self._manual = manual
         self._permits: asyncio.Semaphore | None = asyncio.Semaphore(0) if manual else None
         self._report_waiters: dict[int, asyncio.Future[CycleReport]] = {}
+        self._subscribed = frozenset(self._kinds())
 
     # -- statistics ------------------------------------------------------------------
     def statistics(self) -> HostStatistics:
@@ -240,6 +242,10 @@ class Host:
         except M.MessageError as e:
             self._reject(e.kind, f"{key}: {e}")
             return
+        self._accept(msg, key)
+
+    def _accept(self, msg: M.Message, key: str) -> None:
+        """File a decoded message (from the network, or from this host itself)."""
         if isinstance(msg, M.Control):
             if self.is_clock:
                 self._on_control(msg)
@@ -397,8 +403,7 @@ class Host:
             remaining = None if limit is None else limit - time.monotonic()
             if remaining is not None and remaining <= 0:
                 break
-            with contextlib.suppress(TimeoutError):
-                await asyncio.wait_for(box.changed.wait(), remaining)
+            await _wait(box.changed, remaining)
         have = box.by_cycle.get(cycle, {})
         missing = tuple(sorted(want - have.keys()))
         if missing and self._stop is None:
@@ -439,8 +444,13 @@ class Host:
         return start + cyc.period * fraction
 
     # -- sending ---------------------------------------------------------------------
-    def _send(self, msg: M._Base) -> None:
-        self.transport.publish(keys.key(self.layout.deployment, msg.kind, self.name), M.encode(msg))
+    def _send(self, msg: M.Message) -> None:
+        """Publish ``msg`` to the other hosts, and hand it to this host directly if it
+        takes that kind (no decode, no loop hop for its own messages)."""
+        key = keys.key(self.layout.deployment, msg.kind, self.name)
+        self.transport.publish(key, M.encode(msg), local=False)
+        if msg.kind in self._subscribed:
+            self._accept(msg, key)
 
     def _kinds(self) -> list[str]:
         """The message kinds this host's roles need (it subscribes to those only)."""
@@ -452,7 +462,7 @@ class Host:
         if self.parts.devices is not None:
             kinds |= {"awards", "commands"}
         if self.is_clock:
-            kinds |= {"requests", "awards", "done", "control"}
+            kinds |= {"requests", "awards", "auctions", "done", "control"}
         return sorted(kinds)
 
     # -- start-up --------------------------------------------------------------------
@@ -559,8 +569,7 @@ class Host:
                     f"host {self.name}: no tick from clock {self.layout.clock!r} for"
                     f" {self.layout.cycle.phase_timeout} s (after cycle {n - 1})"
                 )
-            with contextlib.suppress(TimeoutError):
-                await asyncio.wait_for(box.changed.wait(), remaining)
+            await _wait(box.changed, remaining)
         return None
 
     @property
@@ -598,8 +607,7 @@ class Host:
             await self._award(cyc)
         if parts.goals is not None or parts.devices is not None or self.is_clock:
             for _, am in await self._collect(cyc, "awards", self._mutex_hosts, 2, M.Awards):
-                for a in am.results:
-                    cyc.awards[a.mutex] = M.auction_from_msg(a)
+                cyc.winners.update(am.winners)
         if parts.goals is not None:
             self._act(cyc, parts.goals)
         if parts.devices is not None:
@@ -737,9 +745,20 @@ class Host:
                 v=M.PROTOCOL_VERSION,
                 host=self.name,
                 cycle=cyc.n,
-                results=[M.auction_to_msg(r) for r in results],
+                winners={r.mutex: r.winner for r in results},
             )
         )
+        if self.is_clock:
+            cyc.auctions.update({r.mutex: r for r in results})
+        else:
+            self._send(
+                M.Auctions(
+                    v=M.PROTOCOL_VERSION,
+                    host=self.name,
+                    cycle=cyc.n,
+                    results=[M.auction_to_msg(r) for r in results],
+                )
+            )
 
     async def _custom_scores(
         self,
@@ -776,7 +795,7 @@ class Host:
 
     def _act(self, cyc: _Cycle, gs: GoalSet) -> None:
         """Phase 5 (behaviors): act with this cycle's awards, send the commands."""
-        cmds = gs.act(cyc.n, {m: a.winner for m, a in cyc.awards.items()})
+        cmds = gs.act(cyc.n, cyc.winners)
         self._send(
             M.Commands(
                 v=M.PROTOCOL_VERSION,
@@ -804,8 +823,7 @@ class Host:
                     continue
                 per_mutex.setdefault(cmd.mutex, []).append(cmd)
         for m in sorted(guarded):
-            award = cyc.awards.get(m)
-            chosen, rej = gate(cyc.n, m, award.winner if award else None, per_mutex.get(m, []))
+            chosen, rej = gate(cyc.n, m, cyc.winners.get(m), per_mutex.get(m, []))
             cyc.rejected.extend(rej)
             if chosen is not None:
                 cyc.applied[m] = chosen
@@ -834,6 +852,11 @@ class Host:
         if others:
             for _, dm in await self._collect(cyc, "done", others, 4, M.Done):
                 cyc.applied_elsewhere.update(dm.applied)
+        remote = [h for h in self._mutex_hosts if h != self.name]
+        if remote:
+            for _, au in await self._collect(cyc, "auctions", remote, 4, M.Auctions):
+                for a in au.results:
+                    cyc.auctions[a.mutex] = M.auction_from_msg(a)
         events: list[GoalEvent] = []
         faults: list[BehaviorFault] = []
         unmet = 0
@@ -858,7 +881,7 @@ class Host:
             cycle=cyc.n,
             t=cyc.t,
             readings=dict(cyc.readings) or M.readings_from_wire(cyc.tick.readings),
-            auctions=dict(sorted(cyc.awards.items())),
+            auctions=dict(sorted(cyc.auctions.items())),
             events=tuple(events),
             applied=dict(cyc.applied),
             applied_elsewhere=dict(cyc.applied_elsewhere),
@@ -886,3 +909,19 @@ class Host:
             stop = M.Stop(v=M.PROTOCOL_VERSION, host=self.name, cycle=cyc.n, reason=reason)
             self._send(stop)
             self._stopped(stop)
+
+
+async def _wait(event: asyncio.Event, timeout: float | None) -> None:
+    """Wait for ``event`` at most ``timeout`` seconds, without a task per wait.
+
+    ``asyncio.wait_for`` wraps the wait in a new task every call; on the cycle's hot
+    path a timer handle that wakes the event is cheaper.
+    """
+    if timeout is None:
+        await event.wait()
+        return
+    handle = asyncio.get_running_loop().call_later(timeout, event.set)
+    try:
+        await event.wait()
+    finally:
+        handle.cancel()

@@ -17,7 +17,8 @@ requests    behavior hosts                        mutex hosts, the clock
 maxima      mutex hosts                           the other mutex hosts
 scoring     mutex hosts (custom activations)      behavior hosts
 scores      behavior hosts                        mutex hosts
-awards      mutex hosts                           behavior hosts, device hosts, the clock
+awards      mutex hosts (winners)                 behavior hosts, device hosts, the clock
+auctions    mutex hosts but the clock (all bids)  the clock
 commands    behavior hosts                        device hosts
 done        device hosts but the clock            the clock
 stop        the clock                             every host
@@ -96,7 +97,9 @@ class Kind(enum.StrEnum):
     SCORES = "scores"
     """A behavior host's custom activation levels."""
     AWARDS = "awards"
-    """A mutex host's auction results."""
+    """A mutex host's winners."""
+    AUCTIONS = "auctions"
+    """A mutex host's whole auction results, for the clock's record."""
     COMMANDS = "commands"
     """A behavior host's commands."""
     DONE = "done"

@@ -157,9 +157,9 @@ class MemoryBus:
         elif self._loop is not loop:
             raise TransportError("all transports of a MemoryBus must share one event loop")
 
-    def _route(self, key: str, payload: bytes) -> None:
+    def _route(self, key: str, payload: bytes, exclude: MemoryTransport | None = None) -> None:
         for sub in self._subs:
-            if keys.intersects(key, sub.keyexpr):
+            if sub._owner is not exclude and keys.intersects(key, sub.keyexpr):
                 self._schedule(sub._deliver, key, payload)
 
     def _liveliness_changed(self, key: str, alive: bool) -> None:
@@ -222,15 +222,16 @@ class MemoryTransport:
         """Withdraw tokens and subscriptions; idempotent."""
         self._shutdown(killed=False)
 
-    def publish(self, key: str, payload: bytes) -> None:
-        """Route *payload* to every matching subscription (delivered via call_soon)."""
+    def publish(self, key: str, payload: bytes, *, local: bool = True) -> None:
+        """Route *payload* to every matching subscription (delivered via call_soon);
+        with ``local=False``, not to this transport's own."""
         self._check_open()
         keys.validate_keyexpr(key)
         if self._killed:
             return
         self._counters.published += 1
         # bytes() protects receivers from a caller who later mutates a bytearray.
-        self._bus._route(key, bytes(payload))
+        self._bus._route(key, bytes(payload), None if local else self)
 
     def subscribe(self, keyexpr: str, handler: PayloadHandler) -> MemorySubscription:
         """Deliver samples matching *keyexpr* to ``handler(key, payload)``."""

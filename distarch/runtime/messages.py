@@ -29,6 +29,7 @@ from .codec import WireDecodeError, decode_value, encode_value
 __all__ = [
     "MAX_MESSAGE_BYTES",
     "PROTOCOL_VERSION",
+    "Auctions",
     "Awards",
     "Commands",
     "Control",
@@ -50,7 +51,7 @@ __all__ = [
 ]
 
 #: Bumped whenever a message changes shape; hosts refuse other versions.
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 #: Larger payloads are refused before decoding (a deployment's messages are KiBs).
 MAX_MESSAGE_BYTES = 4 * 1024 * 1024
 
@@ -203,9 +204,17 @@ class Maxima(_CycleMsg):
 
 
 class Awards(_CycleMsg):
-    """A mutex host's auction results of the cycle."""
+    """A mutex host's winners of the cycle: all that behavior and device hosts need."""
 
     kind: Literal["awards"] = "awards"
+    winners: dict[Name, Name | None]
+
+
+class Auctions(_CycleMsg):
+    """A mutex host's whole auction results (every bid and its terms), for the clock's
+    record; not sent when the mutex host is the clock."""
+
+    kind: Literal["auctions"] = "auctions"
     results: list[AuctionMsg]
 
 
@@ -304,6 +313,7 @@ Message = Annotated[
     | Scoring
     | Scores
     | Awards
+    | Auctions
     | Commands
     | Done
     | Control

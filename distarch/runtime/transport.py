@@ -184,9 +184,11 @@ class Transport(Protocol):
         """
         ...
 
-    def publish(self, key: str, payload: bytes) -> None:
+    def publish(self, key: str, payload: bytes, *, local: bool = True) -> None:
         """Send *payload* on the concrete key *key*, reliably, without awaiting.
 
+        ``local=False`` keeps it from this transport's own subscribers (a host
+        hands its own messages to itself directly, without a decode or a loop hop).
         Raises :class:`TransportClosedError` if not started or closed.
         """
         ...

@@ -368,7 +368,7 @@ class ZenohTransport:
         self._session: zenoh.Session | None = None
         self._closed = False
         self._starting = False
-        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._publishers: dict[tuple[str, bool], zenoh.Publisher] = {}
         self._subs: set[ZenohSubscription] = set()
         self._tokens: set[ZenohToken] = set()
 
@@ -461,7 +461,7 @@ class ZenohTransport:
         closer.start()
         closer.join(self._settings.close_timeout)
 
-    def publish(self, key: str, payload: bytes) -> None:
+    def publish(self, key: str, payload: bytes, *, local: bool = True) -> None:
         """Put *payload* on *key*: reliable, ``CongestionControl.BLOCK``.
 
         BLOCK means nothing is dropped when Zenoh's queues are full; the call then
@@ -469,11 +469,17 @@ class ZenohTransport:
         key and reused (distarch's key set is small and fixed).
         """
         session = self._check_open()
-        pub = self._publishers.get(key)
+        pub = self._publishers.get((key, local))
         if pub is None:
             keys.validate_keyexpr(key)
-            pub = session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)
-            self._publishers[key] = pub
+            # REMOTE: Zenoh skips its own subscribers, and with them a callback run
+            # inside put() and a loop wake-up per own message.
+            pub = session.declare_publisher(
+                key,
+                congestion_control=zenoh.CongestionControl.BLOCK,
+                allowed_destination=None if local else zenoh.Locality.REMOTE,
+            )
+            self._publishers[(key, local)] = pub
         pub.put(payload)
         self._counters.published += 1
 
