@@ -93,13 +93,13 @@ class TimedTransport:
             k = self._kinds[key] = (str(p.kind.value), p.host)
         return k
 
-    def publish(self, key: str, payload: bytes) -> None:
+    def publish(self, key: str, payload: bytes, *, local: bool = True) -> None:
         kind, host = self._kind(key)
         if kind == "tick" and self.is_clock:
             self.cycle += 1
             self.cpu.append((self.cycle, time.process_time()))
         t = time.perf_counter()
-        self.inner.publish(key, payload)
+        self.inner.publish(key, payload, local=local)
         if kind in CYCLE_KINDS and self.cycle >= 0:
             self.events.append(
                 (self.cycle, "out", kind, host, t, time.perf_counter() - t, len(payload))

@@ -290,8 +290,10 @@ def safe_command(device: str, reading: Reading | None = None) -> ActuatorCommand
     if device not in COMMAND_TYPES:
         raise KeyError(f"{device!r} is not an actuator (actuators: {', '.join(ACTUATORS)})")
     if reading is not None and not isinstance(reading, READING_TYPES[device]):
-        raise TypeError(f"{device} safe state needs a {READING_TYPES[device].__name__}, "
-                        f"got {type(reading).__name__}")
+        raise TypeError(
+            f"{device} safe state needs a {READING_TYPES[device].__name__}, "
+            f"got {type(reading).__name__}"
+        )
     if device == POSITION2D:
         return VelocityCommand(0.0, 0.0)
     if device == CAMERA:

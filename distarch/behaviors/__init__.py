@@ -121,11 +121,21 @@ DISCOVERY: dict[str, type[DiscoveryRule]] = {
 """Discovery rule classes by ``type``."""
 
 
-def visit_target_goal(name: str, x: float, y: float, *, radius: float = 0.5,
-                      time_to_start: float = DEFAULT_TIME_TO_START, with_wander: bool = True,
-                      min_range: float = 1.0, margin: float = DEFAULT_MARGIN,
-                      robot_radius: float = ROBOT_RADIUS, speed: float = 0.45,
-                      wander_speed: float = 0.4, goal_name: str | None = None) -> Goal:
+def visit_target_goal(
+    name: str,
+    x: float,
+    y: float,
+    *,
+    radius: float = 0.5,
+    time_to_start: float = DEFAULT_TIME_TO_START,
+    with_wander: bool = True,
+    min_range: float = 1.0,
+    margin: float = DEFAULT_MARGIN,
+    robot_radius: float = ROBOT_RADIUS,
+    speed: float = 0.45,
+    wander_speed: float = 0.4,
+    goal_name: str | None = None,
+) -> Goal:
     """The goal "visit target ``name`` at ``(x, y)``", as the paper's experiments use it.
 
     * goal ``visit_<name>`` (or ``goal_name``; latched :class:`TargetVisited` with
@@ -137,22 +147,46 @@ def visit_target_goal(name: str, x: float, y: float, *, radius: float = 0.5,
       factory builds both from the one target, which is how the wander knows where
       its parent is going.
     """
-    go = GoToTarget(f"go_to_{name}", target=name, x=x, y=y, time_to_start=time_to_start,
-                    speed=speed, arrive_radius=radius)
+    go = GoToTarget(
+        f"go_to_{name}",
+        target=name,
+        x=x,
+        y=y,
+        time_to_start=time_to_start,
+        speed=speed,
+        arrive_radius=radius,
+    )
     prereqs: list[Goal] = []
     if with_wander:
-        wander = SmartWander(f"smart_wander_{name}", target=name, x=x, y=y,
-                             lookahead=min_range, margin=margin, robot_radius=robot_radius,
-                             speed=wander_speed)
+        wander = SmartWander(
+            f"smart_wander_{name}",
+            target=name,
+            x=x,
+            y=y,
+            lookahead=min_range,
+            margin=margin,
+            robot_radius=robot_radius,
+            speed=wander_speed,
+        )
         clear = ClearOfObstacles(min_range, x, y, robot_radius=robot_radius, margin=margin)
         prereqs.append(Goal(f"clear_{name}", wander, clear))
-    return Goal(goal_name or f"visit_{name}", go, TargetVisited(x, y, radius),
-                prerequisites=prereqs, latch=True)
+    return Goal(
+        goal_name or f"visit_{name}",
+        go,
+        TargetVisited(x, y, radius),
+        prerequisites=prereqs,
+        latch=True,
+    )
 
 
-def camera_tracking_goal(colors: Sequence[str] | str, *, name: str | None = None,
-                         sweep: float = math.radians(80.0),
-                         max_range: float = math.inf, goal_name: str | None = None) -> Goal:
+def camera_tracking_goal(
+    colors: Sequence[str] | str,
+    *,
+    name: str | None = None,
+    sweep: float = math.radians(80.0),
+    max_range: float = math.inf,
+    goal_name: str | None = None,
+) -> Goal:
     """The standing goal "the camera tracks a blob of ``colors``".
 
     Goal ``track_<colors>`` (or ``goal_name``; never met), served by
@@ -174,8 +208,11 @@ def camera_tracking_goal(colors: Sequence[str] | str, *, name: str | None = None
 def grasp_goal(puck: str, *, approach: bool = True, **params: Any) -> Goal:
     """The goal "hold puck ``puck``": :class:`Holding` served by :class:`Grasp`
     (``params`` go to the behavior). Not latched: a dropped puck is grasped again."""
-    return Goal(f"hold_{puck}", Grasp(f"grasp_{puck}", puck=puck, approach=approach, **params),
-                Holding(puck))
+    return Goal(
+        f"hold_{puck}",
+        Grasp(f"grasp_{puck}", puck=puck, approach=approach, **params),
+        Holding(puck),
+    )
 
 
 def visit_target(name: str, *, target: str, x: float, y: float, **params: Any) -> Goal:
@@ -185,8 +222,9 @@ def visit_target(name: str, *, target: str, x: float, y: float, **params: Any) -
     return visit_target_goal(target, x, y, goal_name=name, **params)
 
 
-def camera_tracking(name: str, *, colors: Sequence[str] | str, label: str | None = None,
-                    **params: Any) -> Goal:
+def camera_tracking(
+    name: str, *, colors: Sequence[str] | str, label: str | None = None, **params: Any
+) -> Goal:
     """Goal factory ``camera_tracking`` of deployment files:
     :func:`camera_tracking_goal` for ``colors``, the goal named ``name``; ``label``
     names its behaviors (``swivel_camera_<label>``, ...; default: the colours)."""

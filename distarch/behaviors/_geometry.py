@@ -54,8 +54,9 @@ def scan_points(scan: LaserScan, within: float = math.inf) -> list[tuple[float, 
     return out
 
 
-def corridor_free(points: Sequence[tuple[float, float]], direction: float,
-                  half_width: float) -> float:
+def corridor_free(
+    points: Sequence[tuple[float, float]], direction: float, half_width: float
+) -> float:
     """How far (m) a disc of radius ``half_width`` at the robot's centre can travel
     along ``direction`` (rad, relative to the heading) before it touches one of
     ``points`` (robot frame). ``inf`` when nothing is in the way.
@@ -81,8 +82,13 @@ def corridor_free(points: Sequence[tuple[float, float]], direction: float,
     return free
 
 
-def find_blob(blobs: Blobs, *, object_id: str | None = None,
-              colors: Sequence[str] = (), max_range: float = math.inf) -> Blob | None:
+def find_blob(
+    blobs: Blobs,
+    *,
+    object_id: str | None = None,
+    colors: Sequence[str] = (),
+    max_range: float = math.inf,
+) -> Blob | None:
     """The nearest blob that matches ``object_id`` (if given) and one of ``colors`` (if
     given) within ``max_range``, or ``None``."""
     for b in blobs.blobs:  # nearest first
@@ -118,8 +124,7 @@ class ObjectMemory:
         if blob is None:
             return
         a = pose.yaw + blob.bearing
-        self.position = Point(pose.x + blob.range * math.cos(a),
-                              pose.y + blob.range * math.sin(a))
+        self.position = Point(pose.x + blob.range * math.cos(a), pose.y + blob.range * math.sin(a))
         self.seen_at = t
 
     def relative(self, pose: Odometry) -> tuple[float, float] | None:

@@ -27,8 +27,13 @@ class SwivelCamera(Behavior):
     mutexes = (CAMERA_MUTEX,)
     sensors = (CAMERA,)
 
-    def __init__(self, name: str | None = None, *, sweep: float = math.radians(80.0),
-                 tolerance: float = math.radians(3.0)) -> None:
+    def __init__(
+        self,
+        name: str | None = None,
+        *,
+        sweep: float = math.radians(80.0),
+        tolerance: float = math.radians(3.0),
+    ) -> None:
         super().__init__(name)
         self.sweep = float(sweep)
         self.tolerance = float(tolerance)
@@ -68,8 +73,14 @@ class CenterCameraOnTarget(Behavior):
     mutexes = (CAMERA_MUTEX,)
     sensors = (CAMERA, BLOBFINDER)
 
-    def __init__(self, name: str | None = None, *, colors: Sequence[str] | str = (),
-                 max_range: float = math.inf, max_step: float = math.radians(30.0)) -> None:
+    def __init__(
+        self,
+        name: str | None = None,
+        *,
+        colors: Sequence[str] | str = (),
+        max_range: float = math.inf,
+        max_step: float = math.radians(30.0),
+    ) -> None:
         super().__init__(name)
         self.colors = (colors,) if isinstance(colors, str) else tuple(colors)
         self.max_range = float(max_range)
@@ -77,8 +88,9 @@ class CenterCameraOnTarget(Behavior):
 
     def _error(self, snap: Snapshot) -> tuple[float, float] | None:
         cam = snap.reading(CAMERA, PanTilt)
-        blob = find_blob(snap.reading(BLOBFINDER, Blobs), colors=self.colors,
-                         max_range=self.max_range)
+        blob = find_blob(
+            snap.reading(BLOBFINDER, Blobs), colors=self.colors, max_range=self.max_range
+        )
         if blob is None:
             return None
         return cam.pan, wrap_angle(blob.bearing - cam.pan)

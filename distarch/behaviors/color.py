@@ -54,10 +54,17 @@ class CenterOnColor(Behavior):
     sensors = (POSITION2D, BLOBFINDER)
     denial = CounterSpec()
 
-    def __init__(self, name: str | None = None, *, color: str | None = None,
-                 object_id: str | None = None, time_to_start: float | None = 0.0,
-                 turn_gain: float = 2.0, max_turn: float = 1.2,
-                 denial_scalar: float = 20.0) -> None:
+    def __init__(
+        self,
+        name: str | None = None,
+        *,
+        color: str | None = None,
+        object_id: str | None = None,
+        time_to_start: float | None = 0.0,
+        turn_gain: float = 2.0,
+        max_turn: float = 1.2,
+        denial_scalar: float = 20.0,
+    ) -> None:
         if color is None and object_id is None:
             raise ValueError("CenterOnColor needs a color or an object_id")
         super().__init__(name or f"center_on_{object_id or color}")
@@ -116,9 +123,15 @@ class ColorSeen(DiscoveryRule):
 
     sensors = (BLOBFINDER,)
 
-    def __init__(self, name: str | None = None, *, color: str, max_range: float = 3.0,
-                 tolerance: float = math.radians(8.0),
-                 behavior: Mapping[str, Any] | None = None) -> None:
+    def __init__(
+        self,
+        name: str | None = None,
+        *,
+        color: str,
+        max_range: float = 3.0,
+        tolerance: float = math.radians(8.0),
+        behavior: Mapping[str, Any] | None = None,
+    ) -> None:
         super().__init__(name or f"{color}_seen")
         self.color = color
         self.max_range = float(max_range)
@@ -132,11 +145,14 @@ class ColorSeen(DiscoveryRule):
             if b.range > self.max_range:
                 continue
             oid = check_name("object", b.object_id)
-            out.append(Goal(
-                f"face_{oid}",
-                CenterOnColor(f"center_on_{oid}", color=self.color, object_id=oid,
-                              **self.behavior_params),
-                FacingColor(color=self.color, object_id=oid, tolerance=self.tolerance),
-                latch=True,
-            ))
+            out.append(
+                Goal(
+                    f"face_{oid}",
+                    CenterOnColor(
+                        f"center_on_{oid}", color=self.color, object_id=oid, **self.behavior_params
+                    ),
+                    FacingColor(color=self.color, object_id=oid, tolerance=self.tolerance),
+                    latch=True,
+                )
+            )
         return out

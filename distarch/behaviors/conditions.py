@@ -79,9 +79,16 @@ class ClearOfObstacles:
     from handing the motor back at once.
     """
 
-    def __init__(self, min_range: float = 1.0, x: float | None = None,
-                 y: float | None = None, *, robot_radius: float = ROBOT_RADIUS,
-                 margin: float = DEFAULT_MARGIN, shrink: float = 0.8) -> None:
+    def __init__(
+        self,
+        min_range: float = 1.0,
+        x: float | None = None,
+        y: float | None = None,
+        *,
+        robot_radius: float = ROBOT_RADIUS,
+        margin: float = DEFAULT_MARGIN,
+        shrink: float = 0.8,
+    ) -> None:
         if (x is None) != (y is None):
             raise ValueError("ClearOfObstacles: give both x and y of the target, or neither")
         self.min_range = float(min_range)
@@ -127,8 +134,12 @@ class FacingColor:
     camera's pan, as long as the camera sees the object.
     """
 
-    def __init__(self, color: str | None = None, object_id: str | None = None,
-                 tolerance: float = math.radians(8.0)) -> None:
+    def __init__(
+        self,
+        color: str | None = None,
+        object_id: str | None = None,
+        tolerance: float = math.radians(8.0),
+    ) -> None:
         if color is None and object_id is None:
             raise ValueError("FacingColor needs a color or an object_id")
         self.color = color

@@ -54,12 +54,21 @@ class Grasp(Behavior):
     sensors = (POSITION2D, BLOBFINDER, GRIPPER)
     denial = CounterSpec()
 
-    def __init__(self, name: str | None = None, *, puck: str | None = None,
-                 color: str | None = None, approach: bool = True,
-                 robot_radius: float = ROBOT_RADIUS, close_at: float = 0.40,
-                 aim: float = math.radians(6.0), speed: float = 0.2,
-                 turn_gain: float = 2.0, max_turn: float = 1.0,
-                 attempts_spec: CounterSpec | None = None) -> None:
+    def __init__(
+        self,
+        name: str | None = None,
+        *,
+        puck: str | None = None,
+        color: str | None = None,
+        approach: bool = True,
+        robot_radius: float = ROBOT_RADIUS,
+        close_at: float = 0.40,
+        aim: float = math.radians(6.0),
+        speed: float = 0.2,
+        turn_gain: float = 2.0,
+        max_turn: float = 1.0,
+        attempts_spec: CounterSpec | None = None,
+    ) -> None:
         if puck is None and color is None:
             raise ValueError("Grasp needs a puck (object id) or a color")
         super().__init__(name or f"grasp_{puck or color}")
@@ -102,8 +111,7 @@ class Grasp(Behavior):
             if where is None:
                 out = {"grip_m": -1.0, "yaw_rad": -1.0}
             else:
-                out = {"grip_m": max(0.0, where[0] - self.robot_radius),
-                       "yaw_rad": abs(where[1])}
+                out = {"grip_m": max(0.0, where[0] - self.robot_radius), "yaw_rad": abs(where[1])}
         if not self.approach:
             del out["yaw_rad"]
         return out

@@ -42,8 +42,9 @@ class TargetRef:
         return f"TargetRef({self.label!r}, {self.x}, {self.y})"
 
 
-def target_ref(target: str | Mapping[str, Any] | TargetRef | None, x: float | None,
-               y: float | None) -> TargetRef:
+def target_ref(
+    target: str | Mapping[str, Any] | TargetRef | None, x: float | None, y: float | None
+) -> TargetRef:
     """Build a :class:`TargetRef` from a behavior's parameters.
 
     Accepted forms (as a deployment file writes them)::
@@ -56,8 +57,9 @@ def target_ref(target: str | Mapping[str, Any] | TargetRef | None, x: float | No
         return target
     if isinstance(target, Mapping):
         try:
-            return TargetRef(str(target.get("name", "target")), float(target["x"]),
-                             float(target["y"]))
+            return TargetRef(
+                str(target.get("name", "target")), float(target["x"]), float(target["y"])
+            )
         except KeyError as e:
             raise ConfigError(f"target {dict(target)!r} needs keys x and y") from e
     if x is None or y is None:
@@ -68,8 +70,9 @@ def target_ref(target: str | Mapping[str, Any] | TargetRef | None, x: float | No
     return TargetRef(target or "target", x, y)
 
 
-def _steer(heading_error: float, speed: float, turn_gain: float, max_turn: float,
-           turn_in_place: float) -> VelocityCommand:
+def _steer(
+    heading_error: float, speed: float, turn_gain: float, max_turn: float, turn_in_place: float
+) -> VelocityCommand:
     """Turn toward ``heading_error``; drive forward only when roughly facing it."""
     w = clamp(turn_gain * heading_error, max_turn)
     v = speed * max(0.0, 1.0 - abs(heading_error) / turn_in_place)
@@ -119,13 +122,20 @@ class GoToTarget(Behavior):
     sensors = (POSITION2D,)
     denial = CounterSpec()
 
-    def __init__(self, name: str | None = None, *,
-                 target: str | Mapping[str, Any] | TargetRef | None = None,
-                 x: float | None = None, y: float | None = None,
-                 time_to_start: float = DEFAULT_TIME_TO_START, speed: float = 0.45,
-                 turn_gain: float = 2.0, max_turn: float = 1.5,
-                 turn_in_place: float = math.radians(60.0),
-                 arrive_radius: float = 0.0) -> None:
+    def __init__(
+        self,
+        name: str | None = None,
+        *,
+        target: str | Mapping[str, Any] | TargetRef | None = None,
+        x: float | None = None,
+        y: float | None = None,
+        time_to_start: float = DEFAULT_TIME_TO_START,
+        speed: float = 0.45,
+        turn_gain: float = 2.0,
+        max_turn: float = 1.5,
+        turn_in_place: float = math.radians(60.0),
+        arrive_radius: float = 0.0,
+    ) -> None:
         self.target = target_ref(target, x, y)
         super().__init__(name or f"go_to_{self.target.label}")
         self.arrive_radius = float(arrive_radius)
@@ -149,8 +159,9 @@ class GoToTarget(Behavior):
             return {}
         pose = snap.reading(POSITION2D, Odometry)
         _, bearing = bearing_to(pose, self.target.x, self.target.y)
-        return {MOTOR: _steer(bearing, self.speed, self.turn_gain, self.max_turn,
-                              self.turn_in_place)}
+        return {
+            MOTOR: _steer(bearing, self.speed, self.turn_gain, self.max_turn, self.turn_in_place)
+        }
 
 
 class SmartWander(Behavior):
@@ -186,13 +197,21 @@ class SmartWander(Behavior):
     mutexes = (MOTOR,)
     sensors = (POSITION2D, LASER)
 
-    def __init__(self, name: str | None = None, *,
-                 target: str | Mapping[str, Any] | TargetRef | None = None,
-                 x: float | None = None, y: float | None = None,
-                 lookahead: float = 1.0, margin: float = DEFAULT_MARGIN,
-                 robot_radius: float = ROBOT_RADIUS, speed: float = 0.4,
-                 turn_gain: float = 2.0, max_turn: float = 1.5,
-                 step: float = math.radians(5.0)) -> None:
+    def __init__(
+        self,
+        name: str | None = None,
+        *,
+        target: str | Mapping[str, Any] | TargetRef | None = None,
+        x: float | None = None,
+        y: float | None = None,
+        lookahead: float = 1.0,
+        margin: float = DEFAULT_MARGIN,
+        robot_radius: float = ROBOT_RADIUS,
+        speed: float = 0.4,
+        turn_gain: float = 2.0,
+        max_turn: float = 1.5,
+        step: float = math.radians(5.0),
+    ) -> None:
         self.target = target_ref(target, x, y)
         super().__init__(name or f"smart_wander_{self.target.label}")
         self.lookahead = float(lookahead)
@@ -252,5 +271,8 @@ class SmartWander(Behavior):
         if direction is None:
             side = self.side or 1
             return {MOTOR: VelocityCommand(0.0, side * self.max_turn)}
-        return {MOTOR: _steer(wrap_angle(direction), self.speed, self.turn_gain,
-                              self.max_turn, math.radians(60.0))}
+        return {
+            MOTOR: _steer(
+                wrap_angle(direction), self.speed, self.turn_gain, self.max_turn, math.radians(60.0)
+            )
+        }
