@@ -157,6 +157,9 @@ class CycleMarker(_CycleModel):
     winners: dict[str, str | None]
     owners: dict[str, str | None]
     """Mutex -> the behavior whose command was applied (``None``: none)."""
+    wall: float | None = None
+    """Wall-clock seconds from the first recorded cycle's tick to this one's (the
+    clock host's monotonic clock; ``None`` for in-process runs)."""
 
 
 class EndRecord(_Model):

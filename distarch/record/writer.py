@@ -167,6 +167,7 @@ class RunRecorder:
             self._stream.close()
             raise
         self._closed = False
+        self._wall0: float | None = None
         self._cycles = 0
         self._last: tuple[int, float] | None = None
 
@@ -189,7 +190,8 @@ class RunRecorder:
 
     def write(self, report: CycleReport) -> None:
         """Record one cycle of a distributed run (the clock host's report)."""
-        elsewhere: Mapping[str, str] = getattr(report, "applied_elsewhere", {})
+        if self._wall0 is None:
+            self._wall0 = report.tick_wall
         self._write_cycle(
             report.cycle,
             report.t,
@@ -197,10 +199,11 @@ class RunRecorder:
             report.auctions,
             report.events,
             report.applied,
-            elsewhere,
+            report.applied_elsewhere,
             report.rejected,
             report.faults,
             report.missed,
+            report.tick_wall - self._wall0,
         )
 
     def record_engine_cycle(self, result: CycleResult, readings: Mapping[str, object]) -> None:
@@ -231,6 +234,7 @@ class RunRecorder:
         rejected: Iterable[Rejection],
         faults: Iterable[BehaviorFault],
         missed: Mapping[str, tuple[str, ...]],
+        wall: float | None = None,
     ) -> None:
         if self._closed:
             raise ValueError(f"record {self.path} is closed")
@@ -285,7 +289,9 @@ class RunRecorder:
         for phase, hosts in missed.items():
             self._emit("/missed", MissedRecord(cycle=n, t=t, phase=phase, hosts=list(hosts)), t, n)
         winners = {m: a.winner for m, a in auctions.items()}
-        self._emit("/cycle", CycleMarker(cycle=n, t=t, winners=winners, owners=owners), t, n)
+        self._emit(
+            "/cycle", CycleMarker(cycle=n, t=t, winners=winners, owners=owners, wall=wall), t, n
+        )
         self._sync()
         self._cycles += 1
         self._last = (n, t)

@@ -139,6 +139,7 @@ def test_a_distributed_cycle_report_with_rejections_faults_and_misses(tmp_path: 
         rejected=(Rejection(Command(0, "motor", "go", "go", None), RejectReason.DUPLICATE),),
         faults=(BehaviorFault(0, "bad", "distances", "ValueError: nan"),),
         missed={"sense": ("eyes",)},
+        tick_wall=1234.5,
     )
     path = tmp_path / "r.mcap"
     with RunRecorder(path, deployment="d", meta={"world": None, "hosts": ["a", "b"]}) as rec:
@@ -153,4 +154,5 @@ def test_a_distributed_cycle_report_with_rejections_faults_and_misses(tmp_path: 
     assert [(r.behavior, r.reason) for r in c.rejected] == [("go", "duplicate")]
     assert c.faults == (BehaviorFault(0, "bad", "distances", "ValueError: nan"),)
     assert c.missed == {"sense": ("eyes",)}
+    assert c.marker.wall == 0.0
     assert c.events == (GoalEvent(0, 0.0, "g", GoalEventKind.ADDED),)
