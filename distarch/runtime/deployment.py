@@ -63,6 +63,9 @@ __all__ = [
     "GoalSpec",
     "HostSpec",
     "Plan",
+    "SecuritySpec",
+    "UsrPwdSpec",
+    "ZenohSpec",
     "load_deployment",
     "parse_deployment",
     "registry",
@@ -113,6 +116,39 @@ class DiscoverySpec(_Model):
     params: dict[str, Any] = {}
 
 
+class UsrPwdSpec(_Model):
+    """User/password authentication on top of TLS (user = host name)."""
+
+    dictionary: str
+    """``user:password`` lines, checked by the listening hosts (``{host}`` allowed)."""
+    password: str
+    """A file holding this host's password (``{host}`` is replaced by its name)."""
+
+
+class SecuritySpec(_Model):
+    """Zenoh's own security for a deployment over machines (see :mod:`.security`).
+
+    Paths are relative to the deployment file; ``{host}`` is replaced by the host's
+    name, so one entry names every host's files. Each machine needs the CA
+    certificate and its own certificate and key only.
+    """
+
+    root_ca: str
+    """The root CA certificate (PEM) that signed every host's certificate."""
+    certificate: str = "certs/{host}.pem"
+    """A host's certificate (PEM); its common name must be the host's name."""
+    private_key: str = "certs/{host}.key"
+    """A host's private key (PEM)."""
+    verify_name: bool = True
+    """Clients check the listener's certificate against the endpoint's name/address."""
+    usrpwd: UsrPwdSpec | None = None
+    """Also demand a user name and password (optional)."""
+    access_control: bool = True
+    """Listening hosts carry the policy generated from the deployment's layout."""
+    operators: list[Name] = []
+    """Certificate common names of people's sessions allowed to send goal changes."""
+
+
 class ZenohSpec(_Model):
     """A host's Zenoh session. Empty ``listen``/``connect`` under ``distarch run``:
     the launcher gives each host a free loopback port and connects them all."""
@@ -120,7 +156,11 @@ class ZenohSpec(_Model):
     mode: Literal["peer", "client", "router"] = "peer"
     listen: list[str] = []
     connect: list[str] = []
-    lease_ms: Annotated[int, Field(gt=0)] = 1000
+    lease_ms: Annotated[int, Field(gt=0)] = 500
+    security: SecuritySpec | None = None
+    """TLS with mutual authentication, optional user/password, access control. Set it
+    in the deployment's ``zenoh``; a host's own ``zenoh`` inherits it (and may give
+    its own paths), it cannot turn it off."""
 
 
 class HostSpec(_Model):
@@ -149,7 +189,7 @@ class CycleSpec(_Model):
     step: Annotated[float, Field(gt=0)] = 0.1
     period: Annotated[float, Field(gt=0)] = 0.1
     deadline: Annotated[float, Field(gt=0, lt=1)] = 0.5
-    phase_timeout: Annotated[float, Field(gt=0)] = 30.0
+    phase_timeout: Annotated[float, Field(gt=0)] = 5.0
     startup_timeout: Annotated[float, Field(gt=0)] = 60.0
     max_cycles: Annotated[int, Field(gt=0)] | None = 5000
     until: Literal["goals_met", "never"] = "goals_met"
@@ -327,6 +367,7 @@ class Plan:
                     _resolve("devices", h.devices.type)
                 except ConfigError as e:
                     yield self._issue(("hosts", i, "devices", "type"), str(e))
+        yield from self._security_checks()
 
     def _check_goals(
         self, loc: Loc, goals: list[GoalSpec], mutexes: dict[str, str]
@@ -401,6 +442,70 @@ class Plan:
                         f"behavior {sub.behavior.name!r} of goal {sub.name!r} needs mutex"
                         f" {m!r}, which no host runs",
                     )
+
+    def _security_checks(self) -> Iterator[ConfigIssue]:
+        """With security on: behavior hosts are clients that listen nowhere, endpoints
+        are ``tls/``, and some host listens for them."""
+        d = self.spec
+        if d.zenoh.security is None:
+            for i, h in enumerate(d.hosts):
+                if h.zenoh is not None and h.zenoh.security is not None:
+                    yield self._issue(
+                        ("hosts", i, "zenoh", "security"),
+                        "security is deployment-wide: set it in the deployment's zenoh",
+                    )
+            return
+        behavior = {h.name for h in d.hosts if h.goals or h.discovery}
+        for field in ("listen", "connect"):
+            for j, e in enumerate(getattr(d.zenoh, field)):
+                if not e.startswith("tls/"):
+                    yield self._issue(
+                        ("zenoh", field, j), f"endpoint {e!r}: with security on, use tls/"
+                    )
+        for i, h in enumerate(d.hosts):
+            z = h.zenoh or d.zenoh
+            loc: Loc = ("hosts", i, "zenoh") if h.zenoh is not None else ("zenoh",)
+            if h.name in behavior and z.listen:
+                yield self._issue(
+                    (*loc, "listen"),
+                    f"behavior host {h.name!r} may not listen with security on: it is a"
+                    " client of a listening host (access control is enforced there)",
+                )
+            explicit = h.zenoh is not None and "mode" in z.model_fields_set
+            if h.name in behavior and explicit and z.mode != "client":
+                yield self._issue(
+                    (*loc, "mode"),
+                    f"behavior host {h.name!r} is a client with security on, not {z.mode}",
+                )
+            if h.zenoh is None:
+                continue
+            for field in ("listen", "connect"):
+                for j, e in enumerate(getattr(z, field)):
+                    if not e.startswith("tls/"):
+                        yield self._issue(
+                            (*loc, field, j), f"endpoint {e!r}: with security on, use tls/"
+                        )
+        if all(h.name in behavior for h in d.hosts) and not any(
+            (h.zenoh or d.zenoh).connect for h in d.hosts
+        ):
+            yield self._issue(
+                ("hosts",),
+                "with security on, behavior hosts are clients: some host without goals must"
+                " listen for them (or give their connect endpoints, e.g. a router)",
+            )
+
+    def security(self, host: str) -> SecuritySpec | None:
+        """The security settings of ``host`` (``None``: security is off)."""
+        base = self.spec.zenoh.security
+        own = self.host(host).zenoh
+        if base is None:
+            return None
+        return own.security if own is not None and own.security is not None else base
+
+    def security_path(self, template: str, host: str) -> Path:
+        """A security file of ``host``: ``{host}`` replaced, relative to the file."""
+        p = Path(template.replace("{host}", host)).expanduser()
+        return p if p.is_absolute() else (self.base / p).resolve()
 
     # -- the shared layout ---------------------------------------------------------------
     @property

@@ -32,6 +32,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import secrets
 import time
 from collections import Counter as Tally
 from collections.abc import Callable, Iterable, Mapping
@@ -97,6 +98,12 @@ class CycleReport:
     """Realtime: phase -> hosts left out of this cycle."""
     tick_wall: float
     """``time.monotonic()`` on the clock host when the tick was sent."""
+    members: tuple[str, ...] = ()
+    """The hosts taking part in this cycle."""
+    joined: tuple[str, ...] = ()
+    """Hosts admitted at this cycle's start (restarted, or back after being gone)."""
+    gone: tuple[str, ...] = ()
+    """Hosts declared gone at the end of the previous cycle (token gone, or silent)."""
 
     @property
     def owners(self) -> dict[str, str]:
@@ -116,6 +123,8 @@ class HostStatistics:
     missed: Mapping[str, int]
     rejected_commands: int
     faults: int
+    safe_states: int = 0
+    """Realtime device hosts: actuators sent to their safe state by the watchdog."""
 
 
 @dataclass
@@ -194,6 +203,24 @@ class Host:
         self._permits: asyncio.Semaphore | None = asyncio.Semaphore(0) if manual else None
         self._report_waiters: dict[int, asyncio.Future[CycleReport]] = {}
         self._subscribed = frozenset(self._kinds())
+        # Membership: this process's epoch, the hosts whose tokens went, the members
+        # of the cycle under way (from its tick), and (clock) misses in a row.
+        self.epoch = secrets.randbits(62)
+        self._dead: set[str] = set()
+        self._members: dict[str, int] = {}
+        self._hello_epoch: dict[str, int] = {}
+        self._miss_run: Tally[str] = Tally()
+        self._last_unmet: dict[str, int] = {}
+        self._hello_sent: dict[str, float] = {}
+        self._newest_tick = -1
+        self._last_applied: dict[str, float] = {}
+        self._safe: set[str] = set()
+        self._expired = 0
+        self._gone_epoch: dict[str, int] = {}
+        self._pending_membership: tuple[list[str], list[str]] = ([], [])
+        self._started = False
+        self.faults: list[tuple[int, str, str]] = []
+        """(cycle, host, what): hosts declared gone or admitted (clock), and others."""
 
     # -- statistics ------------------------------------------------------------------
     def statistics(self) -> HostStatistics:
@@ -206,6 +233,7 @@ class Host:
             dict(self._missed),
             self._rejected_commands,
             faults,
+            self._expired,
         )
 
     # -- stepping (manual clock) -----------------------------------------------------
@@ -231,7 +259,13 @@ class Host:
         """Clock: end the run after the current cycle (every host stops)."""
         if not self.is_clock:
             raise HostFailure(f"host {self.name}: only the clock stops a run")
-        msg = M.Stop(v=M.PROTOCOL_VERSION, host=self.name, cycle=self._next_cycle, reason=reason)
+        msg = M.Stop(
+            v=M.PROTOCOL_VERSION,
+            host=self.name,
+            epoch=self.epoch,
+            cycle=self._next_cycle,
+            reason=reason,
+        )
         self._send(msg)
         self._stopped(msg)
 
@@ -257,8 +291,11 @@ class Host:
             return
         if isinstance(msg, M.Hello):
             self._heard[msg.host] = set(msg.heard)
+            self._hello_epoch[msg.host] = msg.epoch
             if self._hello_changed is not None:
                 self._hello_changed.set()
+            if msg.host != self.name and self.name not in msg.heard and self._started:
+                self._answer_hello(msg.host)
             return
         if isinstance(msg, M.Stop):
             if msg.host == self.layout.clock:
@@ -269,13 +306,48 @@ class Host:
             return
         if isinstance(msg, M.Scoring | M.Scores) and msg.to != self.name:
             return
+        if isinstance(msg, M.Tick):
+            if msg.host != self.layout.clock:
+                self._reject("not_clock", f"{key}: tick from {msg.host!r}")
+                return
+            self._newest_tick = max(self._newest_tick, msg.cycle)
         box = self._inbox.setdefault(msg.kind, _Inbox())
         senders = box.by_cycle.setdefault(msg.cycle, {})
-        if msg.host in senders:
+        old = senders.get(msg.host)
+        if old is not None and old.epoch == msg.epoch:
             self._reject("duplicate", f"{key}: second {msg.kind} of cycle {msg.cycle}")
             return
-        senders[msg.host] = msg
+        senders[msg.host] = msg  # a restarted host's (new epoch) replaces its old one
         box.changed.set()
+
+    def _answer_hello(self, host: str) -> None:
+        """Tell a (re)joining host we are here: our hello, at most every 50 ms each."""
+        now = time.monotonic()
+        if now - self._hello_sent.get(host, 0.0) < 0.05:
+            return
+        self._hello_sent[host] = now
+        heard = sorted(h for h in self._heard if h in self.layout.hosts)
+        self._send(M.Hello(v=M.PROTOCOL_VERSION, host=self.name, epoch=self.epoch, heard=heard))
+
+    def _on_liveliness(self, key: str, alive: bool) -> None:
+        """A host's token appeared (it is up) or went (its process or link died)."""
+        try:
+            host = keys.parse(key).host
+        except keys.InvalidKeyExprError:
+            return
+        if host not in self.layout.hosts or host == self.name:
+            return
+        if alive:
+            self._dead.discard(host)
+            return
+        self._dead.add(host)
+        log.warning("host %s: host %s is gone (its liveliness token went)", self.name, host)
+        for box in self._inbox.values():
+            box.changed.set()  # stop waiting for it
+        if self._hello_changed is not None:
+            self._hello_changed.set()
+        if host == self.layout.clock and self.parts.devices is not None:
+            self._all_safe("the clock is gone")
 
     def _stopped(self, msg: M.Stop) -> None:
         self._stop = msg
@@ -299,6 +371,7 @@ class Host:
             M.Reply(
                 v=M.PROTOCOL_VERSION,
                 host=self.name,
+                epoch=self.epoch,
                 request=ctl.request,
                 ok=ok,
                 detail=detail,
@@ -391,30 +464,49 @@ class Host:
         mode; in lockstep, the phase timeout does and its expiry fails the run.
         Returns the messages and the senders that missed.
         """
-        want = set(senders)
+        members = self._members
+        want = {h for h in senders if not members or h in members}
         box = self._inbox.setdefault(kind, _Inbox())
         lockstep = self.layout.cycle.mode is CycleMode.LOCKSTEP
         limit = time.monotonic() + self.layout.cycle.phase_timeout if lockstep else deadline
         while True:
-            have = box.by_cycle.get(cycle, {})
-            if want <= have.keys() or self._stop is not None:
+            self._check_clock()
+            have = self._current(box, cycle, members)
+            if (want - self._dead) <= have.keys() or self._stop is not None:
                 break
             box.changed.clear()
             remaining = None if limit is None else limit - time.monotonic()
             if remaining is not None and remaining <= 0:
                 break
             await _wait(box.changed, remaining)
-        have = box.by_cycle.get(cycle, {})
+        have = self._current(box, cycle, members)
         missing = tuple(sorted(want - have.keys()))
         if missing and self._stop is None:
-            if lockstep:
-                raise HostFailure(
-                    f"host {self.name}: no {kind} message of cycle {cycle} from"
-                    f" {', '.join(missing)} within {self.layout.cycle.phase_timeout} s"
-                )
+            # Lockstep: a host silent for a whole phase timeout (or whose token went)
+            # is left out like a late one in realtime; the clock then declares it gone.
             for h in missing:
                 self._missed[f"{kind}:{h}"] += 1
+            if lockstep:
+                log.warning(
+                    "host %s: no %s of cycle %d from %s (%s)",
+                    self.name,
+                    kind,
+                    cycle,
+                    ", ".join(missing),
+                    "gone" if set(missing) <= self._dead else "timed out",
+                )
         return {h: m for h, m in have.items() if h in want}, missing
+
+    def _current(self, box: _Inbox, cycle: int, members: Mapping[str, int]) -> dict[str, M.Message]:
+        """The messages of ``cycle`` from members of their current epoch."""
+        have = box.by_cycle.get(cycle, {})
+        if not members:
+            return have
+        return {h: m for h, m in have.items() if members.get(h) == m.epoch}
+
+    def _check_clock(self) -> None:
+        if not self.is_clock and self.layout.clock in self._dead:
+            raise HostFailure(f"host {self.name}: the clock host {self.layout.clock!r} is gone")
 
     async def _collect(
         self, cyc: _Cycle, kind: str, senders: Iterable[str], stage: int, cls: type[_T]
@@ -465,15 +557,17 @@ class Host:
             kinds |= {"requests", "awards", "auctions", "done", "control"}
         return sorted(kinds)
 
-    # -- start-up --------------------------------------------------------------------
-    async def _startup(self) -> None:
-        """Hello exchange: before cycle 0, every host has heard every host it publishes to.
+    # -- start-up and membership ----------------------------------------------------
+    async def _startup(self) -> int:
+        """Hello exchange; returns the first cycle this host takes part in.
 
         Hearing a host's hello means its subscribers were declared before it (a
         session's declarations travel in order), so publications to it are not
-        lost. The clock waits until every host reports having heard its whole
-        audience (:meth:`Layout.audience`): behavior hosts need not hear each
-        other, so they may all connect to one listening host only.
+        lost. At the start the clock waits until every host reports having heard
+        its whole audience (:meth:`Layout.audience`): behavior hosts need not hear
+        each other, so they may all connect to one listening host only. A host
+        that joins later (restarted, or declared gone and back) keeps saying hello
+        until a tick lists it, with this epoch, among the members.
         """
         self._hello_changed = asyncio.Event()
         everyone = set(self.layout.hosts)
@@ -481,13 +575,18 @@ class Host:
         delay = 0.01
         while self._stop is None:
             heard = sorted(h for h in self._heard if h in everyone)
-            self._send(M.Hello(v=M.PROTOCOL_VERSION, host=self.name, heard=heard))
+            self._send(M.Hello(v=M.PROTOCOL_VERSION, host=self.name, epoch=self.epoch, heard=heard))
             if self.is_clock and all(
                 self.layout.audience(h) <= self._heard.get(h, set()) for h in everyone
             ):
-                return
-            if not self.is_clock and self._ticked():
-                return
+                self._members = {h: self._hello_epoch[h] for h in self.layout.hosts}
+                self._members[self.name] = self.epoch
+                return 0
+            if not self.is_clock:
+                first = self._admitted()
+                if first is not None:
+                    return first
+                self._check_clock()
             if time.monotonic() > deadline:
                 silent = sorted(everyone - self._heard.keys())
                 deaf = sorted(
@@ -502,15 +601,85 @@ class Host:
                     f" {', '.join(deaf) or 'none'}. Check the Zenoh listen/connect endpoints"
                 )
             self._hello_changed.clear()
-            with contextlib.suppress(TimeoutError):
-                await asyncio.wait_for(self._hello_changed.wait(), delay)
-            if not self.is_clock and self._ticked():
-                return
+            await _wait(self._hello_changed, delay)
             delay = min(delay * 2, 0.2)
+        return 0
 
-    def _ticked(self) -> bool:
+    def _admitted(self) -> int | None:
+        """The first received tick that lists this host (this epoch) as a member."""
         box = self._inbox.get("tick")
-        return bool(box and box.by_cycle)
+        if not box:
+            return None
+        for c in sorted(box.by_cycle):
+            tick = box.by_cycle[c].get(self.layout.clock)
+            if isinstance(tick, M.Tick) and tick.members.get(self.name) == self.epoch:
+                for old in [x for x in box.by_cycle if x < c]:
+                    del box.by_cycle[old]
+                return c
+        return None
+
+    def _all_safe(self, why: str) -> None:
+        """Every actuator of this host to its safe state (no owner, or no clock)."""
+        devices = self.parts.devices
+        if devices is None:
+            return
+        for m in self.layout.device_hosts.get(self.name, ()):
+            devices.idle(m)
+            self._safe.add(m)
+        log.warning("host %s: actuators to their safe state: %s", self.name, why)
+
+    async def _watchdog(self) -> None:
+        """Realtime device hosts: an actuator whose commands stop arriving (no owner,
+        a dead behavior host, a stalled cycle) goes to its safe state."""
+        devices = self.parts.devices
+        settings = self.layout.cycle
+        if devices is None or settings.mode is not CycleMode.REALTIME:
+            return
+        max_age = settings.command_max_age or 2 * settings.period
+        guarded = self.layout.device_hosts.get(self.name, ())
+        while self._stop is None:
+            await asyncio.sleep(max_age / 4)
+            now = time.monotonic()
+            for m in guarded:
+                if m not in self._safe and now - self._last_applied.get(m, now) > max_age:
+                    devices.idle(m)
+                    self._safe.add(m)
+                    self._expired += 1
+                    log.warning(
+                        "host %s: no command for %s in %.3f s: safe state", self.name, m, max_age
+                    )
+
+    def _membership(self, cyc: _Cycle) -> tuple[list[str], list[str]]:
+        """Clock, at the end of a cycle: who is gone and who joins for the next one."""
+        lay = self.layout
+        limit = 1 if lay.cycle.mode is CycleMode.LOCKSTEP else lay.cycle.max_missed
+        missed_now = {h for hs in cyc.missed.values() for h in hs}
+        for h in self._members:
+            self._miss_run[h] = self._miss_run[h] + 1 if h in missed_now else 0
+        gone = sorted(
+            h
+            for h in self._members
+            if h != self.name and (h in self._dead or self._miss_run[h] >= limit)
+        )
+        for h in gone:
+            self._gone_epoch[h] = self._members.pop(h)
+            self._miss_run[h] = 0
+            self.faults.append((cyc.n, h, "gone"))
+            log.warning("clock: host %s declared gone at cycle %d", h, cyc.n)
+        joined: list[str] = []
+        for h in lay.hosts:
+            epoch = self._hello_epoch.get(h)
+            if h in self._members or h in self._dead or epoch is None:
+                continue
+            if epoch == self._gone_epoch.get(h):
+                continue  # still the process that was declared gone: it must rejoin anew
+            audience = lay.audience(h) & (set(self._members) | {h})
+            if audience <= self._heard.get(h, set()):
+                self._members[h] = epoch
+                joined.append(h)
+                self.faults.append((cyc.n + 1, h, "joined"))
+                log.warning("clock: host %s joins at cycle %d", h, cyc.n + 1)
+        return joined, gone
 
     # -- the run ---------------------------------------------------------------------
     async def run(self) -> HostStatistics:
@@ -520,21 +689,38 @@ class Host:
             self.transport.subscribe(keys.of_kind(dep, kind), self._on_message)
             for kind in self._kinds()
         ]
+        watch = self.transport.watch_liveliness(keys.host_tokens(dep), self._on_liveliness)
         token = self.transport.declare_token(keys.host_token(dep, self.name))
+        watchdog: asyncio.Task[None] | None = None
         try:
-            await self._startup()
+            cycle: int | None = await self._startup()
+            self._started = True
             self._t0 = time.monotonic()
-            cycle: int | None = 0
+            watchdog = asyncio.create_task(self._watchdog())
             while self._stop is None and cycle is not None:
                 if not self.is_clock:
                     cycle = await self._wait_tick(cycle)
                     if cycle is None:
                         break
-                await self._cycle(cycle)
+                excluded = await self._cycle(cycle)
                 self._cycles += 1
                 cycle += 1
+                if excluded:
+                    # Declared gone (frozen, cut off, too slow): rejoin as a new epoch,
+                    # so nothing this process said before can be taken for current.
+                    self.epoch = secrets.randbits(62)
+                    self._started = False
+                    self.faults.append((cycle, self.name, "rejoining"))
+                    log.warning("host %s: not a member any more; rejoining", self.name)
+                    cycle = await self._startup()
+                    self._started = True
             return self.statistics()
         finally:
+            if watchdog is not None:
+                watchdog.cancel()
+                with contextlib.suppress(asyncio.CancelledError):
+                    await watchdog
+            watch.close()
             token.undeclare()
             for s in subs:
                 s.close()
@@ -547,11 +733,15 @@ class Host:
         """
         box = self._inbox.setdefault("tick", _Inbox())
         lockstep = self.layout.cycle.mode is CycleMode.LOCKSTEP
-        # A manually stepped deployment may idle between cycles as long as it likes.
+        # A manually stepped deployment may idle between cycles as long as it likes;
+        # otherwise the clock may itself wait a phase timeout for a silent host.
         limit = (
-            None if self._manual_deployment else time.monotonic() + self.layout.cycle.phase_timeout
+            None
+            if self._manual_deployment
+            else time.monotonic() + 3 * self.layout.cycle.phase_timeout
         )
         while self._stop is None:
+            self._check_clock()
             ready = [c for c in box.by_cycle if c >= n]
             if ready:
                 newest = max(ready)
@@ -567,7 +757,7 @@ class Host:
             if remaining is not None and remaining <= 0:
                 raise HostFailure(
                     f"host {self.name}: no tick from clock {self.layout.clock!r} for"
-                    f" {self.layout.cycle.phase_timeout} s (after cycle {n - 1})"
+                    f" {3 * self.layout.cycle.phase_timeout} s (after cycle {n - 1})"
                 )
             await _wait(box.changed, remaining)
         return None
@@ -581,10 +771,17 @@ class Host:
         return cyc.step if cyc.mode is CycleMode.LOCKSTEP else cyc.period
 
     # -- one cycle -------------------------------------------------------------------
-    async def _cycle(self, n: int) -> None:
+    async def _cycle(self, n: int) -> bool:
+        """Take part in cycle ``n``; True if this host is no longer a member."""
         cyc = await self._open(n)
         if cyc is None:
-            return
+            return False
+        if not self.is_clock:
+            members = dict(cyc.tick.members)
+            if members.get(self.name) != self.epoch:
+                self._floor = n
+                return True
+            self._members = members
         parts = self.parts
         self._apply_changes(cyc.tick)
         if parts.devices is not None and not self.is_clock:
@@ -592,6 +789,7 @@ class Host:
                 M.Sense(
                     v=M.PROTOCOL_VERSION,
                     host=self.name,
+                    epoch=self.epoch,
                     cycle=n,
                     readings=M.readings_to_wire(parts.devices.readings()),
                 )
@@ -618,6 +816,7 @@ class Host:
         for box in self._inbox.values():
             for old in [c for c in box.by_cycle if c <= n]:
                 del box.by_cycle[old]
+        return False
 
     @property
     def _mutex_hosts(self) -> tuple[str, ...]:
@@ -641,15 +840,21 @@ class Host:
             due = [c for c in self._changes if c.cycle == n]
             self._changes = [c for c in self._changes if c.cycle != n]
             self._next_cycle = n + 1
+            joined, gone = self._pending_membership
+            self._pending_membership = ([], [])
             own = self.parts.devices.readings() if self.parts.devices else {}
             self._send(
                 M.Tick(
                     v=M.PROTOCOL_VERSION,
                     host=self.name,
+                    epoch=self.epoch,
                     cycle=n,
                     t=t,
                     readings=M.readings_to_wire(own),
                     changes=due,
+                    members=dict(self._members),
+                    joined=joined,
+                    gone=gone,
                 )
             )
         start = time.monotonic()
@@ -674,6 +879,7 @@ class Host:
             M.Requests(
                 v=M.PROTOCOL_VERSION,
                 host=self.name,
+                epoch=self.epoch,
                 cycle=cyc.n,
                 requests=[M.request_to_msg(r) for r in reqs],
                 events=[M.event_to_msg(e) for e in phase.events],
@@ -703,7 +909,14 @@ class Host:
                 )
                 scores.append(M.Score(mutex=w.mutex, behavior=w.behavior, activation=value))
             self._send(
-                M.Scores(v=M.PROTOCOL_VERSION, host=self.name, cycle=cyc.n, to=h, scores=scores)
+                M.Scores(
+                    v=M.PROTOCOL_VERSION,
+                    host=self.name,
+                    epoch=self.epoch,
+                    cycle=cyc.n,
+                    to=h,
+                    scores=scores,
+                )
             )
 
     async def _award(self, cyc: _Cycle) -> None:
@@ -722,7 +935,13 @@ class Host:
             others = [h for h in self._mutex_hosts if h != self.name]
             if others:
                 self._send(
-                    M.Maxima(v=M.PROTOCOL_VERSION, host=self.name, cycle=cyc.n, maxima=local)
+                    M.Maxima(
+                        v=M.PROTOCOL_VERSION,
+                        host=self.name,
+                        epoch=self.epoch,
+                        cycle=cyc.n,
+                        maxima=local,
+                    )
                 )
                 for _, mm in await self._collect(cyc, "maxima", others, 1, M.Maxima):
                     shared_parts.extend(mm.maxima.values())
@@ -744,6 +963,7 @@ class Host:
             M.Awards(
                 v=M.PROTOCOL_VERSION,
                 host=self.name,
+                epoch=self.epoch,
                 cycle=cyc.n,
                 winners={r.mutex: r.winner for r in results},
             )
@@ -755,6 +975,7 @@ class Host:
                 M.Auctions(
                     v=M.PROTOCOL_VERSION,
                     host=self.name,
+                    epoch=self.epoch,
                     cycle=cyc.n,
                     results=[M.auction_to_msg(r) for r in results],
                 )
@@ -785,7 +1006,14 @@ class Host:
             return {}
         for h, ws in wanted.items():
             self._send(
-                M.Scoring(v=M.PROTOCOL_VERSION, host=self.name, cycle=cyc.n, to=h, wanted=ws)
+                M.Scoring(
+                    v=M.PROTOCOL_VERSION,
+                    host=self.name,
+                    epoch=self.epoch,
+                    cycle=cyc.n,
+                    to=h,
+                    wanted=ws,
+                )
             )
         out: dict[tuple[str, str], float | None] = {}
         for _, sc in await self._collect(cyc, "scores", sorted(wanted), 1, M.Scores):
@@ -794,12 +1022,20 @@ class Host:
         return out
 
     def _act(self, cyc: _Cycle, gs: GoalSet) -> None:
-        """Phase 5 (behaviors): act with this cycle's awards, send the commands."""
+        """Phase 5 (behaviors): act with this cycle's awards, send the commands.
+
+        A host that fell behind (a newer tick is here: it was frozen, or cut off)
+        does not act on the old cycle's awards at all.
+        """
+        if self._newest_tick > cyc.n:
+            self._missed["stale_awards"] += 1
+            return
         cmds = gs.act(cyc.n, cyc.winners)
         self._send(
             M.Commands(
                 v=M.PROTOCOL_VERSION,
                 host=self.name,
+                epoch=self.epoch,
                 cycle=cyc.n,
                 commands=[M.command_to_msg(c) for c in cmds],
                 faults=[M.fault_to_msg(f) for f in gs.faults(cyc.n)],
@@ -809,6 +1045,9 @@ class Host:
     async def _drive(self, cyc: _Cycle, devices: DeviceSet) -> None:
         """Phase 5 (devices): gate the commands by the awards, apply, advance."""
         guarded = self.layout.device_hosts.get(self.name, ())
+        if self._newest_tick > cyc.n and not self.is_clock:
+            self._all_safe(f"cycle {cyc.n} is over: no stale commands applied")
+            return
         per_mutex: dict[str, list[Command]] = {}
         for _, cm in await self._collect(
             cyc, "commands", self.layout.behavior_hosts, 3, M.Commands
@@ -828,6 +1067,8 @@ class Host:
             if chosen is not None:
                 cyc.applied[m] = chosen
                 devices.apply(m, chosen.payload)
+                self._last_applied[m] = time.monotonic()
+                self._safe.discard(m)
             else:
                 devices.idle(m)
         self._rejected_commands += len(cyc.rejected)
@@ -836,6 +1077,7 @@ class Host:
                 M.Done(
                     v=M.PROTOCOL_VERSION,
                     host=self.name,
+                    epoch=self.epoch,
                     cycle=cyc.n,
                     applied={m: c.behavior for m, c in cyc.applied.items()},
                     rejected=[
@@ -863,8 +1105,11 @@ class Host:
         for h in lay.behavior_hosts:
             rm = cyc.requests.get(h)
             if rm is None:
-                unmet += 1
+                # A host that missed the cycle, or is gone, keeps its goals open: a
+                # run does not end because the host holding the last goal died.
+                unmet += self._last_unmet.get(h, 1)
                 continue
+            self._last_unmet[h] = rm.unmet
             events.extend(M.event_from_msg(cyc.n, cyc.t, e) for e in rm.events)
             faults.extend(M.fault_from_msg(cyc.n, f) for f in rm.faults)
             unmet += rm.unmet
@@ -877,6 +1122,8 @@ class Host:
                     self._goal_states[e.goal] = M.GoalState(
                         goal=e.goal, host=h, state="removed", cycle=cyc.n
                     )
+        joined, gone = self._membership(cyc)
+        self._pending_membership = (joined, gone)
         report = CycleReport(
             cycle=cyc.n,
             t=cyc.t,
@@ -889,6 +1136,9 @@ class Host:
             faults=tuple(faults),
             missed=dict(cyc.missed),
             tick_wall=cyc.start,
+            members=tuple(sorted(cyc.tick.members)),
+            joined=tuple(cyc.tick.joined),
+            gone=tuple(cyc.tick.gone),
         )
         self.reports.append(report)
         if self.on_cycle is not None:
@@ -906,7 +1156,13 @@ class Host:
         elif settings.max_cycles is not None and cyc.n + 1 >= settings.max_cycles:
             reason = f"cycle limit {settings.max_cycles} reached"
         if reason is not None:
-            stop = M.Stop(v=M.PROTOCOL_VERSION, host=self.name, cycle=cyc.n, reason=reason)
+            stop = M.Stop(
+                v=M.PROTOCOL_VERSION,
+                host=self.name,
+                epoch=self.epoch,
+                cycle=cyc.n,
+                reason=reason,
+            )
             self._send(stop)
             self._stopped(stop)
 

@@ -38,7 +38,7 @@ class CycleSettings:
     """Wall-clock seconds per cycle (realtime)."""
     deadline: float = 0.5
     """Realtime: fraction of the period a phase may wait for its parties."""
-    phase_timeout: float = 30.0
+    phase_timeout: float = 5.0
     """Lockstep: seconds a phase waits before the run fails naming the silent hosts."""
     startup_timeout: float = 60.0
     """Seconds to wait for every host to be ready before cycle 0."""
@@ -46,6 +46,13 @@ class CycleSettings:
     """Stop after this many cycles (``None``: no limit)."""
     until_goals_met: bool = True
     """Stop once every user goal is met."""
+    max_missed: int = 3
+    """Realtime: consecutive cycles a host may miss before it is declared gone
+    (in lockstep one phase timeout suffices)."""
+    command_max_age: float | None = None
+    """Realtime: an actuator with no applied command for this long goes to its safe
+    state (default: two periods). Lockstep simulations pause time while they wait,
+    so there is no watchdog there."""
     manual: bool = False
     """The clock waits for a test's permission before each cycle (the pytest harness);
     other hosts then wait for ticks without a timeout."""

@@ -173,6 +173,12 @@ class Tick(_CycleMsg):
     t: float
     readings: dict[str, Any]
     changes: list[GoalChange] = []
+    members: dict[Name, int] = {}
+    """The hosts taking part in this cycle, with the epoch of each (a host that
+    restarts, or rejoins after being declared gone, has a new epoch)."""
+    joined: list[Name] = []
+    gone: list[Name] = []
+    """Membership changes at this cycle's boundary (for the record)."""
 
 
 class Sense(_CycleMsg):
