@@ -184,8 +184,10 @@ def access_control(
 
     ``modes``: each host's Zenoh mode (who relays for whom, :func:`relayed_keys`).
     ``operators``: certificate common names of people's ``distarch goal`` sessions;
-    each may put ``control/<its name>``. ``usernames``: subjects also require the
-    user name (user/password authentication on): certificate *and* login must match.
+    each may put ``control/<its name>``. ``usernames``: user/password authentication
+    is on, so a client's subject requires its user name too (certificate *and* login
+    must match). Listening hosts are named by certificate only: when one connects to
+    another, the connecting side never learns the listener's user name.
 
     Rules (ingress: what arrives from the subject; egress: what is sent to it):
 
@@ -258,7 +260,9 @@ def access_control(
             )
             member_rules.append(f"token:{m}")
         subject: dict[str, Any] = {"id": f"member:{m}", "cert_common_names": [m]}
-        if usernames:
+        if usernames and (not is_host or modes.get(m, "peer") == "client"):
+            # Only the accepting side learns the remote's user name: require it of
+            # those that only ever connect (clients, operators), not of listeners.
             subject["usernames"] = [m]
         subjects.append(subject)
         policies.append({"id": f"policy:{m}", "rules": member_rules, "subjects": [f"member:{m}"]})
