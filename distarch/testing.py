@@ -24,6 +24,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import signal
 import sys
 import tempfile
 from collections.abc import AsyncIterator, Callable, Mapping
@@ -41,7 +42,8 @@ from .runtime.memory import MemoryBus
 from .runtime.messages import Reply
 from .runtime.operator import Operator
 from .runtime.ports import free_tcp_port, loopback_endpoint
-from .runtime.transport import Transport
+from .runtime import keys
+from .runtime.transport import Transport, wait_for_tokens
 
 __all__ = ["RunningDeployment", "distarch_deployment", "start_deployment"]
 
@@ -49,11 +51,68 @@ __all__ = ["RunningDeployment", "distarch_deployment", "start_deployment"]
 class RunningDeployment:
     """A deployment under test: step it, read its reports, change its goals."""
 
-    def __init__(self, plan: Plan, clock: Host, operator: Operator) -> None:
+    def __init__(
+        self,
+        plan: Plan,
+        clock: Host,
+        operator: Operator,
+        path: Path,
+        endpoints: Mapping[str, str],
+    ) -> None:
         self.plan = plan
         self.clock = clock
         self.operator = operator
+        self.path = path
+        self.endpoints = dict(endpoints)
+        self.processes: dict[str, asyncio.subprocess.Process] = {}
+        """The hosts running as OS processes (``processes=True``), by name."""
         self._next = 0
+
+    async def start_host(self, host: str) -> asyncio.subprocess.Process:
+        """Start ``host`` as an OS process (again, after a kill: it rejoins)."""
+        proc = await asyncio.create_subprocess_exec(
+            sys.executable,
+            "-m",
+            "distarch.cli",
+            "host",
+            str(self.path),
+            "--host",
+            host,
+            "--endpoints",
+            json.dumps(self.endpoints),
+            stdout=asyncio.subprocess.DEVNULL,
+            stderr=asyncio.subprocess.PIPE,
+        )
+        self.processes[host] = proc
+        return proc
+
+    async def wait_alive(self, host: str, timeout: float = 30.0) -> None:
+        """Wait until ``host``'s liveliness token is up (a process started, say)."""
+        dep = self.plan.name
+        await wait_for_tokens(
+            self.operator.transport, keys.host_tokens(dep), [keys.host_token(dep, host)], timeout
+        )
+
+    def signal(self, host: str, sig: int) -> None:
+        """Send ``sig`` (``signal.SIGKILL``, ``SIGSTOP``, ``SIGCONT``, ...) to a host process."""
+        self.processes[host].send_signal(sig)
+
+    async def wait_for(
+        self,
+        condition: Callable[[CycleReport], bool],
+        *,
+        within: int = 500,
+        timeout: float = 60.0,
+    ) -> CycleReport:
+        """Step until a cycle's report satisfies ``condition``; that report.
+
+        Raises :class:`AssertionError` if none does within ``within`` cycles.
+        """
+        for _ in range(within):
+            report = await self.step(timeout=timeout)
+            if condition(report):
+                return report
+        raise AssertionError(f"no cycle satisfied the condition within {within} cycles")
 
     @property
     def reports(self) -> list[CycleReport]:
@@ -143,32 +202,17 @@ async def start_deployment(
             )
             for h, t in transports.items()
         }
-        procs: list[asyncio.subprocess.Process] = []
         for t in (*transports.values(), op_transport):
             await t.start()
+        operator = Operator(op_transport, layout.deployment, layout.clock)
+        dep = RunningDeployment(plan, hosts[layout.clock], operator, path, endpoints)
         try:
             if processes:
                 for h in layout.hosts:
-                    if h == layout.clock:
-                        continue
-                    procs.append(
-                        await asyncio.create_subprocess_exec(
-                            sys.executable,
-                            "-m",
-                            "distarch.cli",
-                            "host",
-                            str(path),
-                            "--host",
-                            h,
-                            "--endpoints",
-                            json.dumps(endpoints),
-                            stdout=asyncio.subprocess.DEVNULL,
-                        )
-                    )
+                    if h != layout.clock:
+                        await dep.start_host(h)
             async with asyncio.TaskGroup() as tg:
                 tasks = [tg.create_task(host.run()) for host in hosts.values()]
-                operator = Operator(op_transport, layout.deployment, layout.clock)
-                dep = RunningDeployment(plan, hosts[layout.clock], operator)
                 try:
                     yield dep
                 finally:
@@ -178,7 +222,10 @@ async def start_deployment(
                         with contextlib.suppress(Exception):
                             await asyncio.wait_for(asyncio.shield(task), 30)
         finally:
-            for p in procs:
+            for p in dep.processes.values():
+                if p.returncode is None:
+                    with contextlib.suppress(ProcessLookupError):
+                        p.send_signal(signal.SIGCONT)  # a test may have left it stopped
                 try:
                     await asyncio.wait_for(p.wait(), 15)
                 except TimeoutError:

@@ -207,6 +207,7 @@ class Host:
         # of the cycle under way (from its tick), and (clock) misses in a row.
         self.epoch = secrets.randbits(62)
         self._dead: set[str] = set()
+        self._dead_since: dict[str, float] = {}
         self._members: dict[str, int] = {}
         self._hello_epoch: dict[str, int] = {}
         self._miss_run: Tally[str] = Tally()
@@ -339,8 +340,10 @@ class Host:
             return
         if alive:
             self._dead.discard(host)
+            self._dead_since.pop(host, None)
             return
         self._dead.add(host)
+        self._dead_since.setdefault(host, time.monotonic())
         log.warning("host %s: host %s is gone (its liveliness token went)", self.name, host)
         for box in self._inbox.values():
             box.changed.set()  # stop waiting for it
@@ -505,7 +508,15 @@ class Host:
         return {h: m for h, m in have.items() if members.get(h) == m.epoch}
 
     def _check_clock(self) -> None:
-        if not self.is_clock and self.layout.clock in self._dead:
+        """Fail once the clock has been gone for a phase timeout.
+
+        Not at once: a host that was itself frozen, or cut off, sees every other
+        token go when its links expire, and the clock's comes back when the links do.
+        """
+        since = self._dead_since.get(self.layout.clock)
+        if self.is_clock or since is None:
+            return
+        if time.monotonic() - since > self.layout.cycle.phase_timeout:
             raise HostFailure(f"host {self.name}: the clock host {self.layout.clock!r} is gone")
 
     async def _collect(
@@ -759,6 +770,8 @@ class Host:
                     f"host {self.name}: no tick from clock {self.layout.clock!r} for"
                     f" {3 * self.layout.cycle.phase_timeout} s (after cycle {n - 1})"
                 )
+            if self.layout.clock in self._dead:  # wake up to see whether it is back
+                remaining = 0.25 if remaining is None else min(remaining, 0.25)
             await _wait(box.changed, remaining)
         return None
 

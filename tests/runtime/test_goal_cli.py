@@ -37,7 +37,7 @@ def test_goal_commands_against_a_running_deployment(tmp_path: Path) -> None:
     path = tmp_path / "dep.yaml"
     path.write_text(yaml.safe_dump(spec, sort_keys=False))
     run = subprocess.Popen(
-        [sys.executable, "-m", "distarch.cli", "run", str(path)],
+        [sys.executable, "-m", "distarch.cli", "run", str(path), "--no-record"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
