@@ -36,13 +36,13 @@ import pytest
 import yaml
 
 from .errors import DistarchError
+from .runtime import keys
 from .runtime.deployment import Plan, load_deployment
 from .runtime.host import CycleReport, Host, HostParts
 from .runtime.memory import MemoryBus
 from .runtime.messages import Reply
 from .runtime.operator import Operator
 from .runtime.ports import free_tcp_port, loopback_endpoint
-from .runtime import keys
 from .runtime.transport import Transport, wait_for_tokens
 
 __all__ = ["RunningDeployment", "distarch_deployment", "start_deployment"]
