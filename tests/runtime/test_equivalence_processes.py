@@ -53,8 +53,15 @@ def test_processes_over_zenoh_match_the_engine(tmp_path: Path, variant: str) -> 
     record = tmp_path / "run.mcap"
     proc = subprocess.run(
         [
-            sys.executable, "-m", "distarch.cli", "run", str(path),
-            "--record", str(record), "--out", str(tmp_path / "figures"),
+            sys.executable,
+            "-m",
+            "distarch.cli",
+            "run",
+            str(path),
+            "--record",
+            str(record),
+            "--out",
+            str(tmp_path / "figures"),
         ],
         capture_output=True,
         text=True,

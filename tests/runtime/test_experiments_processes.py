@@ -31,8 +31,13 @@ from distarch.runtime.reference import run_reference
 
 DEPLOY = Path(__file__).resolve().parents[2] / "deploy"
 USER = ("visit_red", "visit_blue", "face_green")
-MOTOR_BEHAVIORS = {"go_to_red", "go_to_blue", "center_on_green",
-                   "smart_wander_red", "smart_wander_blue"}
+MOTOR_BEHAVIORS = {
+    "go_to_red",
+    "go_to_blue",
+    "center_on_green",
+    "smart_wander_red",
+    "smart_wander_blue",
+}
 
 
 def _writes_mcap() -> bool:
@@ -60,19 +65,26 @@ def _read(path: Path) -> list[Cycle]:
         from distarch.record.reader import read_record
 
         rec = read_record(path)
-        return [Cycle(c.cycle, dict(c.auctions),
-                      {m: cmd.behavior for m, cmd in c.applied.items()},
-                      tuple(e.goal for e in c.events if e.event == "met"))
-                for c in rec.cycles]
+        return [
+            Cycle(
+                c.cycle,
+                dict(c.auctions),
+                {m: cmd.behavior for m, cmd in c.applied.items()},
+                tuple(e.goal for e in c.events if e.event == "met"),
+            )
+            for c in rec.cycles
+        ]
     out = []
     for line in path.read_text().splitlines():
         d = json.loads(line)
-        out.append(Cycle(
-            d["cycle"],
-            {a["mutex"]: auction_from_msg(AuctionMsg.model_validate(a)) for a in d["auctions"]},
-            dict(d["applied"]),
-            tuple(e["goal"] for e in d["events"] if e["event"] == "met"),
-        ))
+        out.append(
+            Cycle(
+                d["cycle"],
+                {a["mutex"]: auction_from_msg(AuctionMsg.model_validate(a)) for a in d["auctions"]},
+                dict(d["applied"]),
+                tuple(e["goal"] for e in d["events"] if e["event"] == "met"),
+            )
+        )
     return out
 
 
@@ -96,7 +108,9 @@ def _run(tmp: Path, deployment: str) -> Run:
     record = tmp / ("run.mcap" if _writes_mcap() else "run.jsonl")
     proc = subprocess.run(
         [sys.executable, "-m", "distarch.cli", "run", str(path), "--record", str(record)],
-        capture_output=True, text=True, timeout=120,
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     return Run(_read(record), run_reference(load_deployment(path)))
@@ -106,8 +120,11 @@ def _run(tmp: Path, deployment: str) -> Run:
 def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Run]:
     """The three experiments, each run once for all the tests below."""
     out = {}
-    for key, dep in (("A", "visit-two-targets.yaml"), ("B", "time-critical.yaml"),
-                     ("C", "goal-discovery.yaml")):
+    for key, dep in (
+        ("A", "visit-two-targets.yaml"),
+        ("B", "time-critical.yaml"),
+        ("C", "goal-discovery.yaml"),
+    ):
         out[key] = _run(tmp_path_factory.mktemp(key), dep)
     return out
 
