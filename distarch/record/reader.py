@@ -35,6 +35,7 @@ from .schema import (
     EndRecord,
     FaultRecord,
     GoalRecord,
+    MembershipRecord,
     MetaRecord,
     MissedRecord,
     PoseRecord,
@@ -72,6 +73,10 @@ class CycleRecord:
     faults: tuple[BehaviorFault, ...]
     missed: dict[str, tuple[str, ...]]
     marker: CycleMarker
+    joined: tuple[str, ...] = ()
+    """Hosts admitted at this cycle (restarted, or back after being gone)."""
+    gone: tuple[str, ...] = ()
+    """Hosts declared gone before this cycle."""
 
     def owner(self, mutex: str) -> str | None:
         """The behavior whose command the actuator behind ``mutex`` applied."""
@@ -242,6 +247,8 @@ class _Pending:
     rejected: list[RejectedRecord] = field(default_factory=list)
     faults: list[BehaviorFault] = field(default_factory=list)
     missed: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    joined: tuple[str, ...] = ()
+    gone: tuple[str, ...] = ()
 
 
 def _auction(rec: AuctionRecord) -> AuctionResult:
@@ -320,6 +327,9 @@ def read_record(path: str | Path) -> Record:
             box.faults.append(BehaviorFault(n, msg.behavior, msg.hook, msg.error))
         elif isinstance(msg, MissedRecord):
             box.missed[msg.phase] = tuple(msg.hosts)
+        elif isinstance(msg, MembershipRecord):
+            box.joined = tuple(msg.joined)
+            box.gone = tuple(msg.gone)
         elif isinstance(msg, CycleMarker):
             got = pending.pop(n)
             cycles.append(
@@ -333,6 +343,8 @@ def read_record(path: str | Path) -> Record:
                     rejected=tuple(got.rejected),
                     faults=tuple(got.faults),
                     missed=got.missed,
+                    joined=got.joined,
+                    gone=got.gone,
                     marker=msg,
                 )
             )

@@ -43,6 +43,7 @@ __all__ = [
     "EndRecord",
     "FaultRecord",
     "GoalRecord",
+    "MembershipRecord",
     "MetaRecord",
     "MissedRecord",
     "PoseRecord",
@@ -151,6 +152,14 @@ class MissedRecord(_CycleModel):
     hosts: list[str]
 
 
+class MembershipRecord(_CycleModel):
+    """The hosts taking part, at cycle 0 and whenever a host is declared gone or joins."""
+
+    members: list[str]
+    joined: list[str] = []
+    gone: list[str] = []
+
+
 class CycleMarker(_CycleModel):
     """The cycle's last message: its awards and owners at a glance."""
 
@@ -181,6 +190,7 @@ TOPICS: dict[str, type[BaseModel]] = {
     "/rejected": RejectedRecord,
     "/faults": FaultRecord,
     "/missed": MissedRecord,
+    "/membership": MembershipRecord,
     "/cycle": CycleMarker,
     "/end": EndRecord,
 }

@@ -41,6 +41,7 @@ from .schema import (
     EndRecord,
     FaultRecord,
     GoalRecord,
+    MembershipRecord,
     MetaRecord,
     MissedRecord,
     PoseRecord,
@@ -204,6 +205,7 @@ class RunRecorder:
             report.faults,
             report.missed,
             report.tick_wall - self._wall0,
+            membership=(report.members, report.joined, report.gone),
         )
 
     def record_engine_cycle(self, result: CycleResult, readings: Mapping[str, object]) -> None:
@@ -235,6 +237,7 @@ class RunRecorder:
         faults: Iterable[BehaviorFault],
         missed: Mapping[str, tuple[str, ...]],
         wall: float | None = None,
+        membership: tuple[Iterable[str], Iterable[str], Iterable[str]] | None = None,
     ) -> None:
         if self._closed:
             raise ValueError(f"record {self.path} is closed")
@@ -288,6 +291,11 @@ class RunRecorder:
             )
         for phase, hosts in missed.items():
             self._emit("/missed", MissedRecord(cycle=n, t=t, phase=phase, hosts=list(hosts)), t, n)
+        if membership is not None:
+            members, joined, gone = (list(x) for x in membership)
+            if n == 0 or joined or gone:
+                change = MembershipRecord(cycle=n, t=t, members=members, joined=joined, gone=gone)
+                self._emit("/membership", change, t, n)
         winners = {m: a.winner for m, a in auctions.items()}
         self._emit(
             "/cycle", CycleMarker(cycle=n, t=t, winners=winners, owners=owners, wall=wall), t, n

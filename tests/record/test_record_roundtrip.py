@@ -119,7 +119,7 @@ def test_a_closed_recorder_refuses_more(tmp_path: Path) -> None:
 
 
 def test_a_distributed_cycle_report_with_rejections_faults_and_misses(tmp_path: Path) -> None:
-    from types import SimpleNamespace
+    from distarch.runtime.host import CycleReport
 
     from distarch.auction import MutexAuction, Request
     from distarch.commands import Command, Rejection, RejectReason
@@ -128,7 +128,7 @@ def test_a_distributed_cycle_report_with_rejections_faults_and_misses(tmp_path: 
 
     a = MutexAuction("motor").run(0, [Request("go", "motor", {"distance_m": 1.0})], {})
     cmd = Command(0, "motor", "wander", "go", VelocityCommand(0.2, 0.1))
-    report = SimpleNamespace(  # a CycleReport as the clock host makes it
+    report = CycleReport(  # as the clock host makes it
         cycle=0,
         t=0.0,
         readings={"position2d": Odometry(1.0, 2.0, 0.5, 0.0, 0.0)},
@@ -140,11 +140,15 @@ def test_a_distributed_cycle_report_with_rejections_faults_and_misses(tmp_path: 
         faults=(BehaviorFault(0, "bad", "distances", "ValueError: nan"),),
         missed={"sense": ("eyes",)},
         tick_wall=1234.5,
+        members=("a", "b"),
+        joined=("b",),
+        gone=("c",),
     )
     path = tmp_path / "r.mcap"
     with RunRecorder(path, deployment="d", meta={"world": None, "hosts": ["a", "b"]}) as rec:
-        rec.write(report)  # type: ignore[arg-type]
+        rec.write(report)
     c = read_record(path).cycle(0)
+    assert (c.joined, c.gone) == (("b",), ("c",))
     assert c.auctions == {"motor": a}
     assert c.pose is not None and (c.pose.x, c.pose.y, c.pose.yaw) == (1.0, 2.0, 0.5)
     assert c.applied["motor"].via == "go" and c.applied["motor"].local
