@@ -119,12 +119,11 @@ def test_a_closed_recorder_refuses_more(tmp_path: Path) -> None:
 
 
 def test_a_distributed_cycle_report_with_rejections_faults_and_misses(tmp_path: Path) -> None:
-    from distarch.runtime.host import CycleReport
-
     from distarch.auction import MutexAuction, Request
     from distarch.commands import Command, Rejection, RejectReason
     from distarch.devices import Odometry, VelocityCommand
     from distarch.goals import BehaviorFault, GoalEvent
+    from distarch.runtime.host import CycleReport
 
     a = MutexAuction("motor").run(0, [Request("go", "motor", {"distance_m": 1.0})], {})
     cmd = Command(0, "motor", "wander", "go", VelocityCommand(0.2, 0.1))
