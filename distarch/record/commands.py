@@ -60,6 +60,13 @@ def _run(args: argparse.Namespace) -> int:
     return launcher_main(args.deployment, args.record, out=args.out, no_record=args.no_record)
 
 
+def _experiments(args: argparse.Namespace) -> int:
+    from .paper import regenerate
+
+    print(regenerate(args.deploy, args.out))
+    return 0
+
+
 def add_commands(sub: Any) -> None:
     """Add ``plot``, ``why``, ``replay`` and ``summary``, and give ``run`` its
     recording options (``sub`` is the CLI's sub-parsers action)."""
@@ -83,6 +90,14 @@ def add_commands(sub: Any) -> None:
     summ = sub.add_parser("summary", help="goals met (in order, with times), switches, path")
     summ.add_argument("record", help="a run record (.mcap)")
     summ.set_defaults(func=_summary)
+
+    exp = sub.add_parser(
+        "experiments",
+        help="rerun the paper's experiments A, B, C as processes; figures and a results table",
+    )
+    exp.add_argument("--deploy", default="deploy", help="the deployments' directory")
+    exp.add_argument("--out", default="docs/results", help="where records and figures go")
+    exp.set_defaults(func=_experiments)
 
     run = sub.choices.get("run")
     if run is not None:
