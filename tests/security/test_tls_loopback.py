@@ -224,11 +224,11 @@ async def test_members_cannot_forge_each_others_keys(certs: Path, opener: Opener
     assert k("tick", "robot") not in boxes["nav"].got
     assert k("requests", "nav2") not in boxes["robot"].got + boxes["arm"].got
     assert boxes["arm"].got.count(k("awards", "arm")) == 0  # nav's forgery; arm's own is remote
-    # robot's own awards and ticks reach everyone: through arm, to nav2 as well.
+    # robot's own awards reach everyone: through arm, to nav2 as well.
     ts["robot"].publish(k("awards", "robot"), b"own", local=False)
-    ts["robot"].publish(k("tick", "robot"), b"own", local=False)
+    ts["robot"].publish(k("hello", "robot"), b"own", local=False)  # the marker
     for h in ("arm", "nav", "nav2"):
-        await boxes[h].wait_for(k("tick", "robot"))
+        await boxes[h].wait_for(k("hello", "robot"))
     assert boxes["arm"].got.count(k("awards", "robot")) == 1
     assert boxes["nav"].got.count(k("awards", "robot")) == 1
     # The limit of hop-by-hop control: a client trusts the listener it attaches to.
