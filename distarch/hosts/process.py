@@ -134,15 +134,22 @@ def open_recorder(plan: Plan, record: str | Path) -> RunRecorder:
     return RunRecorder(p, deployment=plan.name, meta=meta_from_plan(plan))
 
 
-def _progress(report: CycleReport, every: int) -> None:
-    met = [e.goal for e in report.events if e.event == "met"]
+def _progress(report: CycleReport, every: int, users: frozenset[str]) -> None:
+    """One line every ``every`` cycles, and whenever a user goal is met or added or a
+    host is declared gone or joins (sub-goals such as 'clear of obstacles' come and go
+    too often to print)."""
+    met = [e.goal for e in report.events if e.event == "met" and e.goal in users]
     added = [e.goal for e in report.events if e.event == "added" and report.cycle > 0]
-    if report.cycle % every == 0 or met or added:
-        owners = "  ".join(f"{m}->{a.winner or '-'}" for m, a in report.auctions.items())
+    if report.cycle % every == 0 or met or added or report.gone or report.joined:
+        # The owner whose command was applied (a winner's delegate, say), not the winner.
+        own = report.owners
+        owners = "  ".join(f"{m}->{own.get(m) or '-'}" for m in report.auctions)
         extra = "".join(
             [
                 f"  met: {', '.join(met)}" if met else "",
                 f"  added: {', '.join(added)}" if added else "",
+                f"  gone: {', '.join(report.gone)}" if report.gone else "",
+                f"  joined: {', '.join(report.joined)}" if report.joined else "",
             ]
         )
         print(f"cycle {report.cycle:5d}  t={report.t:7.2f}s  {owners}{extra}", flush=True)
@@ -164,7 +171,7 @@ async def run_host(
     transport = ZenohTransport(zenoh_settings(plan, host, endpoints), name=host)
 
     def on_cycle(r: CycleReport) -> None:
-        _progress(r, progress_every)
+        _progress(r, progress_every, node.user_goals)
         if recorder is not None:  # each cycle is on disk when write() returns
             recorder.write(r)
 
@@ -188,7 +195,13 @@ async def run_host(
             await transport.close()
     if layout.clock == host and node.reports:
         last = node.reports[-1]
-        met = [(e.goal, e.cycle, e.t) for r in node.reports for e in r.events if e.event == "met"]
+        users = node.user_goals
+        met = [
+            (e.goal, e.cycle, e.t)
+            for r in node.reports
+            for e in r.events
+            if e.event == "met" and e.goal in users
+        ]
         print(f"run ended after {stats.cycles} cycles (t={last.t:.2f}s)")
         for goal, cycle, t in met:
             print(f"  goal {goal} met at cycle {cycle}, t={t:.2f}s")

@@ -208,6 +208,7 @@ class Host:
         self.epoch = secrets.randbits(62)
         self._dead: set[str] = set()
         self._dead_since: dict[str, float] = {}
+        self._all_gone: asyncio.Event | None = None
         self._members: dict[str, int] = {}
         self._hello_epoch: dict[str, int] = {}
         self._miss_run: Tally[str] = Tally()
@@ -236,6 +237,11 @@ class Host:
             faults,
             self._expired,
         )
+
+    @property
+    def user_goals(self) -> frozenset[str]:
+        """Clock: the user goals the behavior hosts have reported (not sub-goals)."""
+        return frozenset(self._goal_states)
 
     # -- stepping (manual clock) -----------------------------------------------------
     def permit(self, cycles: int = 1) -> None:
@@ -344,7 +350,10 @@ class Host:
             return
         self._dead.add(host)
         self._dead_since.setdefault(host, time.monotonic())
-        log.warning("host %s: host %s is gone (its liveliness token went)", self.name, host)
+        if self._stop is None:
+            log.warning("host %s: host %s is gone (its liveliness token went)", self.name, host)
+        if self._all_gone is not None and self._dead >= set(self.layout.hosts) - {self.name}:
+            self._all_gone.set()
         for box in self._inbox.values():
             box.changed.set()  # stop waiting for it
         if self._hello_changed is not None:
@@ -692,6 +701,15 @@ class Host:
                 log.warning("clock: host %s joins at cycle %d", h, cyc.n + 1)
         return joined, gone
 
+    async def _see_others_off(self, timeout: float = 3.0) -> None:
+        """Clock, after the stop: wait (a little) until the other hosts have left, so
+        that closing this session cannot lose the stop message still on its way."""
+        others = set(self.layout.hosts) - {self.name}
+        if others <= self._dead:
+            return
+        self._all_gone = asyncio.Event()
+        await _wait(self._all_gone, timeout)
+
     # -- the run ---------------------------------------------------------------------
     async def run(self) -> HostStatistics:
         """Take part in cycles until the clock's stop; returns this host's statistics."""
@@ -725,6 +743,8 @@ class Host:
                     log.warning("host %s: not a member any more; rejoining", self.name)
                     cycle = await self._startup()
                     self._started = True
+            if self.is_clock:
+                await self._see_others_off()
             return self.statistics()
         finally:
             if watchdog is not None:
