@@ -190,7 +190,9 @@ def host_main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--timings", required=True)
     args = p.parse_args(argv)
     try:
-        return asyncio.run(_host_main(args))
+        from distarch.hosts.process import run_event_loop
+
+        return run_event_loop(_host_main(args))
     except (KeyboardInterrupt, asyncio.CancelledError):
         return 130
 

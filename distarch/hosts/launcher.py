@@ -54,13 +54,45 @@ async def _stop(procs: dict[str, asyncio.subprocess.Process], grace: float = 5.0
             await p.wait()
 
 
+#: A free port found by binding port 0 can be taken by another program before the
+#: host binds it; then the launch is tried again on new ports (this many times).
+PORT_ATTEMPTS = 3
+
+
 async def launch(path: str | Path, record: str | Path | None = None) -> int:
     """Run every host of the deployment at ``path``; 0 when all ended cleanly.
 
     ``record``: the clock host writes the run record there (MCAP, a cycle at a time).
     """
+    for attempt in range(1, PORT_ATTEMPTS + 1):
+        code, port_taken = await _launch_once(path, record, last=attempt == PORT_ATTEMPTS)
+        if not port_taken:
+            return code
+        print(
+            f"distarch run: a port was taken before its host could bind it; starting again"
+            f" ({attempt + 1}/{PORT_ATTEMPTS})",
+            file=sys.stderr,
+        )
+    return 1
+
+
+async def _launch_once(
+    path: str | Path, record: str | Path | None, *, last: bool
+) -> tuple[int, bool]:
+    """One launch; the exit code, and whether it failed only for a port taken."""
     plan = load_deployment(path)
     endpoints = {h: loopback_endpoint(free_tcp_port()) for h in plan.host_names}
+    # Where `distarch goal` finds this run (hosts that name their own endpoints in the
+    # file use those instead; the file lists what the launcher chose for the others).
+    from distarch.hosts.process import zenoh_settings
+    from distarch.runtime.operator import endpoints_file, write_endpoints
+
+    reach: dict[str, str] = {}
+    for h in plan.host_names:
+        listen = zenoh_settings(plan, h, endpoints).listen
+        if listen:
+            reach[h] = listen[0]
+    write_endpoints(plan.name, reach)
     procs: dict[str, asyncio.subprocess.Process] = {}
     tails: dict[str, deque[str]] = {}
     pumps: list[asyncio.Task[None]] = []
@@ -85,6 +117,7 @@ async def launch(path: str | Path, record: str | Path | None = None) -> int:
         assert out is not None and err is not None
         pumps.append(asyncio.create_task(_pump(h, out, tails[h], False)))
         pumps.append(asyncio.create_task(_pump(h, err, tails[h], True)))
+    clock_tail = tails[clock]
     failed: tuple[str, int] | None = None
     try:
         waiters = {asyncio.create_task(p.wait()): h for h, p in procs.items()}
@@ -100,12 +133,17 @@ async def launch(path: str | Path, record: str | Path | None = None) -> int:
     finally:
         await _stop(procs)
         await asyncio.gather(*pumps, return_exceptions=True)
+        endpoints_file(plan.name).unlink(missing_ok=True)
+    # A run that printed a cycle has started: a later failure is not a port race.
+    started = any(line.startswith("cycle ") for line in clock_tail)
     if failed is not None:
         host, code = failed
-        last = "\n  ".join(tails[host]) or "(no output)"
-        print(f"distarch run: host {host!r} failed (exit code {code}):\n  {last}", file=sys.stderr)
-        return 1
-    return 0
+        text = "\n  ".join(tails[host]) or "(no output)"
+        if not last and "Address already in use" in text and not started:
+            return 1, True
+        print(f"distarch run: host {host!r} failed (exit code {code}):\n  {text}", file=sys.stderr)
+        return 1, False
+    return 0, False
 
 
 def record_path(
