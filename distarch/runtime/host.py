@@ -324,6 +324,12 @@ class Host:
         if old is not None and old.epoch == msg.epoch:
             self._reject("duplicate", f"{key}: second {msg.kind} of cycle {msg.cycle}")
             return
+        if old is not None:
+            # Two epochs of one host for one cycle: keep the member's, drop the other.
+            if self._members.get(msg.host) == old.epoch:
+                self._reject("epoch", f"{key}: {msg.kind} of cycle {msg.cycle}, old epoch")
+                return
+            self._reject("epoch", f"{key}: {old.kind} of cycle {old.cycle}, old epoch")
         senders[msg.host] = msg  # a restarted host's (new epoch) replaces its old one
         box.changed.set()
 
@@ -846,9 +852,16 @@ class Host:
         if self.is_clock:
             await self._close(cyc)
         self._floor = n
+        members = cyc.tick.members
         for box in self._inbox.values():
             for old in [c for c in box.by_cycle if c <= n]:
-                del box.by_cycle[old]
+                senders = box.by_cycle.pop(old)
+                if old == n and members:
+                    # Counted, never used: the cycle's messages of no member (of that
+                    # epoch): an old epoch of a restarted host, a host left out.
+                    for h, m in senders.items():
+                        if members.get(h) != m.epoch:
+                            self._reject("epoch", f"{m.kind} of cycle {n} from {h}: not a member")
         return False
 
     @property
