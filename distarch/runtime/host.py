@@ -329,7 +329,7 @@ class Host:
             if self._members.get(msg.host) == old.epoch:
                 self._reject("epoch", f"{key}: {msg.kind} of cycle {msg.cycle}, old epoch")
                 return
-            self._reject("epoch", f"{key}: {old.kind} of cycle {old.cycle}, old epoch")
+            self._reject("epoch", f"{key}: {old.kind} of cycle {msg.cycle}, old epoch")
         senders[msg.host] = msg  # a restarted host's (new epoch) replaces its old one
         box.changed.set()
 
