@@ -40,8 +40,17 @@ def stub_deployment(
     name: str | None = None,
     phase_timeout: float = 10.0,
     startup_timeout: float = 30.0,
+    devices: str = DEVICES,
+    device_params: dict[str, Any] | None = None,
+    behavior: str = BEHAVIOR,
+    cycle: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """A deployment (as YAML-ready data) of stub devices and ``behaviors`` stub behaviors."""
+    """A deployment (as YAML-ready data) of stub devices and ``behaviors`` stub behaviors.
+
+    ``devices``/``device_params``/``behavior``: other stub classes (bench/stubs.py) and
+    extra device parameters; ``cycle``: entries that override the cycle settings (for
+    instance ``{"mode": "realtime", "period": 0.01}``).
+    """
     if processes < 2:
         raise ValueError("need at least 2 processes: the device host and one behavior host")
     if mutexes < 1 or behaviors < 1:
@@ -57,7 +66,7 @@ def stub_deployment(
             {
                 "name": f"g{j}",
                 "behavior": {
-                    "type": BEHAVIOR,
+                    "type": behavior,
                     "params": {"mutex": m, "target": target, "speed": 0.5},
                 },
                 "behavior_name": f"seek{j}",
@@ -66,7 +75,7 @@ def stub_deployment(
     dev: dict[str, Any] = {
         "name": "dev",
         "clock": True,
-        "devices": {"type": DEVICES, "params": {"mutexes": list(ms)}},
+        "devices": {"type": devices, "params": {"mutexes": list(ms), **(device_params or {})}},
         "mutexes": list(ms),
     }
     if split:
@@ -84,6 +93,7 @@ def stub_deployment(
             "until": "never",
             "phase_timeout": phase_timeout,
             "startup_timeout": startup_timeout,
+            **(cycle or {}),
         },
         "hosts": [dev, *(h for h in bhosts if h["goals"] or h.get("mutexes"))],
     }

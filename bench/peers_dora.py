@@ -131,7 +131,14 @@ def run_distarch(cycles: int, warmup: int) -> dict[str, Any]:
         return {"error": str(e)}
     return {
         k: rt[k]
-        for k in ("cycles", "cycles_per_s", "median_us", "p99_us", "wall_s", "cpu_us_per_cycle_total")
+        for k in (
+            "cycles",
+            "cycles_per_s",
+            "median_us",
+            "p99_us",
+            "wall_s",
+            "cpu_us_per_cycle_total",
+        )
     } | {"error": None}
 
 
@@ -143,7 +150,11 @@ def run_bare(cycles: int, warmup: int) -> dict[str, Any]:
 
 
 def run(cycles: int = 2000, warmup: int = 200, rounds: int = 2) -> dict[str, Any]:
-    res: dict[str, list[dict[str, Any]]] = {"dora-rs": [], "distarch-runtime": [], "bare-asyncio": []}
+    res: dict[str, list[dict[str, Any]]] = {
+        "dora-rs": [],
+        "distarch-runtime": [],
+        "bare-asyncio": [],
+    }
     for _ in range(rounds):
         res["dora-rs"].append(run_dora(cycles, warmup))
         res["distarch-runtime"].append(run_distarch(cycles, warmup))

@@ -102,9 +102,7 @@ def run_engine(behaviors: int, mutexes: int, cycles: int, warmup: int) -> dict[s
     return out
 
 
-def _pytrees_tree(
-    kind: str, behaviors: int, mutexes: int, world: StubDevices
-) -> tuple[Any, Any]:
+def _pytrees_tree(kind: str, behaviors: int, mutexes: int, world: StubDevices) -> tuple[Any, Any]:
     """(tree, per-tick hook that publishes the snapshot) for one tree kind."""
     import py_trees
     from py_trees.common import Status
@@ -254,7 +252,9 @@ def run(
 
 def print_table(doc: dict[str, Any]) -> None:
     s = doc["summary"]
-    print(f"{'in-process, per cycle':28} {'cycles/s':>9} {'mean us':>8} {'median us':>9} {'p99':>7}")
+    print(
+        f"{'in-process, per cycle':28} {'cycles/s':>9} {'mean us':>8} {'median us':>9} {'p99':>7}"
+    )
     for name, r in s.items():
         if isinstance(r, dict):
             print(

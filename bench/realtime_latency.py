@@ -1,0 +1,145 @@
+"""Realtime mode: sensing-to-actuation latency at a 100 Hz period, every host a process.
+
+A stub deployment (bench/deployments.py: ``dev`` = the clock, the mutexes and their
+actuators; ``b0``..: the behaviors; ``--processes`` 4, ``--mutexes`` 3,
+``--behaviors`` 10) in **realtime** mode, ``period`` 0.01 s, run by bench/harness.py
+(distarch's ``Host`` over ``ZenohTransport``, one process each).
+
+The devices are :class:`bench.stubs.TimedStubDevices` and the behaviors
+:class:`bench.stubs.StampedSeek`: the device set stamps each cycle's snapshot with
+``time.monotonic()`` when it is read (just before the clock's tick), the stamp travels
+in the tick to the behavior hosts, the winner's command carries it back, and the device
+set's ``apply`` notes ``monotonic() - stamp``: from the sensor snapshot of a cycle to
+the actuator applying that cycle's command, in one clock (the device host's; all hosts
+of one machine share CLOCK_MONOTONIC). Every applied command is one sample (one per
+mutex and cycle); the first ``--warmup`` cycles' samples are dropped.
+
+Also reported: cycles/s achieved (should be the period's 100), the clock's tick ->
+cycle report latency (bench/harness.py's analysis), the hosts left out of a phase
+(missed) and the commands applied per cycle.
+
+    python -m bench.realtime_latency --quick --out rt.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:  # run as a script from a checkout
+    sys.path.insert(0, str(ROOT))
+
+from bench.deployments import stub_deployment  # noqa: E402
+from bench.harness import analyse, percentile, run_deployment  # noqa: E402
+
+TARGET_P99_MS = 5.0
+
+
+def run(
+    cycles: int = 3000,
+    warmup: int = 100,
+    period: float = 0.01,
+    processes: int = 4,
+    mutexes: int = 3,
+    behaviors: int = 10,
+) -> dict[str, Any]:
+    tmp = Path(tempfile.mkdtemp(prefix="distarch-rt-"))
+    lat_file = tmp / "latencies.json"
+    spec = stub_deployment(
+        processes=processes,
+        mutexes=mutexes,
+        behaviors=behaviors,
+        cycles=warmup + cycles,
+        name=f"bench-rt-{processes}p-{mutexes}m-{behaviors}b",
+        devices="bench.stubs:TimedStubDevices",
+        device_params={"out": str(lat_file)},
+        behavior="bench.stubs:StampedSeek",
+        cycle={"mode": "realtime", "period": period, "step": period},
+    )
+    doc: dict[str, Any] = {
+        "bench": "realtime_latency",
+        "config": {
+            "processes": processes,
+            "mutexes": mutexes,
+            "behaviors": behaviors,
+            "cycles": cycles,
+            "warmup": warmup,
+            "period_s": period,
+            "mode": "realtime",
+        },
+        "target": f"p99 sensing-to-actuation < {TARGET_P99_MS} ms at a 100 Hz period",
+    }
+    try:
+        run_ = run_deployment(spec, timeout=60.0 + 3 * period * (warmup + cycles), workdir=tmp)
+    except RuntimeError as e:
+        doc["error"] = str(e)
+        return doc
+    rt = analyse(run_, warmup)
+    d = json.loads(lat_file.read_text()) if lat_file.exists() else {"latencies_s": []}
+    all_lat = d["latencies_s"]
+    # One sample per applied command; drop the warm-up cycles' (about mutexes per cycle).
+    per_cycle = len(all_lat) / max(1, d.get("snapshots", 1))
+    lat = sorted(all_lat[int(warmup * per_cycle) :])
+    missed = {h: s.get("rejected_messages", {}) for h, s in rt["statistics"].items()}
+    doc.update(
+        error=None if lat else "no command applied",
+        samples=len(lat),
+        snapshots=d.get("snapshots"),
+        commands_applied_per_cycle=per_cycle,
+        sense_to_actuate_median_ms=statistics.median(lat) * 1e3 if lat else 0.0,
+        sense_to_actuate_p99_ms=percentile(lat, 0.99) * 1e3,
+        sense_to_actuate_max_ms=(lat[-1] * 1e3) if lat else 0.0,
+        cycles_per_s=rt["cycles_per_s"],
+        tick_to_report_median_us=rt["median_us"],
+        tick_to_report_p99_us=rt["p99_us"],
+        cpu_us_per_cycle_total=rt["cpu_us_per_cycle_total"],
+        statistics=rt["statistics"],
+        rejected=missed,
+        meets_target=bool(lat) and percentile(lat, 0.99) * 1e3 < TARGET_P99_MS,
+    )
+    return doc
+
+
+def print_table(doc: dict[str, Any]) -> None:
+    c = doc["config"]
+    if doc.get("error") and "samples" not in doc:
+        print(f"realtime {1 / c['period_s']:.0f} Hz: ERROR {doc['error'].splitlines()[0]}")
+        return
+    print(
+        f"realtime {1 / c['period_s']:.0f} Hz, {c['processes']} processes: sensing-to-actuation"
+        f" median {doc['sense_to_actuate_median_ms']:.2f} ms, p99"
+        f" {doc['sense_to_actuate_p99_ms']:.2f} ms, max {doc['sense_to_actuate_max_ms']:.2f} ms"
+        f" ({doc['samples']} commands); {doc['cycles_per_s']:.1f} cycles/s;"
+        f" {doc['commands_applied_per_cycle']:.2f} commands applied per cycle"
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--cycles", type=int, default=None)
+    p.add_argument("--warmup", type=int, default=None)
+    p.add_argument("--period", type=float, default=0.01)
+    p.add_argument("--processes", type=int, default=4)
+    p.add_argument("--mutexes", type=int, default=3)
+    p.add_argument("--behaviors", type=int, default=10)
+    p.add_argument("--quick", action="store_true", help="500 cycles (5 s at 100 Hz)")
+    p.add_argument("--out", type=Path)
+    a = p.parse_args(argv)
+    cycles = a.cycles or (500 if a.quick else 3000)
+    warmup = a.warmup if a.warmup is not None else (50 if a.quick else 100)
+    doc = run(cycles, warmup, a.period, a.processes, a.mutexes, a.behaviors)
+    print_table(doc)
+    if a.out:
+        a.out.parent.mkdir(parents=True, exist_ok=True)
+        a.out.write_text(json.dumps(doc, indent=2) + "\n")
+    return 1 if doc.get("error") else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
