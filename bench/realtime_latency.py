@@ -101,6 +101,7 @@ def run(
         cpu_us_per_cycle_total=rt["cpu_us_per_cycle_total"],
         statistics=rt["statistics"],
         rejected=missed,
+        latencies_ms=[round(x * 1e3, 4) for x in lat],
         meets_target=bool(lat) and percentile(lat, 0.99) * 1e3 < TARGET_P99_MS,
     )
     return doc
@@ -134,6 +135,7 @@ def main(argv: list[str] | None = None) -> int:
     cycles = a.cycles or (500 if a.quick else 3000)
     warmup = a.warmup if a.warmup is not None else (50 if a.quick else 100)
     doc = run(cycles, warmup, a.period, a.processes, a.mutexes, a.behaviors)
+    doc.pop("latencies_ms", None)
     print_table(doc)
     if a.out:
         a.out.parent.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,614 @@
+"""Every benchmark in one run: one table, one JSON, the plots (PNG).
+
+    python -m bench.all --quick --out bench-out/     # about a minute
+    python -m bench.all --out bench-out/             # the full sweep (tens of minutes)
+
+Sections (each also runs alone, see bench/README.md):
+
+- ``cycle``: the runtime's lockstep cycle (4 processes, 3 mutexes, 10 stub behaviors,
+  bench/runtime_cycle.py) beside bench/bare_cycle.py's bare zenoh-python cycle with as
+  many processes, its ``asyncio`` and ``callback`` variants, with and without the
+  all-to-all phase, same run;
+- ``scaling``: the runtime's cycles/s and CPU per cycle (all hosts) for 10/30/100/300
+  behaviors over 2/4/8 processes, 1 or 3 mutexes, on one host or split over hosts; a
+  fitted exponent of per-cycle cost against behaviors (log-log slope);
+- ``pytrees``: the in-process engine at 20 behaviors beside py_trees trees of 20 leaves
+  (bench/peers_pytrees.py);
+- ``dora``: the cross-process arbitration cycle beside the same cycle as a dora-rs
+  dataflow of Python nodes (bench/peers_dora.py);
+- ``sim``: the simulator's laser scan, blobfinder, physics step, and experiment C end to
+  end with every host a process, as simulated s per wall-clock s (bench/sim_speed.py);
+- ``realtime``: sensing-to-actuation latency at a 100 Hz period (bench/realtime_latency.py).
+
+Writes ``OUT/bench.json`` (every section's document, the machine, the targets),
+``OUT/bench.png`` (the headline comparisons) and ``OUT/scaling.png``. A section that
+fails is reported (``status: error``) and the others still run; a peer that cannot run
+here (dora-rs or py_trees not installed, dora cannot start) is ``unavailable`` with the
+reason. Exit code 1 if a section failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+import sys
+import time
+import traceback
+from collections.abc import Callable
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:  # run as a script from a checkout
+    sys.path.insert(0, str(ROOT))
+
+from bench import bare_cycle, peers_dora, peers_pytrees, realtime_latency, sim_speed  # noqa: E402
+from bench.runtime_cycle import machine, run_runtime  # noqa: E402
+from bench.scaling import combos  # noqa: E402
+from bench.scaling import plot as plot_scaling  # noqa: E402
+
+SECTIONS = ("cycle", "scaling", "pytrees", "dora", "sim", "realtime")
+
+
+class Unavailable(Exception):
+    """The section's peer cannot run here; the message says why."""
+
+
+# --- sections ----------------------------------------------------------------------
+
+
+def section_cycle(cfg: dict[str, Any]) -> dict[str, Any]:
+    """Runtime lockstep cycle beside the bare cycles (asyncio, callback; a2a off/on)."""
+    cycles, warmup, rounds = cfg["cycles"], cfg["warmup"], cfg["rounds"]
+    processes, mutexes, behaviors = 4, 3, 10
+    per_round: list[dict[str, Any]] = []
+    for _ in range(rounds):
+        r: dict[str, Any] = {"bare": {}}
+        for a2a in (False, True):
+            for v in ("asyncio", "callback"):
+                name = f"{v}{' a2a' if a2a else ''}"
+                try:
+                    res = asdict(bare_cycle.run_variant(v, processes - 1, a2a, cycles, warmup))
+                except TimeoutError as e:
+                    res = {"error": str(e)}
+                r["bare"][name] = res
+        rt, _ = run_runtime(processes, mutexes, behaviors, cycles, warmup)
+        r["runtime"] = {
+            k: rt[k]
+            for k in (
+                "cycles",
+                "cycles_per_s",
+                "median_us",
+                "p99_us",
+                "cpu_us_per_cycle",
+                "cpu_us_per_cycle_total",
+                "stages",
+                "failed_attempts",
+            )
+        }
+        per_round.append(r)
+    rows: dict[str, dict[str, float]] = {}
+    names = ["runtime", *per_round[0]["bare"]]
+    for n in names:
+        got = [
+            (r["runtime"] if n == "runtime" else r["bare"][n])
+            for r in per_round
+            if not (r["runtime"] if n == "runtime" else r["bare"][n]).get("error")
+        ]
+        if got:
+            rows[n] = {
+                k: statistics.median(g[k] for g in got)
+                for k in ("cycles_per_s", "median_us", "p99_us")
+            }
+    ratios = {
+        f"runtime_over_bare_{n.replace(' ', '_')}": rows["runtime"]["cycles_per_s"]
+        / rows[n]["cycles_per_s"]
+        for n in rows
+        if n != "runtime" and rows[n]["cycles_per_s"]
+    }
+    return {
+        "config": {
+            "processes": processes,
+            "mutexes": mutexes,
+            "behaviors": behaviors,
+            "cycles": cycles,
+            "warmup": warmup,
+            "rounds": rounds,
+            "mode": "lockstep",
+        },
+        "summary": rows,
+        "ratios": ratios,
+        "rounds": per_round,
+    }
+
+
+def _loglog_slope(xs: list[float], ys: list[float]) -> float | None:
+    pts = [(math.log(x), math.log(y)) for x, y in zip(xs, ys, strict=True) if x > 0 and y > 0]
+    if len({p[0] for p in pts}) < 2:
+        return None
+    mx = statistics.fmean(p[0] for p in pts)
+    my = statistics.fmean(p[1] for p in pts)
+    sxx = sum((p[0] - mx) ** 2 for p in pts)
+    return sum((p[0] - mx) * (p[1] - my) for p in pts) / sxx
+
+
+def section_scaling(cfg: dict[str, Any]) -> dict[str, Any]:
+    """The runtime over behaviors x processes x mutexes x split; fits and the 100x8 target."""
+    if cfg["quick"]:
+        todo = [(10, 8, 3, False), (100, 8, 3, False)]
+    else:
+        todo = combos([10, 30, 100, 300], [2, 4, 8], [1, 3])
+    results: list[dict[str, Any]] = []
+    for b, procs, m, split in todo:
+        row: dict[str, Any] = {"behaviors": b, "processes": procs, "mutexes": m, "split": split}
+        # Fewer cycles for the big ones (hundreds of behaviors run at tens of cycles/s).
+        n = max(cfg["scaling_cycles_min"], cfg["scaling_cycles"] * 30 // max(30, b))
+        try:
+            rt, _ = run_runtime(procs, m, b, n, min(cfg["warmup"], n // 5 + 1), split=split)
+            row.update(
+                {
+                    k: rt[k]
+                    for k in (
+                        "cycles",
+                        "cycles_per_s",
+                        "median_us",
+                        "p99_us",
+                        "cpu_us_per_cycle",
+                        "cpu_us_per_cycle_total",
+                        "failed_attempts",
+                    )
+                }
+            )
+        except RuntimeError as e:
+            row["error"] = str(e)
+        results.append(row)
+        print(
+            f"  scaling {b:4d} behaviors {procs} processes {m} mutexes"
+            f"{' split' if split else ''}: "
+            + (
+                f"{row['cycles_per_s']:.0f} cycles/s, CPU {row['cpu_us_per_cycle_total']:.0f}"
+                " us/cycle"
+                if "error" not in row
+                else "ERROR " + row["error"].splitlines()[0]
+            ),
+            flush=True,
+        )
+    fits: dict[str, dict[str, Any]] = {}
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for r in results:
+        if "error" in r:
+            continue
+        label = f"{r['processes']}p {r['mutexes']}m" + (" split" if r["split"] else "")
+        groups.setdefault(label, []).append(r)
+    for label, rs in sorted(groups.items()):
+        rs.sort(key=lambda r: r["behaviors"])
+        xs = [float(r["behaviors"]) for r in rs]
+        fits[label] = {
+            "behaviors": xs,
+            "cpu_exponent": _loglog_slope(xs, [r["cpu_us_per_cycle_total"] for r in rs]),
+            "period_exponent": _loglog_slope(xs, [1e6 / r["cycles_per_s"] for r in rs]),
+        }
+    exps = [
+        f[k] for f in fits.values() for k in ("cpu_exponent", "period_exponent") if f[k] is not None
+    ]
+    at100x8 = [
+        r for r in results if "error" not in r and r["behaviors"] == 100 and r["processes"] == 8
+    ]
+    return {
+        "results": results,
+        "fits": fits,
+        "note": "exponent: slope of log(cost) on log(behaviors); 1.0 = linear",
+        "max_exponent": max(exps) if exps else None,
+        "meets_linear": bool(exps) and max(exps) <= 1.0,
+        "at_100_behaviors_8_processes": [
+            {k: r[k] for k in ("mutexes", "split", "cycles_per_s")} for r in at100x8
+        ],
+        "meets_200_at_100x8": bool(at100x8) and min(r["cycles_per_s"] for r in at100x8) >= 200,
+    }
+
+
+def section_pytrees(cfg: dict[str, Any]) -> dict[str, Any]:
+    doc = peers_pytrees.run(20, 3, cfg["pytrees_cycles"], min(200, cfg["pytrees_cycles"]), 2)
+    if doc["error"]:
+        raise Unavailable(doc["error"])
+    return doc
+
+
+def section_dora(cfg: dict[str, Any]) -> dict[str, Any]:
+    why = peers_dora.unavailable()
+    if why:
+        raise Unavailable(why)
+    doc = peers_dora.run(cfg["cycles"], cfg["warmup"], cfg["rounds"])
+    if doc["dora_error"] and all(
+        "no result written" in str(r.get("error")) for r in doc["rounds"]["dora-rs"]
+    ):
+        raise Unavailable(f"dora could not start here: {doc['dora_error']}")
+    return doc
+
+
+def section_sim(cfg: dict[str, Any]) -> dict[str, Any]:
+    doc = sim_speed.run(cfg["quick"])
+    if "error" in doc["experiment_c_processes"]:
+        raise RuntimeError(doc["experiment_c_processes"]["error"])
+    return doc
+
+
+def section_realtime(cfg: dict[str, Any]) -> dict[str, Any]:
+    doc = realtime_latency.run(cfg["realtime_cycles"], min(cfg["warmup"], 100), 0.01)
+    if doc.get("error"):
+        raise RuntimeError(doc["error"])
+    return doc
+
+
+RUNNERS: dict[str, Callable[[dict[str, Any]], dict[str, Any]]] = {
+    "cycle": section_cycle,
+    "scaling": section_scaling,
+    "pytrees": section_pytrees,
+    "dora": section_dora,
+    "sim": section_sim,
+    "realtime": section_realtime,
+}
+
+
+# --- the table ---------------------------------------------------------------------
+
+
+def _f(x: float | None, fmt: str = ".0f") -> str:
+    return "-" if x is None else format(x, fmt)
+
+
+def table(doc: dict[str, Any]) -> list[tuple[str, str, str, str]]:
+    """(what, figure, target, verdict) rows."""
+    rows: list[tuple[str, str, str, str]] = []
+    s = doc["sections"]
+
+    def bad(name: str) -> bool:
+        if s.get(name, {}).get("status") != "ok":
+            st = s.get(name, {"status": "skipped", "reason": "not selected"})
+            rows.append((name, f"{st['status']}: {str(st.get('reason', ''))[:70]}", "", ""))
+            return True
+        return False
+
+    if not bad("cycle"):
+        c = s["cycle"]["result"]["summary"]
+        for n, r in c.items():
+            rows.append(
+                (
+                    f"cycle: {'runtime (4p 3m 10b)' if n == 'runtime' else 'bare ' + n}",
+                    f"{r['cycles_per_s']:.0f} c/s, med {r['median_us']:.0f} us,"
+                    f" p99 {r['p99_us']:.0f} us",
+                    "",
+                    "",
+                )
+            )
+        rat = s["cycle"]["result"]["ratios"].get("runtime_over_bare_asyncio")
+        rows.append(("cycle: runtime / bare asyncio", _f(rat, ".1%"), "", "(issue 4: >= 70 %)"))
+    if not bad("scaling"):
+        sc = s["scaling"]["result"]
+        for label, f in sc["fits"].items():
+            rows.append(
+                (
+                    f"scaling {label}: cost exponent",
+                    f"CPU {_f(f['cpu_exponent'], '.2f')}, period {_f(f['period_exponent'], '.2f')}"
+                    f" over {','.join(str(int(x)) for x in f['behaviors'])} behaviors",
+                    "<= 1 (linear)",
+                    "",
+                )
+            )
+        rows.append(
+            (
+                "scaling: worst exponent",
+                _f(sc["max_exponent"], ".2f"),
+                "<= 1.0",
+                "met" if sc["meets_linear"] else "MISSED",
+            )
+        )
+        for r in sc["at_100_behaviors_8_processes"]:
+            rows.append(
+                (
+                    f"scaling: 100 behaviors, 8 processes, {r['mutexes']}m"
+                    + (" split" if r["split"] else ""),
+                    f"{r['cycles_per_s']:.0f} c/s",
+                    ">= 200 c/s",
+                    "met" if r["cycles_per_s"] >= 200 else "MISSED",
+                )
+            )
+    if not bad("pytrees"):
+        p = s["pytrees"]["result"]["summary"]
+        e = p["distarch-engine"]
+        rows.append(
+            (
+                "in-process: distarch Engine.step, 20 behaviors",
+                f"{e['cycles_per_s']:.0f} c/s, med {e['median_us']:.0f} us",
+                "",
+                "",
+            )
+        )
+        for k in peers_pytrees.TREES:
+            t = p.get(f"py_trees-{k}")
+            if t:
+                ratio = p[f"engine_over_py_trees_{k}"]
+                rows.append(
+                    (
+                        f"in-process: py_trees tick, 20 leaves, {k}",
+                        f"{t['cycles_per_s']:.0f} c/s, med {t['median_us']:.0f} us;"
+                        f" engine/py_trees {ratio:.2f}x",
+                        "engine >= py_trees",
+                        "met" if ratio >= 1 else "MISSED",
+                    )
+                )
+    if not bad("dora"):
+        d = s["dora"]["result"]
+        for n, r in d["summary"].items():
+            fig = (
+                f"{r['cycles_per_s']:.0f} c/s, med {r['median_us']:.0f} us, p99 {r['p99_us']:.0f}"
+                if "cycles_per_s" in r
+                else f"ERROR {str(r.get('error'))[:60]}"
+            )
+            rows.append((f"arbitration 1m+3b: {n}", fig, "", ""))
+        ratio = d["distarch_over_dora"]
+        rows.append(
+            (
+                "arbitration: distarch / dora-rs",
+                _f(ratio, ".2f") + "x",
+                "> 1",
+                "-" if ratio is None else ("met" if ratio > 1 else "MISSED"),
+            )
+        )
+    if not bad("sim"):
+        sm = s["sim"]["result"]
+        pa = sm["parts"]
+        rows.append(
+            (
+                "sim parts (us)",
+                f"physics {pa['us_per_physics_step']}, laser {pa['us_per_laser_scan_vectorised']},"
+                f" blobfinder {pa['us_per_blobfinder_update']}",
+                "",
+                "",
+            )
+        )
+        c = sm["experiment_c_processes"]
+        rows.append(
+            (
+                "experiment C, hosts as processes, whole launch",
+                f"{c['whole_launch_speed']:.1f}x real time ({c['simulated_s']:.1f} s in"
+                f" {c['whole_launch_wall_s']:.2f} s)",
+                ">= 20x",
+                "met" if c["whole_launch_speed"] >= 20 else "MISSED",
+            )
+        )
+        if "cycles_only_speed" in c:
+            rows.append(
+                (
+                    "experiment C, hosts as processes, cycles only",
+                    f"{c['cycles_only_speed']:.1f}x ({c['ms_per_cycle']:.2f} ms/cycle)",
+                    ">= 20x",
+                    "met" if c["cycles_only_speed"] >= 20 else "MISSED",
+                )
+            )
+        i = sm["experiment_c_in_process"]
+        rows.append(("experiment C, in process", f"{i['sim_to_wall_speed']}x", "", ""))
+    if not bad("realtime"):
+        r = s["realtime"]["result"]
+        rows.append(
+            (
+                "realtime 100 Hz: sensing-to-actuation",
+                f"med {r['sense_to_actuate_median_ms']:.2f} ms, p99"
+                f" {r['sense_to_actuate_p99_ms']:.2f} ms ({r['cycles_per_s']:.1f} c/s)",
+                "p99 < 5 ms",
+                "met" if r["meets_target"] else "MISSED",
+            )
+        )
+    return rows
+
+
+def print_table(rows: list[tuple[str, str, str, str]]) -> None:
+    w = [max(len(r[i]) for r in rows) for i in range(4)] if rows else [0] * 4
+    for r in rows:
+        print("  ".join(x.ljust(w[i]) for i, x in enumerate(r)).rstrip())
+
+
+# --- plots -------------------------------------------------------------------------
+
+
+def plot(doc: dict[str, Any], path: Path) -> None:
+    """The headline comparisons, one panel each."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    s = doc["sections"]
+    fig, axes = plt.subplots(2, 3, figsize=(16, 8.5))
+    ax = axes.flat
+
+    def bars(a: Any, labels: list[str], values: list[float], title: str, ylabel: str) -> None:
+        a.bar(labels, values, color=["#c33" if "distarch" in x else "#888" for x in labels])
+        for i, v in enumerate(values):
+            a.text(i, v, f"{v:.0f}" if v >= 10 else f"{v:.1f}", ha="center", va="bottom")
+        a.set_title(title, fontsize=10)
+        a.set_ylabel(ylabel)
+        a.tick_params(axis="x", labelrotation=20, labelsize=8)
+
+    def na(a: Any, name: str) -> None:
+        st = s.get(name, {"status": "not run"})
+        a.text(0.5, 0.5, f"{name}: {st['status']}", ha="center", transform=a.transAxes)
+        a.set_axis_off()
+
+    if s.get("cycle", {}).get("status") == "ok":
+        c = s["cycle"]["result"]["summary"]
+        bars(
+            next(ax),
+            [("distarch runtime" if n == "runtime" else f"bare {n}") for n in c],
+            [r["cycles_per_s"] for r in c.values()],
+            "lockstep cycle, 4 processes (3 mutexes, 10 behaviors)",
+            "cycles/s",
+        )
+    else:
+        na(next(ax), "cycle")
+    if s.get("dora", {}).get("status") == "ok":
+        d = s["dora"]["result"]["summary"]
+        ok = {n: r for n, r in d.items() if "cycles_per_s" in r}
+        bars(
+            next(ax),
+            [n.replace("distarch-runtime", "distarch runtime") for n in ok],
+            [r["cycles_per_s"] for r in ok.values()],
+            "arbitration cycle, 1 mutex + 3 behavior processes",
+            "cycles/s",
+        )
+    else:
+        na(next(ax), "dora")
+    if s.get("pytrees", {}).get("status") == "ok":
+        p = s["pytrees"]["result"]["summary"]
+        ok = {n: r for n, r in p.items() if isinstance(r, dict)}
+        bars(
+            next(ax),
+            [n.replace("distarch-engine", "distarch engine") for n in ok],
+            [r["median_us"] for r in ok.values()],
+            "in process, 20 behaviors / leaves: median per cycle",
+            "us",
+        )
+    else:
+        na(next(ax), "pytrees")
+    if s.get("sim", {}).get("status") == "ok":
+        sm = s["sim"]["result"]
+        c = sm["experiment_c_processes"]
+        labels = ["processes, whole launch"]
+        vals = [c["whole_launch_speed"]]
+        if "cycles_only_speed" in c:
+            labels.append("processes, cycles only")
+            vals.append(c["cycles_only_speed"])
+        labels.append("in process")
+        vals.append(sm["experiment_c_in_process"]["sim_to_wall_speed"])
+        a = next(ax)
+        bars(a, labels, vals, "experiment C: simulated s per wall-clock s", "x real time")
+        a.axhline(20, color="k", ls="--", lw=1)
+    else:
+        na(next(ax), "sim")
+    if s.get("realtime", {}).get("status") == "ok":
+        a = next(ax)
+        lat = doc["_realtime_latencies_ms"]
+        a.hist(lat, bins=60, color="#c33")
+        r = s["realtime"]["result"]
+        a.axvline(r["sense_to_actuate_p99_ms"], color="k", ls="--", lw=1, label="p99")
+        a.axvline(5.0, color="#888", ls=":", lw=1, label="target 5 ms")
+        a.set_title("realtime 100 Hz: sensing-to-actuation", fontsize=10)
+        a.set_xlabel("ms")
+        a.legend(fontsize=8)
+    else:
+        na(next(ax), "realtime")
+    if s.get("scaling", {}).get("status") == "ok":
+        a = next(ax)
+        for label, f in s["scaling"]["result"]["fits"].items():
+            rs = [
+                r
+                for r in s["scaling"]["result"]["results"]
+                if "error" not in r
+                and f"{r['processes']}p {r['mutexes']}m" + (" split" if r["split"] else "") == label
+            ]
+            rs.sort(key=lambda r: r["behaviors"])
+            a.loglog(
+                [r["behaviors"] for r in rs],
+                [r["cpu_us_per_cycle_total"] / 1e3 for r in rs],
+                marker="o",
+                label=f"{label} (exp {_f(f['cpu_exponent'], '.2f')})",
+            )
+        a.set_xlabel("behaviors")
+        a.set_ylabel("CPU ms per cycle, all hosts")
+        a.set_title("per-cycle cost vs behaviors (log-log)", fontsize=10)
+        a.legend(fontsize=6)
+        a.grid(alpha=0.3, which="both")
+    else:
+        na(next(ax), "scaling")
+    m = doc["machine"]
+    fig.suptitle(
+        f"distarch benchmarks ({m['cpus']} CPUs, load {m['loadavg_1min']:.1f},"
+        f" zenoh {m['zenoh']}, Python {m['python']})"
+        + (" --quick" if doc["config"]["quick"] else "")
+    )
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+# --- main --------------------------------------------------------------------------
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--quick", action="store_true", help="small counts: about a minute")
+    p.add_argument("--out", type=Path, default=Path("bench-out"), help="directory (bench-out)")
+    p.add_argument("--only", help=f"comma-separated sections among {','.join(SECTIONS)}")
+    p.add_argument("--skip", default="", help="comma-separated sections to leave out")
+    p.add_argument("--cycles", type=int, help="measured cycles of the cross-process benches")
+    p.add_argument("--warmup", type=int)
+    p.add_argument("--rounds", type=int)
+    a = p.parse_args(argv)
+    only = [x for x in (a.only or ",".join(SECTIONS)).split(",") if x]
+    skip = {x for x in a.skip.split(",") if x}
+    for x in [*only, *skip]:
+        if x not in SECTIONS:
+            p.error(f"unknown section {x!r}; choose among {', '.join(SECTIONS)}")
+    cycles = a.cycles or (500 if a.quick else 3000)
+    cfg: dict[str, Any] = {
+        "quick": a.quick,
+        "cycles": cycles,
+        "warmup": a.warmup if a.warmup is not None else (50 if a.quick else 200),
+        "rounds": a.rounds or (1 if a.quick else 3),
+        "scaling_cycles": min(cycles, 200) if a.quick else 600,
+        "scaling_cycles_min": min(cycles, 50 if a.quick else 150),
+        "pytrees_cycles": min(10 * cycles, 2000) if a.quick else 10000,
+        "realtime_cycles": cycles if a.quick else 3000,
+    }
+    doc: dict[str, Any] = {"bench": "all", "machine": machine(), "config": cfg, "sections": {}}
+    t_all = time.perf_counter()
+    for name in SECTIONS:
+        if name not in only or name in skip:
+            doc["sections"][name] = {"status": "skipped", "reason": "not selected"}
+            continue
+        print(f"== {name}", flush=True)
+        t0 = time.perf_counter()
+        try:
+            res = RUNNERS[name](cfg)
+            doc["sections"][name] = {"status": "ok", "result": res}
+        except Unavailable as e:
+            doc["sections"][name] = {"status": "unavailable", "reason": str(e)}
+            print(f"  unavailable: {e}", flush=True)
+        except Exception as e:
+            doc["sections"][name] = {
+                "status": "error",
+                "reason": f"{type(e).__name__}: {e}",
+                "traceback": traceback.format_exc(),
+            }
+            print(f"  ERROR {type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}")
+        doc["sections"][name]["seconds"] = time.perf_counter() - t0
+    doc["seconds"] = time.perf_counter() - t_all
+    rows = table(doc)
+    doc["table"] = [
+        dict(zip(("what", "figure", "target", "verdict"), r, strict=True)) for r in rows
+    ]
+    print()
+    print_table(rows)
+    print(f"\n{doc['seconds']:.0f} s; files in {a.out}/")
+    a.out.mkdir(parents=True, exist_ok=True)
+    if doc["sections"]["realtime"]["status"] == "ok":
+        # Kept for the histogram only (not in the JSON: thousands of numbers).
+        doc["_realtime_latencies_ms"] = doc["sections"]["realtime"]["result"].pop(
+            "latencies_ms", []
+        )
+    plot(doc, a.out / "bench.png")
+    doc.pop("_realtime_latencies_ms", None)
+    if doc["sections"]["scaling"]["status"] == "ok":
+        plot_scaling(
+            {"machine": doc["machine"], "results": doc["sections"]["scaling"]["result"]["results"]},
+            a.out / "scaling.png",
+        )
+    (a.out / "bench.json").write_text(json.dumps(doc, indent=2) + "\n")
+    return 1 if any(s["status"] == "error" for s in doc["sections"].values()) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
