@@ -94,3 +94,65 @@ def test_scaling_quick_writes_json_and_png(tmp_path: Path) -> None:
         assert {"behaviors", "processes", "mutexes", "split", "cycles_per_s"} <= r.keys()
         assert "cpu_us_per_cycle_total" in r
     assert png.stat().st_size > 0
+
+
+# --- bench.all: the one entry point -------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def bench_all(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str | None]:
+    """One tiny ``python -m bench.all --quick`` run (dora left out if it cannot run)."""
+    from bench.peers_dora import unavailable
+
+    out = tmp_path_factory.mktemp("bench-all")
+    why = unavailable()
+    args = ["-m", "bench.all", "--quick", "--cycles", "30", "--warmup", "5", "--out", str(out)]
+    if why:
+        args += ["--skip", "dora"]
+    _run(args, timeout=170)
+    return out, why
+
+
+@pytest.mark.timeout(200)
+def test_all_quick_writes_json_and_pngs(bench_all: tuple[Path, str | None]) -> None:
+    out, _ = bench_all
+    doc = json.loads((out / "bench.json").read_text())
+    assert doc["bench"] == "all"
+    assert doc["config"]["quick"] is True
+    s = doc["sections"]
+    assert set(s) == {"cycle", "scaling", "pytrees", "dora", "sim", "realtime"}
+    for name in ("cycle", "scaling", "sim", "realtime"):
+        assert s[name]["status"] == "ok", (name, s[name].get("reason"))
+    assert {"runtime", "asyncio", "callback", "asyncio a2a", "callback a2a"} <= set(
+        s["cycle"]["result"]["summary"]
+    )
+    sc = s["scaling"]["result"]
+    assert len(sc["results"]) == 2 and "max_exponent" in sc
+    c = s["sim"]["result"]["experiment_c_processes"]
+    assert {"whole_launch_speed", "simulated_s", "cycles"} <= c.keys()
+    assert {"us_per_physics_step", "us_per_laser_scan_vectorised", "us_per_blobfinder_update"} <= (
+        s["sim"]["result"]["parts"].keys()
+    )
+    rt = s["realtime"]["result"]
+    assert rt["config"]["period_s"] == 0.01 and rt["samples"] > 0
+    assert {"sense_to_actuate_median_ms", "sense_to_actuate_p99_ms"} <= rt.keys()
+    # py_trees is in the bench extra: a plain install reports it unavailable.
+    assert s["pytrees"]["status"] in {"ok", "unavailable"}
+    assert doc["table"]
+    for png in ("bench.png", "scaling.png"):
+        assert (out / png).stat().st_size > 0
+
+
+@pytest.mark.timeout(200)
+def test_all_quick_dora_peer(bench_all: tuple[Path, str | None]) -> None:
+    out, why = bench_all
+    if why:
+        pytest.skip(f"dora-rs cannot run here: {why}")
+    d = json.loads((out / "bench.json").read_text())["sections"]["dora"]
+    if d["status"] == "unavailable":
+        pytest.skip(f"dora-rs could not start: {d['reason']}")
+    assert d["status"] == "ok", d.get("reason")
+    summary = d["result"]["summary"]
+    assert summary["dora-rs"]["cycles_per_s"] > 0
+    assert summary["distarch-runtime"]["cycles_per_s"] > 0
+    assert d["result"]["distarch_over_dora"] is not None
