@@ -241,7 +241,13 @@ def main(
     try:
         return run_event_loop(run_host(path, host, endpoints, record=record))
     except (DistarchError, TransportError) as e:
-        print(f"host {host}: {e}", file=sys.stderr, flush=True)
+        text = str(e)
+        prefix = "" if text.startswith(f"host {host}:") else f"host {host}: "
+        print(f"{prefix}{text}", file=sys.stderr, flush=True)
         return 1
-    except (KeyboardInterrupt, asyncio.CancelledError):
+    except KeyboardInterrupt:
+        print(f"host {host}: stopped by SIGINT (Ctrl-C)", file=sys.stderr, flush=True)
+        return 130
+    except asyncio.CancelledError:  # SIGTERM cancels the run (see run_host)
+        print(f"host {host}: stopped by SIGTERM", file=sys.stderr, flush=True)
         return 130

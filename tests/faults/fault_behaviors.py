@@ -8,7 +8,8 @@
   it is ready).
 * ``PacedCorridor``: the corridor stub whose ``step`` takes ``pace`` seconds (a
   robot's device I/O), so a free-running lockstep clock does not spin; with
-  ``fail_at`` its ``step`` raises at that step (an uncaught exception in a host).
+  ``fail_at`` its ``step`` raises at that step, with ``fail_when`` once that file
+  exists (an uncaught exception in a host).
 * ``BrokenGoTo``: a behavior whose constructor fails (the goal builder fails at
   start, in the host process only: ``distarch check`` does not build behaviors).
 """
@@ -96,14 +97,15 @@ class GatedSweep(SweepCamera):
 class PacedCorridor(Corridor):
     """The corridor stub; ``step`` takes ``pace`` s and raises at step ``fail_at``."""
 
-    def __init__(self, pace: float = 0.0, fail_at: int = -1) -> None:
+    def __init__(self, pace: float = 0.0, fail_at: int = -1, fail_when: str = "") -> None:
         super().__init__()
         self.pace = pace
         self.fail_at = fail_at
+        self.fail_when = fail_when
         self.steps = 0
 
     def step(self, dt: float) -> None:
-        if self.steps == self.fail_at:
+        if self.steps == self.fail_at or (self.fail_when and Path(self.fail_when).exists()):
             raise RuntimeError(f"motor driver fault at step {self.steps}")
         self.steps += 1
         if self.pace:

@@ -1,0 +1,251 @@
+"""A host ended by an uncaught exception, SIGTERM or Ctrl-C (SIGINT): it ends promptly,
+its liveliness token goes (seen from a test-side Zenoh session), and under
+``distarch run`` the launcher stops every host, names the one that failed and why,
+and exits non-zero without hanging. The clock's run record stays readable."""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from distarch.record.reader import read_record
+from distarch.runtime.deployment import DeploymentError, load_deployment
+from distarch.testing import start_deployment
+
+from .fault_helpers import (
+    ROOT,
+    children,
+    corridor,
+    figure,
+    watcher,
+    with_endpoints,
+    write_deployment,
+)
+
+HOSTS = ["robot", "nav", "nav2", "vision"]
+PACED = {"type": "tests.faults.fault_behaviors:PacedCorridor", "params": {"pace": 0.01}}
+
+
+class Launch:
+    """``distarch run FILE --record R`` as a process of its own session (like a shell
+    job: Ctrl-C goes to its whole process group)."""
+
+    def __init__(self, proc: asyncio.subprocess.Process, out: Path, err: Path) -> None:
+        self.proc, self.out, self.err = proc, out, err
+
+    @classmethod
+    async def start(cls, path: Path, tmp: Path) -> Launch:
+        out, err = tmp / "run.out", tmp / "run.err"
+        with open(out, "wb") as o, open(err, "wb") as e:
+            proc = await asyncio.create_subprocess_exec(
+                sys.executable,
+                "-m",
+                "distarch.cli",
+                "run",
+                str(path),
+                "--record",
+                str(tmp / "run.mcap"),
+                stdout=o,
+                stderr=e,
+                cwd=ROOT,
+                start_new_session=True,
+            )
+        return cls(proc, out, err)
+
+    async def wait(self, timeout: float) -> int:
+        try:
+            return await asyncio.wait_for(self.proc.wait(), timeout)
+        except TimeoutError:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+            await self.proc.wait()
+            raise AssertionError(f"distarch run hung:\n{self.stderr()}") from None
+
+    def stderr(self) -> str:
+        return self.err.read_text(errors="replace")
+
+
+def launched(tmp: Path, **kw: Any) -> tuple[Path, dict[str, str]]:
+    spec, eps = with_endpoints(corridor(**kw))
+    return write_deployment(tmp, spec), eps
+
+
+@pytest.mark.asyncio
+async def test_device_step_raises_the_launcher_names_the_host(tmp_path: Path) -> None:
+    path, eps = launched(
+        tmp_path,
+        far=True,
+        devices={**PACED, "params": {"pace": 0.01, "fail_when": str(tmp_path / "fail")}},
+        cycle={"max_cycles": None, "until": "never"},
+    )
+    async with watcher(eps.values(), "faults") as watch:
+        run = await Launch.start(path, tmp_path)
+        for h in HOSTS:
+            await watch.wait(h, True, timeout=60)
+        (tmp_path / "fail").touch()
+        t_gone = await watch.wait("robot", False, timeout=20)
+        code = await run.wait(20)
+        t_exit = time.monotonic()
+        for h in HOSTS:
+            await watch.wait(h, False, timeout=5)
+    err = run.stderr()
+    assert code == 1
+    assert "distarch run: host 'robot' failed (exit code 1)" in err
+    assert "RuntimeError: motor driver fault at step" in err
+    rec = read_record(tmp_path / "run.mcap")
+    # The last cycle was recorded before its step raised; the recorder closed on the
+    # way out, saying why.
+    assert rec.cycles and [c.cycle for c in rec.cycles] == list(range(len(rec.cycles)))
+    assert rec.complete and rec.end is not None and "motor driver fault" in (rec.end.reason or "")
+    test = "test_host_endings::test_device_step_raises_the_launcher_names_the_host"
+    figure(
+        "device step() raises (clock host)",
+        "token gone to launcher exit",
+        t_exit - t_gone,
+        "s",
+        test,
+    )
+
+
+def broken(tmp: Path) -> Path:
+    path, _ = launched(tmp)
+    text = path.read_text().replace(
+        "type: corridor_go_to\n      params:\n        target: 3.0",
+        "type: tests.faults.fault_behaviors:BrokenGoTo\n      params:\n        target: 3.0",
+    )
+    assert "BrokenGoTo" in text
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.asyncio
+async def test_goal_builder_fails_at_start(tmp_path: Path) -> None:
+    """nav2's behavior cannot be built: the run ends at once, non-zero, saying why.
+
+    (Checking the file builds every host's goals, so this happens in the launcher,
+    before any host starts; see the next test.)"""
+    path = broken(tmp_path)
+    t0 = time.monotonic()
+    run = await Launch.start(path, tmp_path)
+    code = await run.wait(30)
+    took = time.monotonic() - t0
+    err = run.stderr()
+    assert code == 1
+    assert "go_to_blue: calibration file missing" in err
+    figure(
+        "goal builder fails at start (behavior host)",
+        "launch to launcher exit",
+        took,
+        "s",
+        "test_host_endings::test_goal_builder_fails_at_start",
+    )
+
+
+@pytest.mark.xfail(
+    reason="bug: Plan.check() catches ConfigError and TypeError from goal constructors"
+    " only; a ValueError escapes load_deployment as a traceback (distarch check, run and"
+    " host all print one) instead of a DeploymentError naming hosts[2].goals",
+    raises=ValueError,
+)
+def test_goal_builder_failure_is_a_deployment_error(tmp_path: Path) -> None:
+    with pytest.raises(DeploymentError, match=r"hosts\[2\]\.goals.*calibration file missing"):
+        load_deployment(broken(tmp_path))
+
+
+@pytest.mark.asyncio
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+async def test_one_host_signalled_under_the_launcher(sig: int, tmp_path: Path) -> None:
+    path, eps = launched(
+        tmp_path, far=True, devices=PACED, cycle={"max_cycles": None, "until": "never"}
+    )
+    async with watcher(eps.values(), "faults") as watch:
+        run = await Launch.start(path, tmp_path)
+        for h in HOSTS:
+            await watch.wait(h, True, timeout=60)
+        pids = children(run.proc.pid)
+        assert set(pids) == set(HOSTS)
+        t_sig = time.monotonic()
+        os.kill(pids["nav"], sig)
+        t_gone = await watch.wait("nav", False, timeout=10)
+        code = await run.wait(20)
+        t_exit = time.monotonic()
+        for h in HOSTS:
+            await watch.wait(h, False, timeout=5)
+    err = run.stderr()
+    name = signal.Signals(sig).name
+    assert code == 1, err
+    assert "distarch run: host 'nav' failed (exit code 130)" in err
+    assert f"host nav: stopped by {name}" in err
+    rec = read_record(tmp_path / "run.mcap")
+    assert rec.cycles and [c.cycle for c in rec.cycles] == list(range(len(rec.cycles)))
+    test = f"test_host_endings::test_one_host_signalled_under_the_launcher[{name}]"
+    fault = f"behavior host {name} (distarch run)"
+    figure(fault, "signal to token gone", t_gone - t_sig, "s", test)
+    figure(fault, "signal to launcher exit", t_exit - t_sig, "s", test)
+
+
+@pytest.mark.asyncio
+async def test_ctrl_c_stops_the_whole_run(tmp_path: Path) -> None:
+    path, eps = launched(
+        tmp_path, far=True, devices=PACED, cycle={"max_cycles": None, "until": "never"}
+    )
+    async with watcher(eps.values(), "faults") as watch:
+        run = await Launch.start(path, tmp_path)
+        for h in HOSTS:
+            await watch.wait(h, True, timeout=60)
+        pids = children(run.proc.pid)
+        t_sig = time.monotonic()
+        os.killpg(run.proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does
+        code = await run.wait(20)
+        t_exit = time.monotonic()
+        for h in HOSTS:
+            await watch.wait(h, False, timeout=5)
+    assert code == 130, run.stderr()
+    for pid in pids.values():
+        assert (
+            not Path(f"/proc/{pid}").exists() or "zombie" in Path(f"/proc/{pid}/status").read_text()
+        )
+    rec = read_record(tmp_path / "run.mcap")
+    assert rec.complete and [c.cycle for c in rec.cycles] == list(range(len(rec.cycles)))
+    figure(
+        "Ctrl-C to distarch run",
+        "SIGINT to launcher exit",
+        t_exit - t_sig,
+        "s",
+        "test_host_endings::test_ctrl_c_stops_the_whole_run",
+    )
+
+
+@pytest.mark.asyncio
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+async def test_a_signalled_host_ends_promptly_and_is_declared_gone(
+    sig: int, tmp_path: Path
+) -> None:
+    path = write_deployment(tmp_path, corridor())
+    async with (
+        start_deployment(path, transport="zenoh", processes=True) as dep,
+        watcher(dep.endpoints.values(), dep.plan.name) as watch,
+    ):
+        await watch.wait("nav2", True)
+        await dep.step(3)
+        t_sig = time.monotonic()
+        dep.signal("nav2", sig)
+        code = await asyncio.wait_for(dep.processes["nav2"].wait(), 10)
+        t_exit = time.monotonic()
+        t_gone = await watch.wait("nav2", False, timeout=5)
+        gone = await dep.wait_for(lambda r: "nav2" in r.gone, within=3)
+        after = await dep.step()
+    assert code == 130
+    assert after.owners["motor"] == "go_to_red"
+    name = signal.Signals(sig).name
+    test = f"test_host_endings::test_a_signalled_host_ends_promptly_and_is_declared_gone[{name}]"
+    fault = f"behavior host {name} (distarch host)"
+    figure(fault, "signal to process exit", t_exit - t_sig, "s", test)
+    figure(fault, "signal to token gone", t_gone - t_sig, "s", test)
+    figure(fault, "cycles until declared gone", gone.cycle - 3, "cycles", test)
