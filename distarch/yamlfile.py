@@ -86,7 +86,12 @@ def parse_yaml_model(
 
     Raises the ``error`` class (a :class:`FileConfigError`) listing every problem.
     """
-    loader = yaml.SafeLoader(text)
+    try:
+        # The reader checks the characters as it is built: inside the try, so that a
+        # control character is a clear error too.
+        loader = yaml.SafeLoader(text)
+    except yaml.YAMLError as e:
+        raise error([ConfigIssue((), f"not valid YAML: {e}")], source) from None
     try:
         node = loader.get_single_node()
         if node is None:

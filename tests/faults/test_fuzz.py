@@ -264,8 +264,7 @@ def test_loader_yaml_ish_text(text: str) -> None:
     loads(text)
 
 
-# Control characters are left out: see the xfail test below.
-printable = st.text(st.characters(blacklist_categories=("Cc", "Cs")), max_size=10)
+printable = st.text(st.characters(blacklist_categories=("Cs",)), max_size=10)
 
 
 @settings(max_examples=200, deadline=None)
@@ -274,11 +273,7 @@ def test_loader_cut_and_spliced_corridor(at_: int, cut: int, insert: str) -> Non
     loads(CORRIDOR[:at_] + insert + CORRIDOR[at_ + cut :])
 
 
-@pytest.mark.xfail(
-    reason="bug (found by the fuzzer): a control character in a deployment file escapes"
-    " parse_deployment as yaml.reader.ReaderError instead of a DeploymentError",
-    raises=yaml.YAMLError,
-)
 def test_loader_control_character_is_a_deployment_error() -> None:
-    with pytest.raises(DeploymentError):
+    # Found by the fuzzer: it used to escape as yaml.reader.ReaderError.
+    with pytest.raises(DeploymentError, match="not valid YAML"):
         parse_deployment("\x1f" + CORRIDOR, "fuzz.yaml")
