@@ -81,7 +81,7 @@ class RunningDeployment:
             "--endpoints",
             json.dumps(self.endpoints),
             stdout=asyncio.subprocess.DEVNULL,
-            stderr=asyncio.subprocess.PIPE,
+            stderr=asyncio.subprocess.DEVNULL,
         )
         self.processes[host] = proc
         return proc
@@ -181,16 +181,19 @@ async def start_deployment(
             endpoints = {h: loopback_endpoint(free_tcp_port()) for h in layout.hosts}
             names = list(layout.hosts)
             local = names if not processes else [layout.clock]
+            # The same sessions `distarch host` opens (lease, mesh, security), so that
+            # the hosts in this process and those in processes agree.
+            from .hosts.process import zenoh_settings
+
             for h in local:
-                i = names.index(h)
-                transports[h] = ZenohTransport(
-                    ZenohSettings(
-                        listen=(endpoints[h],), connect=tuple(endpoints[x] for x in names[:i])
-                    ),
-                    name=h,
-                )
+                transports[h] = ZenohTransport(zenoh_settings(plan, h, endpoints), name=h)
             op_transport = ZenohTransport(
-                ZenohSettings(connect=tuple(endpoints.values())), name="operator"
+                ZenohSettings(
+                    mode="client",
+                    connect=tuple(endpoints.values()),
+                    lease_ms=plan.spec.zenoh.lease_ms,
+                ),
+                name="operator",
             )
         hosts = {
             h: Host(

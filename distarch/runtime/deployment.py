@@ -310,7 +310,8 @@ class Plan:
                 self.goal_set(h.name)
             except ConfigError as e:
                 issues.append(self._issue(("hosts", i, "goals"), str(e)))
-            except TypeError as e:
+            except (TypeError, ValueError) as e:
+                # A constructor that refuses its params: name them, no traceback.
                 issues.append(self._issue(("hosts", i, "goals"), f"bad params: {e}"))
         return issues
 

@@ -136,8 +136,9 @@ async def test_goal_builder_fails_at_start(tmp_path: Path) -> None:
     code = await run.wait(30)
     took = time.monotonic() - t0
     err = run.stderr()
-    assert code == 1
+    assert code == 2  # a bad file: the launcher refuses it before any host starts
     assert "go_to_blue: calibration file missing" in err
+    assert "Traceback" not in err
     figure(
         "goal builder fails at start (behavior host)",
         "launch to launcher exit",
@@ -147,12 +148,6 @@ async def test_goal_builder_fails_at_start(tmp_path: Path) -> None:
     )
 
 
-@pytest.mark.xfail(
-    reason="bug: Plan.check() catches ConfigError and TypeError from goal constructors"
-    " only; a ValueError escapes load_deployment as a traceback (distarch check, run and"
-    " host all print one) instead of a DeploymentError naming hosts[2].goals",
-    raises=ValueError,
-)
 def test_goal_builder_failure_is_a_deployment_error(tmp_path: Path) -> None:
     with pytest.raises(DeploymentError, match=r"hosts\[2\]\.goals.*calibration file missing"):
         load_deployment(broken(tmp_path))
