@@ -90,11 +90,20 @@ def run_dora(cycles: int, warmup: int, timeout: float = 120.0) -> dict[str, Any]
         "BENCH_DORA_OUT": str(out),
         "DORA_LOG_LEVEL": "warn",
     }
+    # dora writes its logs in out/ beside the dataflow file: run a copy in the temporary
+    # directory, with the node scripts' paths made absolute.
+    import yaml
+
+    flow = yaml.safe_load(DATAFLOW.read_text())
+    for n in flow["nodes"]:
+        n["path"] = str(DATAFLOW.parent / n["path"])
+    dataflow = tmp / "dataflow.yml"
+    dataflow.write_text(yaml.safe_dump(flow, sort_keys=False))
     t0 = time.perf_counter()
     try:
         with log.open("wb") as f:
             proc = subprocess.run(
-                [exe, "run", str(DATAFLOW), "--stop-after", f"{int(timeout)}s"],
+                [exe, "run", str(dataflow), "--stop-after", f"{int(timeout)}s"],
                 cwd=tmp,
                 env=env,
                 stdin=subprocess.DEVNULL,
