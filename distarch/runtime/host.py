@@ -262,7 +262,7 @@ class Host:
             self._report_waiters[cycle] = fut
         return await fut
 
-    def stop(self, reason: str = "stopped") -> None:
+    def stop(self, reason: str = "stopped", cycle: int | None = None) -> None:
         """Clock: end the run after the current cycle (every host stops)."""
         if not self.is_clock:
             raise HostFailure(f"host {self.name}: only the clock stops a run")
@@ -270,7 +270,7 @@ class Host:
             v=M.PROTOCOL_VERSION,
             host=self.name,
             epoch=self.epoch,
-            cycle=self._next_cycle,
+            cycle=self._next_cycle if cycle is None else cycle,
             reason=reason,
         )
         self._send(msg)
@@ -1202,15 +1202,7 @@ class Host:
         elif settings.max_cycles is not None and cyc.n + 1 >= settings.max_cycles:
             reason = f"cycle limit {settings.max_cycles} reached"
         if reason is not None:
-            stop = M.Stop(
-                v=M.PROTOCOL_VERSION,
-                host=self.name,
-                epoch=self.epoch,
-                cycle=cyc.n,
-                reason=reason,
-            )
-            self._send(stop)
-            self._stopped(stop)
+            self.stop(reason, cyc.n)
 
 
 async def _wait(event: asyncio.Event, timeout: float | None) -> None:
