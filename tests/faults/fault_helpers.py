@@ -24,6 +24,7 @@ from typing import Any
 import yaml
 
 from distarch.runtime import keys
+from distarch.runtime import messages as M
 from distarch.runtime.ports import free_tcp_port, loopback_endpoint
 from distarch.runtime.transport import Transport
 from distarch.runtime.zenoh_transport import ZenohSettings, ZenohTransport
@@ -162,6 +163,24 @@ class TokenWatch:
         self.events: list[tuple[float, str, bool]] = []
         self._changed = asyncio.Event()
         self._sub = transport.watch_liveliness(keys.host_tokens(deployment), self._on)
+        self.last_tick = -1
+        self._ticks = transport.subscribe(keys.of_kind(deployment, "tick"), self._on_tick)
+
+    def _on_tick(self, key: str, payload: bytes) -> None:
+        try:
+            msg = M.decode(payload)
+        except M.MessageError:
+            return
+        if isinstance(msg, M.Tick):
+            self.last_tick = max(self.last_tick, msg.cycle)
+            self._changed.set()
+
+    async def wait_cycle(self, cycle: int, timeout: float = 30.0) -> None:
+        """Until the clock has opened ``cycle`` (so every cycle before it is recorded)."""
+        async with asyncio.timeout(timeout):
+            while self.last_tick < cycle:
+                self._changed.clear()
+                await self._changed.wait()
 
     def _on(self, key: str, alive: bool) -> None:
         host = keys.parse(key).host
@@ -185,6 +204,7 @@ class TokenWatch:
 
     def close(self) -> None:
         self._sub.close()
+        self._ticks.close()
 
 
 @contextlib.asynccontextmanager

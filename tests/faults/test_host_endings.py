@@ -88,6 +88,7 @@ async def test_device_step_raises_the_launcher_names_the_host(tmp_path: Path) ->
         run = await Launch.start(path, tmp_path)
         for h in HOSTS:
             await watch.wait(h, True, timeout=60)
+        await watch.wait_cycle(2, timeout=60)  # under way: cycles 0 and 1 are recorded
         (tmp_path / "fail").touch()
         t_gone = await watch.wait("robot", False, timeout=20)
         code = await run.wait(20)
@@ -163,6 +164,7 @@ async def test_one_host_signalled_under_the_launcher(sig: int, tmp_path: Path) -
         run = await Launch.start(path, tmp_path)
         for h in HOSTS:
             await watch.wait(h, True, timeout=60)
+        await watch.wait_cycle(2, timeout=60)  # under way: cycles 0 and 1 are recorded
         pids = children(run.proc.pid)
         assert set(pids) == set(HOSTS)
         t_sig = time.monotonic()
