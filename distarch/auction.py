@@ -167,12 +167,14 @@ def score(
     """Score one challenger: eq. (6), or its custom activation when given."""
     act = compute_activation(distances, counters, maxima)
     level = act.activation if custom is None else validate_activation(behavior, custom)
+    # No copies: a request's maps are its own (the goal set and the wire build them
+    # fresh for every request) and results are not changed after the fact.
     return Bid(
         behavior=behavior,
-        distances=dict(distances),
-        counters=dict(counters),
-        ratios=dict(act.ratios),
-        counter_terms=dict(act.counter_terms),
+        distances=distances,
+        counters=counters,
+        ratios=act.ratios,
+        counter_terms=act.counter_terms,
         activation=level,
         custom=custom is not None,
         run_start=run_start,

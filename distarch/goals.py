@@ -530,12 +530,15 @@ class GoalSet:
         """
         cyc = self._current(cycle)
         owners = self.owners(cycle, awards)
+        holding: dict[str, set[str]] = {}
+        for m, (o, _) in owners.items():
+            holding.setdefault(o, set()).add(m)
         out: list[Command] = []
         for run in sorted(cyc.running.values(), key=lambda r: r.rank):
             if run.withdrawn or run.blocked_by is not None:
                 continue
             b = run.behavior
-            owned = frozenset(m for m, (o, _) in owners.items() if o == b.name)
+            owned = frozenset(holding.get(b.name, ()))
             try:
                 cmds = b.act(cyc.snap, owned)
                 if not isinstance(cmds, Mapping):
