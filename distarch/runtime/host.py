@@ -298,6 +298,11 @@ class Host:
             return
         if isinstance(msg, M.Hello):
             self._heard[msg.host] = set(msg.heard)
+            if msg.host in self._dead and msg.epoch != self._gone_epoch.get(msg.host):
+                # A hello of a live epoch is proof of life, whatever liveliness said
+                # (a token that went on a stale link may not be announced again).
+                self._dead.discard(msg.host)
+                self._dead_since.pop(msg.host, None)
             self._hello_epoch[msg.host] = msg.epoch
             if self._hello_changed is not None:
                 self._hello_changed.set()
