@@ -745,6 +745,12 @@ class Host:
                 excluded = await self._cycle(cycle)
                 self._cycles += 1
                 cycle += 1
+                # Yield to the event loop once a cycle, whatever happened: when every
+                # wait of a cycle is already satisfied (all other hosts gone, say) no
+                # await suspends, and a clock would then spin through cycles without
+                # ever letting Zenoh's samples, or its own timers, in: it would never
+                # hear the others again (found with a clock frozen past the lease).
+                await asyncio.sleep(0)
                 if excluded:
                     # Declared gone (frozen, cut off, too slow): rejoin as a new epoch,
                     # so nothing this process said before can be taken for current.

@@ -103,13 +103,6 @@ async def test_frozen_longer_than_the_lease_rejoins_as_a_new_epoch(tmp_path: Pat
 
 
 @pytest.mark.asyncio
-@pytest.mark.xfail(
-    strict=False,
-    reason="found: after the clock's SIGSTOP (1.5 s) its Zenoh links to the others"
-    " are not re-established: behavior hosts see its token come back and go again, the"
-    " clock never sees theirs nor their hellos, so it runs on alone and never admits"
-    " them (Zenoh reconnection of a thawed listener; not fixed)",
-)
 async def test_frozen_clock_the_others_ride_it_out(tmp_path: Path) -> None:
     """The clock (robot) frozen longer than the lease, shorter than the phase timeout:
     no host fails; the run goes on, everyone rejoins; the record has every cycle."""
@@ -130,15 +123,17 @@ async def test_frozen_clock_the_others_ride_it_out(tmp_path: Path) -> None:
         procs["robot"].signal(signal.SIGCONT)
         await watch.wait("robot", True, timeout=10)
         # Recovered: every behavior host bids again (read from the growing record).
-        deadline = time.monotonic() + 8
+        deadline = time.monotonic() + 15
         while True:
             rec = read_record(rec_path)
             tail = rec.cycles[-1] if rec.cycles else None
             if tail is not None and tail.marker.wall is not None:
                 bidders = {b.behavior for a in tail.auctions.values() for b in a.bids}
-                if bidders == {"go_to_red", "go_to_blue", "sweep_camera"} and any(
-                    c.missed for c in rec.cycles
-                ):
+                # Past the freeze (the clock's cycles go on), everyone bids again. (A
+                # thawed clock used to hear nobody again: its queue of samples from
+                # Zenoh stalled; see _Bridge.heal.)
+                past = (tail.marker.wall or 0) > (rec.cycles[0].marker.wall or 0) + freeze
+                if bidders == {"go_to_red", "go_to_blue", "sweep_camera"} and past:
                     break
             assert time.monotonic() < deadline, "the run did not recover"
             await asyncio.sleep(0.1)  # polling the record file

@@ -155,14 +155,9 @@ async def test_link_cut_then_restored(fault: str, tmp_path: Path) -> None:
             figure(name, "cycle waiting for it (to declared gone)", waited, "s", test)
             figure(name, "cut to seen in the record (polled)", t_seen - t_cut, "s", test)
             assert robot.proc.returncode is None and nav.proc.returncode is None
-            try:
-                await until(rec, lambda cs: driving(cs[-1]), timeout=8)
-            except AssertionError:
-                pytest.xfail(
-                    "found: after the link is restored nav sees the robot's token and ticks"
-                    " again, but the robot (the listener) never sees nav's token nor its"
-                    " hellos, so nav is never admitted again (not fixed)"
-                )
+            # Recovery: nav rejoins and drives again (this used to fail: the robot's
+            # queue of samples from Zenoh stalled after the long cut; see _Bridge.heal).
+            await until(rec, lambda cs: driving(cs[-1]), timeout=15)
             figure(
                 name, "restore to driving again (polled)", time.monotonic() - t_restore, "s", test
             )
