@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import asyncio
 import time
 from collections.abc import Mapping
 
 from distarch import Counter
 from distarch.behavior import Snapshot
-from distarch.examples.corridor import GoTo1D
+from distarch.examples.corridor import Corridor, GoTo1D
 
 
 class Eager(GoTo1D):
@@ -45,3 +46,23 @@ class SlowGoTo(GoTo1D):
         if self.slow_from <= snap.cycle <= self.slow_to:
             time.sleep(self.delay)  # the fault under test: a behavior too slow for its deadline
         return super().distances(snap)
+
+
+class WatchedCorridor(Corridor):
+    """The corridor stub, noting when an actuator is sent to its safe state."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.safe: list[tuple[str, float]] = []
+        self.applied_at: dict[str, float] = {}
+        self.motor_safe = asyncio.Event()
+
+    def apply(self, mutex: str, payload: object) -> None:
+        super().apply(mutex, payload)
+        self.applied_at[mutex] = time.monotonic()
+
+    def idle(self, mutex: str) -> None:
+        super().idle(mutex)
+        self.safe.append((mutex, time.monotonic()))
+        if mutex == "motor":
+            self.motor_safe.set()
