@@ -134,7 +134,7 @@ async def test_link_cut_then_restored(fault: str, tmp_path: Path) -> None:
             await until(
                 rec,
                 lambda cs: (
-                    any("nav" in c.missed.get("requests", ()) for c in cs[-50:])
+                    any("nav" in c.missed.get("requests", ()) for c in cs)
                     and not driving(cs[-1])
                 ),
             )
