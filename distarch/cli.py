@@ -43,12 +43,10 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _goal(args: argparse.Namespace) -> int:
-    import asyncio
-
     import yaml
 
     from .runtime.deployment import load_deployment
-    from .runtime.operator import OperatorError, run_goal_command
+    from .runtime.operator import OperatorError, goal_command
     from .runtime.transport import TransportError
 
     plan = load_deployment(args.deployment)
@@ -60,17 +58,15 @@ def _goal(args: argparse.Namespace) -> int:
             print("distarch goal add: --spec must be a goal entry (a mapping)", file=sys.stderr)
             return 2
     try:
-        reply = asyncio.run(
-            run_goal_command(
-                plan,
-                args.op,
-                connect=args.connect,
-                spec=spec,
-                goal=getattr(args, "name", None),
-                host=getattr(args, "host", None),
-                cycle=getattr(args, "at_cycle", None),
-                timeout=args.timeout,
-            )
+        reply = goal_command(
+            plan,
+            args.op,
+            connect=args.connect,
+            spec=spec,
+            goal=getattr(args, "name", None),
+            host=getattr(args, "host", None),
+            cycle=getattr(args, "at_cycle", None),
+            timeout=args.timeout,
         )
     except OperatorError as e:
         print(f"distarch goal {args.op}: {e}", file=sys.stderr)

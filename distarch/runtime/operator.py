@@ -32,6 +32,7 @@ __all__ = [
     "OperatorError",
     "endpoints_file",
     "find_endpoints",
+    "goal_command",
     "run_goal_command",
     "write_endpoints",
 ]
@@ -204,3 +205,8 @@ async def run_goal_command(
             operator.close()
     finally:
         await transport.close()
+
+
+def goal_command(plan: Plan, op: Literal["add", "remove", "list"], **kwargs: Any) -> M.Reply:
+    """Blocking :func:`run_goal_command` (the CLI's entry point)."""
+    return asyncio.run(run_goal_command(plan, op, **kwargs))
