@@ -44,6 +44,12 @@ from bench.deployments import stub_deployment  # noqa: E402
 from bench.harness import analyse, codec_costs, run_deployment, summarise_profile  # noqa: E402
 
 BARE_VARIANTS = ("callback", "asyncio", "transport")
+# The runtime in both act modes (cycle.act): the paper's order (tick, requests,
+# awards, commands: 4 hops like the bare cycle) and commands offered with the
+# requests (tick, requests: 2 hops).
+RUNTIME_VARIANTS = ("runtime", "offered")
+RUNTIME_ACT = {"runtime": "after_award", "offered": "with_requests"}
+RUNTIME_LABELS = {"runtime": "runtime", "offered": "runtime offered"}
 TARGET = 0.70  # issue 4: the runtime at >= 70 % of the bare (asyncio) cycle's rate
 
 
@@ -71,17 +77,23 @@ def run_runtime(
     warmup: int,
     *,
     split: bool = False,
+    act: str = "after_award",
     profile_hosts: tuple[str, ...] = (),
     workdir: Path | None = None,
     attempts: int = 2,
 ) -> tuple[dict[str, Any], Any]:
-    """One runtime run: the analysis (see ``bench.harness.analyse``) and the raw run."""
+    """One runtime run: the analysis (see ``bench.harness.analyse``) and the raw run.
+
+    ``act``: the deployment's ``cycle.act`` (``after_award``, the paper's order;
+    ``with_requests``, commands offered with the requests).
+    """
     spec = stub_deployment(
         processes=processes,
         mutexes=mutexes,
         behaviors=behaviors,
         split=split,
         cycles=warmup + cycles,
+        cycle={"act": act},
     )
     # Generous: start-up, plus 50 ms a cycle (10x slower than measured here).
     timeout = 60.0 + 0.05 * (warmup + cycles) * (3 if profile_hosts else 1)
@@ -103,7 +115,7 @@ def run_runtime(
         raise RuntimeError(f"runtime run failed {attempts} times:\n" + "\n".join(failures))
     res = analyse(run, warmup)
     res["failed_attempts"] = failures
-    res.update(processes=processes, mutexes=mutexes, behaviors=behaviors, split=split)
+    res.update(processes=processes, mutexes=mutexes, behaviors=behaviors, split=split, act=act)
     return res, run
 
 
@@ -122,12 +134,13 @@ def _med(xs: list[float]) -> float:
 
 def summarise(rounds: list[dict[str, Any]]) -> dict[str, Any]:
     """Medians over rounds and the headline ratios."""
-    rt = [r["runtime"] for r in rounds]
-    out: dict[str, Any] = {
-        "runtime_cycles_per_s": _med([r["cycles_per_s"] for r in rt]),
-        "runtime_median_us": _med([r["median_us"] for r in rt]),
-        "runtime_p99_us": _med([r["p99_us"] for r in rt]),
-    }
+    out: dict[str, Any] = {}
+    for name in RUNTIME_VARIANTS:
+        rt = [r[name] for r in rounds if name in r]
+        if rt:
+            out[f"{name}_cycles_per_s"] = _med([r["cycles_per_s"] for r in rt])
+            out[f"{name}_median_us"] = _med([r["median_us"] for r in rt])
+            out[f"{name}_p99_us"] = _med([r["p99_us"] for r in rt])
     for v in BARE_VARIANTS:
         got = [r["bare"][v] for r in rounds if v in r["bare"] and not r["bare"][v]["error"]]
         if not got:
@@ -139,8 +152,11 @@ def summarise(rounds: list[dict[str, Any]]) -> dict[str, Any]:
         base = out.get(f"bare_{v}_cycles_per_s")
         if base:
             out[f"ratio_vs_{v}"] = out["runtime_cycles_per_s"] / base
+            if "offered_cycles_per_s" in out:
+                out[f"offered_ratio_vs_{v}"] = out["offered_cycles_per_s"] / base
     out["target_ratio_vs_asyncio"] = TARGET
     out["meets_target"] = out.get("ratio_vs_asyncio", 0.0) >= TARGET
+    out["offered_meets_target"] = out.get("offered_ratio_vs_asyncio", 0.0) >= TARGET
     return out
 
 
@@ -155,19 +171,28 @@ def print_table(rounds: list[dict[str, Any]], summary: dict[str, Any]) -> None:
                     f"{i:5d} {'bare ' + v:18} {b['cycles_per_s']:9.0f} {b['median_us']:10.0f}"
                     f" {b['p99_us']:9.0f}"
                 )
-        rt = r["runtime"]
-        print(
-            f"{i:5d} {'runtime':18} {rt['cycles_per_s']:9.0f} {rt['median_us']:10.0f}"
-            f" {rt['p99_us']:9.0f}"
-        )
+        for name in RUNTIME_VARIANTS:
+            if name not in r:
+                continue
+            rt = r[name]
+            print(
+                f"{i:5d} {RUNTIME_LABELS[name]:18} {rt['cycles_per_s']:9.0f}"
+                f" {rt['median_us']:10.0f} {rt['p99_us']:9.0f}"
+            )
     print()
-    for v in BARE_VARIANTS:
-        if f"ratio_vs_{v}" in summary:
-            print(f"runtime / bare {v:10} {summary[f'ratio_vs_{v}']:6.1%}")
-    print(
-        f"issue 4 target: runtime >= {TARGET:.0%} of bare asyncio:"
-        f" {'met' if summary['meets_target'] else 'NOT met'}"
-    )
+    for prefix, name in (("", "runtime"), ("offered_", "offered")):
+        for v in BARE_VARIANTS:
+            if f"{prefix}ratio_vs_{v}" in summary:
+                print(
+                    f"{RUNTIME_LABELS[name]:18} / bare {v:10}"
+                    f" {summary[f'{prefix}ratio_vs_{v}']:6.1%}"
+                )
+    for prefix, name in (("", "runtime"), ("offered_", "offered")):
+        if f"{prefix}ratio_vs_asyncio" in summary:
+            print(
+                f"issue 4 target: {RUNTIME_LABELS[name]} >= {TARGET:.0%} of bare asyncio:"
+                f" {'met' if summary[f'{prefix}meets_target'] else 'NOT met'}"
+            )
 
 
 def print_breakdown(rt: dict[str, Any], codec: dict[str, Any]) -> None:
@@ -213,10 +238,13 @@ def plot(doc: dict[str, Any], path: Path) -> None:
     s = doc["summary"]
     labels = [f"bare {v}" for v in BARE_VARIANTS if f"bare_{v}_cycles_per_s" in s]
     values = [s[f"bare_{v}_cycles_per_s"] for v in BARE_VARIANTS if f"bare_{v}_cycles_per_s" in s]
-    labels.append("runtime")
-    values.append(s["runtime_cycles_per_s"])
+    nbare = len(values)
+    for name in RUNTIME_VARIANTS:
+        if f"{name}_cycles_per_s" in s:
+            labels.append(RUNTIME_LABELS[name])
+            values.append(s[f"{name}_cycles_per_s"])
     fig, (a, b) = plt.subplots(1, 2, figsize=(12, 4.5))
-    a.bar(labels, values, color=["#888"] * (len(values) - 1) + ["#c33"])
+    a.bar(labels, values, color=["#888"] * nbare + ["#c33", "#e83"][: len(values) - nbare])
     a.set_ylabel("cycles/s")
     cfg = doc["config"]
     a.set_title(
@@ -224,7 +252,8 @@ def plot(doc: dict[str, Any], path: Path) -> None:
     )
     for i, v in enumerate(values):
         a.text(i, v, f"{v:.0f}", ha="center", va="bottom")
-    stages = doc["rounds"][-1]["runtime"]["stages"]
+    last = doc["rounds"][-1]
+    stages = last.get("runtime", last.get("offered", {}))["stages"]
     left = 0.0
     for k, v in stages.items():
         b.barh([0], [v], left=left, label=k)
@@ -248,6 +277,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--mutexes", type=int, default=3)
     p.add_argument("--behaviors", type=int, default=10)
     p.add_argument("--split", action="store_true", help="spread the mutexes over hosts")
+    p.add_argument(
+        "--act",
+        choices=("both", "after_award", "with_requests"),
+        default="both",
+        help="which act modes of the runtime to run (default: both)",
+    )
     p.add_argument("--out", type=Path, help="write JSON here")
     p.add_argument("--plot", type=Path, help="write a PNG here")
     p.add_argument(
@@ -267,12 +302,23 @@ def main(argv: list[str] | None = None) -> int:
     codec: dict[str, Any] = {}
     for i in range(rounds_n):
         bare = {v: run_bare(v, workers, cycles, warmup) for v in BARE_VARIANTS}
-        rt, run = run_runtime(
-            args.processes, args.mutexes, args.behaviors, cycles, warmup, split=args.split
-        )
-        if i == 0:
-            codec = codec_costs(run)
-        rounds.append({"bare": bare, "runtime": rt})
+        rnd: dict[str, Any] = {"bare": bare}
+        for name in RUNTIME_VARIANTS:
+            if args.act not in ("both", RUNTIME_ACT[name]):
+                continue
+            rt, run = run_runtime(
+                args.processes,
+                args.mutexes,
+                args.behaviors,
+                cycles,
+                warmup,
+                split=args.split,
+                act=RUNTIME_ACT[name],
+            )
+            if i == 0 and name == "runtime":
+                codec = codec_costs(run)
+            rnd[name] = rt
+        rounds.append(rnd)
     summary = summarise(rounds)
     doc: dict[str, Any] = {
         "bench": "runtime_cycle",
@@ -313,7 +359,10 @@ def main(argv: list[str] | None = None) -> int:
                     shutil.copy(f, args.profile_dir / f"{h}.pyspy.txt")
 
     print_table(rounds, summary)
-    print_breakdown(rounds[-1]["runtime"], codec)
+    for name in RUNTIME_VARIANTS:
+        if name in rounds[-1]:
+            print(f"\n== {RUNTIME_LABELS[name]} (act: {RUNTIME_ACT[name]}) ==")
+            print_breakdown(rounds[-1][name], codec if name == "runtime" else {})
     if "profile" in doc:
         for h, prof in doc["profile"]["hosts"].items():
             print(f"\npy-spy, host {h} ({prof['samples']} samples, inclusive shares):")

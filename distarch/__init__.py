@@ -19,9 +19,9 @@ from .activation import (
 )
 from .auction import DENIAL, AuctionResult, Bid, MutexAuction, Reason, Request, select_winner
 from .behavior import AbstractBehavior, Behavior, Snapshot
-from .commands import Command, Rejection, RejectReason, gate
+from .commands import Command, Rejection, RejectReason, gate, select_offered
 from .cycle import CycleMachine, Phase, PhaseError
-from .engine import CycleResult, Engine, EngineStatistics, MaximaMode, exchange_maxima
+from .engine import ActMode, CycleResult, Engine, EngineStatistics, MaximaMode, exchange_maxima
 from .errors import (
     BehaviorError,
     ConfigError,
@@ -39,6 +39,7 @@ __all__ = [
     "DENIAL",
     "STANDARD_VARIABLES",
     "AbstractBehavior",
+    "ActMode",
     "Activation",
     "AuctionResult",
     "Behavior",
@@ -77,5 +78,6 @@ __all__ = [
     "gate",
     "maxima_of",
     "merge_maxima",
+    "select_offered",
     "select_winner",
 ]

@@ -13,7 +13,7 @@ import enum
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-__all__ = ["Command", "RejectReason", "Rejection", "gate"]
+__all__ = ["Command", "RejectReason", "Rejection", "gate", "select_offered"]
 
 
 @dataclass(frozen=True)
@@ -75,3 +75,18 @@ def gate(
         else:
             applied = c
     return applied, rejected
+
+
+def select_offered(
+    cycle: int, mutex: str, winner: str | None, commands: Iterable[Command]
+) -> tuple[Command | None, list[Rejection]]:
+    """:func:`gate` for commands offered with the requests (``act: with_requests``).
+
+    Every requester offers the command it would send if it won; the offers made
+    for another requester than the winner (or for nobody's award) are not
+    rejections, they are dropped. Commands that claim no award (``via`` is
+    ``None``: the behavior does not request the mutex) go through :func:`gate`
+    and are rejected and counted as usual.
+    """
+    kept = [c for c in commands if c.via is None or c.via == winner]
+    return gate(cycle, mutex, winner, kept)

@@ -16,13 +16,20 @@ from dataclasses import dataclass
 from .activation import merge_maxima
 from .auction import AuctionResult, MutexAuction, Request
 from .behavior import Snapshot, check_name
-from .commands import Command, Rejection, gate
+from .commands import Command, Rejection, gate, select_offered
 from .cycle import CycleMachine, Phase
 from .errors import ConfigError
 from .goals import BehaviorFault, DiscoveryRule, Goal, GoalEvent, GoalSet
 from .variables import Vocabulary
 
-__all__ = ["CycleResult", "Engine", "EngineStatistics", "MaximaMode", "exchange_maxima"]
+__all__ = [
+    "ActMode",
+    "CycleResult",
+    "Engine",
+    "EngineStatistics",
+    "MaximaMode",
+    "exchange_maxima",
+]
 
 
 class MaximaMode(enum.StrEnum):
@@ -32,6 +39,20 @@ class MaximaMode(enum.StrEnum):
     """All requests of the cycle at all mutexes (the default; semantics.md)."""
     PER_MUTEX = "per_mutex"
     """Only the mutex's own requests."""
+
+
+class ActMode(enum.StrEnum):
+    """When behaviors act: after the award (the paper's order) or with their requests."""
+
+    AFTER_AWARD = "after_award"
+    """Phase 5 as semantics.md orders it: behaviors act once the awards are known,
+    with the mutexes they hold (the default)."""
+    WITH_REQUESTS = "with_requests"
+    """Behaviors act in the requests phase as if they won every auction they enter,
+    and offer those commands with their requests; the actuator applies the
+    winner's offer at once (:meth:`GoalSet.propose`). The same awards and the
+    same applied commands for behaviors whose command for a mutex depends only on
+    holding it; across processes it saves the awards and commands messages."""
 
 
 def exchange_maxima(
@@ -85,7 +106,8 @@ class Engine:
     """Runs goals, behaviors and mutexes in one process, one cycle per :meth:`step`.
 
     ``mutexes`` names the guarded resources; every behavior's mutexes must be
-    among them. ``maxima`` picks the maxima exchange (:class:`MaximaMode`).
+    among them. ``maxima`` picks the maxima exchange (:class:`MaximaMode`), ``act``
+    when behaviors act (:class:`ActMode`).
     """
 
     def __init__(
@@ -95,6 +117,7 @@ class Engine:
         mutexes: Iterable[str],
         discovery: Iterable[DiscoveryRule] = (),
         maxima: MaximaMode | str = MaximaMode.GLOBAL,
+        act: ActMode | str = ActMode.AFTER_AWARD,
         vocabulary: Vocabulary | None = None,
     ) -> None:
         names = [check_name("mutex", m) for m in mutexes]
@@ -105,6 +128,12 @@ class Engine:
         except ValueError:
             raise ConfigError(
                 f"maxima must be one of {[m.value for m in MaximaMode]}, got {maxima!r}"
+            ) from None
+        try:
+            self.act_mode = ActMode(act)
+        except ValueError:
+            raise ConfigError(
+                f"act must be one of {[m.value for m in ActMode]}, got {act!r}"
             ) from None
         self.auctions = {m: MutexAuction(m) for m in names}
         self.goals = GoalSet(goals, discovery, vocabulary=vocabulary, mutexes=names)
@@ -139,6 +168,9 @@ class Engine:
         by_mutex: dict[str, list[Request]] = {name: [] for name in self.auctions}
         for r in self.goals.requests(snap.cycle):
             by_mutex[r.mutex].append(r)
+        offered = self.act_mode is ActMode.WITH_REQUESTS
+        if offered:
+            commands = self.goals.propose(snap.cycle)
 
         m.enter(Phase.MAXIMA)
         local = {name: MutexAuction.local_maxima(rs) for name, rs in by_mutex.items()}
@@ -162,7 +194,9 @@ class Engine:
 
         m.enter(Phase.ACT)
         awards = {name: r.winner for name, r in results.items()}
-        commands = self.goals.act(snap.cycle, awards)
+        if not offered:
+            commands = self.goals.act(snap.cycle, awards)
+        select = select_offered if offered else gate
         applied: dict[str, Command] = {}
         rejected: list[Rejection] = []
         per_mutex: dict[str, list[Command]] = {}
@@ -173,7 +207,7 @@ class Engine:
                 _, rej = gate(snap.cycle, name, None, cs)
                 rejected.extend(rej)
                 continue
-            cmd, rej = gate(snap.cycle, name, awards[name], cs)
+            cmd, rej = select(snap.cycle, name, awards[name], cs)
             if cmd is not None:
                 applied[name] = cmd
             rejected.extend(rej)

@@ -554,6 +554,51 @@ class GoalSet:
                 out.append(Command(cycle, m, b.name, via, payload))
         return out
 
+    def propose(self, cycle: int) -> list[Command]:
+        """Act with the requests (``act: with_requests``): every command offered before
+        the award.
+
+        Every running behavior acts once, right after :meth:`requests`, with
+        ``owned`` = the mutexes it would hold if every auction it takes part in went
+        its way: the mutexes it requests, and those its blocked parents request and
+        delegate to it. Each command is stamped with the requester whose award it
+        would use (``via``); the actuator's host applies the one whose ``via`` is the
+        award's winner (:func:`~distarch.commands.select_offered`) and drops the
+        other offers. So a cycle needs no awards round trip to the behaviors.
+
+        This equals :meth:`act` for behaviors whose command for a mutex depends only
+        on the snapshot and on holding that mutex (not on winning the others), and
+        whose own state does not depend on winning; the paper's behaviors are such.
+        """
+        cyc = self._current(cycle)
+        # acting behavior -> mutex -> the requesters whose award it would act with
+        held: dict[str, dict[str, list[str]]] = {}
+        for r in cyc.requests:
+            o = cyc.running[r.behavior]
+            while o.blocked_by is not None and r.mutex in o.blocked_by.delegated:
+                o = o.blocked_by
+            held.setdefault(o.behavior.name, {}).setdefault(r.mutex, []).append(r.behavior)
+        out: list[Command] = []
+        for run in sorted(cyc.running.values(), key=lambda r: r.rank):
+            if run.withdrawn or run.blocked_by is not None:
+                continue
+            b = run.behavior
+            mine = held.get(b.name, {})
+            try:
+                cmds = b.act(cyc.snap, frozenset(mine))
+                if not isinstance(cmds, Mapping):
+                    raise InvalidRequestError(
+                        b.name, f"act() must return a mapping of mutex -> command, got {cmds!r}"
+                    )
+                items = sorted(cmds.items())
+            except Exception as e:
+                self._fault(cyc, b.name, "act", e)
+                continue
+            for m, payload in items:
+                for w in mine.get(m) or (None,):
+                    out.append(Command(cycle, m, b.name, w, payload))
+        return out
+
     def faults(self, cycle: int) -> tuple[BehaviorFault, ...]:
         """Every fault recorded in ``cycle`` so far."""
         return tuple(self._current(cycle).faults)

@@ -49,7 +49,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from distarch.behavior import Behavior
-from distarch.engine import Engine, MaximaMode
+from distarch.engine import ActMode, Engine, MaximaMode
 from distarch.errors import ConfigError
 from distarch.goals import DiscoveryRule, Goal, GoalSet
 from distarch.variables import Vocabulary
@@ -193,6 +193,9 @@ class CycleSpec(_Model):
     startup_timeout: Annotated[float, Field(gt=0)] = 60.0
     max_cycles: Annotated[int, Field(gt=0)] | None = 5000
     until: Literal["goals_met", "never"] = "goals_met"
+    act: ActMode = ActMode.AFTER_AWARD
+    """``after_award`` (the paper's order) or ``with_requests`` (commands offered with
+    the requests: two messages fewer per cycle; see :class:`~distarch.engine.ActMode`)."""
     manual: bool = False
     """Cycles start only when a test steps them (``distarch.testing``)."""
 
@@ -571,6 +574,7 @@ class Plan:
                 startup_timeout=c.startup_timeout,
                 max_cycles=c.max_cycles,
                 until_goals_met=c.until == "goals_met",
+                act=c.act,
                 manual=c.manual,
             ),
         )
@@ -671,7 +675,12 @@ class Plan:
 
     def engine(self) -> tuple[Engine, list[DeviceSet]]:
         """The in-process reference: one engine with every host's goals, and the devices."""
-        eng = Engine(mutexes=self.mutexes, maxima=self.spec.maxima, vocabulary=self.vocabulary)
+        eng = Engine(
+            mutexes=self.mutexes,
+            maxima=self.spec.maxima,
+            act=self.spec.cycle.act,
+            vocabulary=self.vocabulary,
+        )
         for h in self.spec.hosts:
             self._fill(eng.goals, h)
         devices = [d for d in (self.device_set(h) for h in self.host_names) if d is not None]
@@ -682,7 +691,8 @@ class Plan:
         lay = self.layout()
         out = [
             f"deployment {self.name!r} ({self.source}): {len(lay.hosts)} hosts,"
-            f" mode {lay.cycle.mode.value}, maxima {lay.maxima.value}"
+            f" mode {lay.cycle.mode.value}, maxima {lay.maxima.value},"
+            f" act {lay.cycle.act.value}"
         ]
         for h in self.spec.hosts:
             roles = []

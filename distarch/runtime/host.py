@@ -42,8 +42,8 @@ from typing import Any, TypeVar
 from distarch.activation import merge_maxima
 from distarch.auction import AuctionResult, MutexAuction, Request
 from distarch.behavior import Snapshot
-from distarch.commands import Command, Rejection, gate
-from distarch.engine import MaximaMode
+from distarch.commands import Command, Rejection, gate, select_offered
+from distarch.engine import ActMode, MaximaMode
 from distarch.errors import ConfigError, DistarchError
 from distarch.goals import BehaviorFault, Goal, GoalEvent, GoalEventKind, GoalSet
 
@@ -578,14 +578,17 @@ class Host:
     def _kinds(self) -> list[str]:
         """The message kinds this host's roles need (it subscribes to those only)."""
         kinds = {"hello", "stop", "tick"}
+        offered = self._offered
         if self.parts.goals is not None:
-            kinds |= {"sense", "awards", "scoring"}
+            kinds |= {"sense", "scoring"} if offered else {"sense", "awards", "scoring"}
         if self.auctions:
             kinds |= {"requests", "maxima", "scores"}
         if self.parts.devices is not None:
-            kinds |= {"awards", "commands"}
+            kinds |= {"awards", "requests"} if offered else {"awards", "commands"}
         if self.is_clock:
-            kinds |= {"requests", "awards", "auctions", "done", "control"}
+            kinds |= {"requests", "auctions", "done", "control"}
+            if not offered:
+                kinds.add("awards")
         return sorted(kinds)
 
     # -- start-up and membership ----------------------------------------------------
@@ -844,19 +847,27 @@ class Host:
                     readings=M.readings_to_wire(parts.devices.readings()),
                 )
             )
+        offered = self._offered
         if parts.goals is not None:
             await self._goals_and_requests(cyc, parts.goals)
-        if self.auctions or self.is_clock:
+        if self.auctions or self.is_clock or (offered and parts.devices is not None):
             for h, rm in await self._collect(
                 cyc, "requests", self.layout.behavior_hosts, 0, M.Requests
             ):
                 cyc.requests[h] = rm
         if self.auctions:
             await self._award(cyc)
-        if parts.goals is not None or parts.devices is not None or self.is_clock:
+        if offered:
+            # Commands came with the requests: only a device host whose mutexes
+            # auction elsewhere waits for awards, and behavior hosts go on to the next
+            # tick at once.
+            if parts.devices is not None and self._award_sources:
+                for _, am in await self._collect(cyc, "awards", self._award_sources, 2, M.Awards):
+                    cyc.winners.update(am.winners)
+        elif parts.goals is not None or parts.devices is not None or self.is_clock:
             for _, am in await self._collect(cyc, "awards", self._mutex_hosts, 2, M.Awards):
                 cyc.winners.update(am.winners)
-        if parts.goals is not None:
+        if parts.goals is not None and not offered:
             self._act(cyc, parts.goals)
         if parts.devices is not None:
             await self._drive(cyc, parts.devices)
@@ -878,6 +889,28 @@ class Host:
     @property
     def _mutex_hosts(self) -> tuple[str, ...]:
         return tuple(h for h in self.layout.hosts if self.layout.mutex_hosts.get(h))
+
+    @property
+    def _offered(self) -> bool:
+        """``act: with_requests``: commands travel with the requests."""
+        return self.layout.cycle.act is ActMode.WITH_REQUESTS
+
+    @property
+    def _award_sources(self) -> tuple[str, ...]:
+        """The other hosts whose auctions guard this host's actuators."""
+        lay = self.layout
+        where = lay.mutexes
+        guarded = lay.device_hosts.get(self.name, ())
+        return tuple(sorted({where[m] for m in guarded} - {self.name}))
+
+    @property
+    def _remote_guards(self) -> bool:
+        """Whether another host drives an actuator of a mutex auctioned here."""
+        return any(
+            h != self.name and m in self.auctions
+            for h, ms in self.layout.device_hosts.items()
+            for m in ms
+        )
 
     async def _open(self, n: int) -> _Cycle | None:
         """Phase 0: the clock paces and sends the tick; everyone takes it."""
@@ -932,6 +965,7 @@ class Host:
                 cyc.readings.update(M.readings_from_wire(s.readings))
         phase = gs.evaluate(Snapshot(cyc.n, cyc.t, cyc.readings))
         reqs = gs.requests(cyc.n)
+        offers = gs.propose(cyc.n) if self._offered else ()
         self._send(
             M.Requests(
                 v=M.PROTOCOL_VERSION,
@@ -944,6 +978,7 @@ class Host:
                 faults=[M.fault_to_msg(f) for f in gs.faults(cyc.n)],
                 unmet=gs.unmet_user_goals(),
                 goals=gs.user_goal_states(),
+                commands=[M.command_to_msg(c) for c in offers],
             )
         )
         custom = sorted({lay.mutexes[r.mutex] for r in reqs if r.custom_activation})
@@ -1016,15 +1051,19 @@ class Host:
             ]
             levels = {b: v for (mm, b), v in custom.items() if mm == m and v is not None}
             results.append(self.auctions[m].run(cyc.n, kept, maxima[m], levels))
-        self._send(
-            M.Awards(
-                v=M.PROTOCOL_VERSION,
-                host=self.name,
-                epoch=self.epoch,
-                cycle=cyc.n,
-                winners={r.mutex: r.winner for r in results},
+        winners = {r.mutex: r.winner for r in results}
+        if not self._offered or self._remote_guards:
+            self._send(
+                M.Awards(
+                    v=M.PROTOCOL_VERSION,
+                    host=self.name,
+                    epoch=self.epoch,
+                    cycle=cyc.n,
+                    winners=winners,
+                )
             )
-        )
+        if self._offered:
+            cyc.winners.update(winners)
         if self.is_clock:
             cyc.auctions.update({r.mutex: r for r in results})
         else:
@@ -1106,10 +1145,19 @@ class Host:
             self._all_safe(f"cycle {cyc.n} is over: no stale commands applied")
             return
         per_mutex: dict[str, list[Command]] = {}
-        for _, cm in await self._collect(
-            cyc, "commands", self.layout.behavior_hosts, 3, M.Commands
-        ):
-            for c in cm.commands:
+        offered = self._offered
+        if offered:
+            batches = [rm.commands for _, rm in sorted(cyc.requests.items())]
+        else:
+            batches = [
+                cm.commands
+                for _, cm in await self._collect(
+                    cyc, "commands", self.layout.behavior_hosts, 3, M.Commands
+                )
+            ]
+        select = select_offered if offered else gate
+        for batch in batches:
+            for c in batch:
                 if c.mutex not in guarded:
                     continue  # another device host's actuator
                 try:
@@ -1119,7 +1167,7 @@ class Host:
                     continue
                 per_mutex.setdefault(cmd.mutex, []).append(cmd)
         for m in sorted(guarded):
-            chosen, rej = gate(cyc.n, m, cyc.winners.get(m), per_mutex.get(m, []))
+            chosen, rej = select(cyc.n, m, cyc.winners.get(m), per_mutex.get(m, []))
             cyc.rejected.extend(rej)
             if chosen is not None:
                 cyc.applied[m] = chosen

@@ -12,7 +12,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Protocol
 
-from distarch.engine import MaximaMode
+from distarch.engine import ActMode, MaximaMode
 from distarch.errors import ConfigError
 
 __all__ = ["CycleMode", "CycleSettings", "DeviceSet", "Layout"]
@@ -53,6 +53,11 @@ class CycleSettings:
     """Realtime: an actuator with no applied command for this long goes to its safe
     state (default: two periods). Lockstep simulations pause time while they wait,
     so there is no watchdog there."""
+    act: ActMode = ActMode.AFTER_AWARD
+    """When behaviors act: after the award (the paper's order: requests, awards,
+    commands), or with their requests (``with_requests``: commands are offered with
+    the requests and the actuator's host applies the winner's at once, so a cycle
+    takes no awards and no commands messages)."""
     manual: bool = False
     """The clock waits for a test's permission before each cycle (the pytest harness);
     other hosts then wait for ticks without a timeout."""

@@ -51,7 +51,7 @@ __all__ = [
 ]
 
 #: Bumped whenever a message changes shape; hosts refuse other versions.
-PROTOCOL_VERSION = 2
+PROTOCOL_VERSION = 3
 #: Larger payloads are refused before decoding (a deployment's messages are KiBs).
 MAX_MESSAGE_BYTES = 4 * 1024 * 1024
 
@@ -200,6 +200,8 @@ class Requests(_CycleMsg):
     """User goals of the host not met yet (the clock stops when no host has any)."""
     goals: dict[str, str] = {}
     """Every user goal of the host and its state (for ``distarch goal list``)."""
+    commands: list[CommandMsg] = []
+    """``act: with_requests``: the commands offered, each for one requester's award."""
 
 
 class Maxima(_CycleMsg):

@@ -43,11 +43,21 @@ def variants(src: Path) -> dict[str, dict]:
 
 
 @pytest.mark.parametrize(
-    "variant", ["as-written", "one-behavior-host", "mutexes-split", "goal-per-host"]
+    ("variant", "act"),
+    [
+        ("as-written", "after_award"),
+        ("one-behavior-host", "after_award"),
+        ("mutexes-split", "after_award"),
+        ("goal-per-host", "after_award"),
+        # Commands offered with the requests: the same awards and commands, over
+        # processes too; split mutexes exercise awards sent to a remote actuator host.
+        ("as-written", "with_requests"),
+        ("mutexes-split", "with_requests"),
+    ],
 )
-def test_processes_over_zenoh_match_the_engine(tmp_path: Path, variant: str) -> None:
+def test_processes_over_zenoh_match_the_engine(tmp_path: Path, variant: str, act: str) -> None:
     spec = variants(DEPLOY / "corridor.yaml")[variant]
-    spec["cycle"] = dict(spec["cycle"], until="never", max_cycles=300)
+    spec["cycle"] = dict(spec["cycle"], until="never", max_cycles=300, act=act)
     path = tmp_path / "dep.yaml"
     path.write_text(yaml.safe_dump(spec, sort_keys=False))
     record = tmp_path / "run.mcap"

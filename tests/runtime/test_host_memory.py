@@ -7,7 +7,7 @@ from collections.abc import Callable
 
 import pytest
 
-from distarch import Engine, Goal, GoalSet, MaximaMode
+from distarch import ActMode, Engine, Goal, GoalSet, MaximaMode
 from distarch.examples.corridor import Corridor, GoTo1D, SweepCamera, _visited
 from distarch.runtime.host import Host, HostParts
 from distarch.runtime.layout import CycleSettings, Layout
@@ -25,8 +25,14 @@ def corridor_goals() -> list[tuple[int, str, Goal]]:
     ]
 
 
-def reference(factory: GoalFactory, cycles: int, maxima: MaximaMode, step: float):
-    engine = Engine(mutexes=["motor", "camera"], maxima=maxima)
+def reference(
+    factory: GoalFactory,
+    cycles: int,
+    maxima: MaximaMode,
+    step: float,
+    act: ActMode = ActMode.AFTER_AWARD,
+):
+    engine = Engine(mutexes=["motor", "camera"], maxima=maxima, act=act)
     for pos, _, g in factory():
         engine.goals.add_goal(g, position=pos)
     world = Corridor()
@@ -51,6 +57,7 @@ async def distributed(
     maxima: MaximaMode,
     step: float,
     mutex_split: bool,
+    act: ActMode = ActMode.AFTER_AWARD,
 ):
     goals = factory()
     behavior_hosts = tuple(sorted({h for _, h, _ in goals}))
@@ -66,7 +73,7 @@ async def distributed(
         clock="sim",
         maxima=maxima,
         cycle=CycleSettings(
-            step=step, max_cycles=cycles, until_goals_met=False, phase_timeout=10.0
+            step=step, max_cycles=cycles, until_goals_met=False, phase_timeout=10.0, act=act
         ),
     )
     sets: dict[str, GoalSet] = {h: GoalSet(mutexes=["motor", "camera"]) for h in behavior_hosts}
@@ -96,9 +103,12 @@ async def distributed(
 @pytest.mark.asyncio
 @pytest.mark.parametrize("mutex_split", [False, True])
 @pytest.mark.parametrize("maxima", [MaximaMode.GLOBAL, MaximaMode.PER_MUTEX])
-async def test_memory_run_matches_the_engine(mutex_split: bool, maxima: MaximaMode) -> None:
-    ref = reference(corridor_goals, 60, maxima, 0.5)
-    got = await distributed(corridor_goals, 60, maxima, 0.5, mutex_split)
+@pytest.mark.parametrize("act", list(ActMode))
+async def test_memory_run_matches_the_engine(
+    mutex_split: bool, maxima: MaximaMode, act: ActMode
+) -> None:
+    ref = reference(corridor_goals, 60, maxima, 0.5, act)
+    got = await distributed(corridor_goals, 60, maxima, 0.5, mutex_split, act)
     assert len(got) == 60
     for r, d in zip(ref, got, strict=True):
         assert d.auctions == r.auctions, f"cycle {r.cycle}"
