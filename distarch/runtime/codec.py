@@ -20,6 +20,9 @@ __all__ = ["WireDecodeError", "decode_value", "encode_value", "register", "regis
 
 _TYPES: dict[str, type] = {}
 _NAMES: dict[type, str] = {}
+# Field names per registered class: dataclasses.fields() per value is a hot cost.
+_FIELDS: dict[type, tuple[str, ...]] = {}
+_FIELD_SET: dict[type, frozenset[str]] = {}
 
 
 class WireDecodeError(DistarchError):
@@ -36,6 +39,8 @@ def register(cls: type, name: str | None = None) -> type:
         raise ValueError(f"wire type name {key!r} is taken by {other!r}")
     _TYPES[key] = cls
     _NAMES[cls] = key
+    _FIELDS[cls] = tuple(f.name for f in dataclasses.fields(cls))
+    _FIELD_SET[cls] = frozenset(_FIELDS[cls])
     return cls
 
 
@@ -66,8 +71,9 @@ def encode_value(obj: Any) -> Any:
             f"{type(obj).__name__} cannot travel: register it with distarch.runtime.codec.register"
         )
     out: dict[str, Any] = {"$t": name}
-    for f in dataclasses.fields(obj):
-        out[f.name] = encode_value(getattr(obj, f.name))
+    for f in _FIELDS[type(obj)]:
+        v = getattr(obj, f)
+        out[f] = v if type(v) is float else encode_value(v)
     return out
 
 
@@ -92,8 +98,8 @@ def decode_value(data: Any) -> Any:
         cls = _TYPES.get(name) if isinstance(name, str) else None
         if cls is None:
             raise WireDecodeError(f"unknown wire type {name!r}")
-        names = {f.name for f in dataclasses.fields(cls)}
-        given = set(data) - {"$t"}
+        names = _FIELD_SET[cls]
+        given = data.keys() - {"$t"}
         if given != names:
             raise WireDecodeError(f"{name}: fields {sorted(given)} do not match {sorted(names)}")
         try:

@@ -567,13 +567,19 @@ class Host:
         return start + cyc.period * fraction
 
     # -- sending ---------------------------------------------------------------------
-    def _send(self, msg: M.Message) -> None:
+    def _send(self, msg: M.Message | M.Wire) -> None:
         """Publish ``msg`` to the other hosts, and hand it to this host directly if it
-        takes that kind (no decode, no loop hop for its own messages)."""
-        key = keys.key(self.layout.deployment, msg.kind, self.name)
+        takes that kind (no decode, no loop hop for its own messages).
+
+        ``msg`` is a model, or the plain data of one (:data:`~.messages.Wire`, what
+        the hot per-cycle messages are built as); a host's own plain-data message is
+        validated into its model before it files it, like any received one.
+        """
+        kind = msg["kind"] if isinstance(msg, dict) else msg.kind
+        key = keys.key(self.layout.deployment, kind, self.name)
         self.transport.publish(key, M.encode(msg), local=False)
-        if msg.kind in self._subscribed:
-            self._accept(msg, key)
+        if kind in self._subscribed:
+            self._accept(M.validate(msg) if isinstance(msg, dict) else msg, key)
 
     def _kinds(self) -> list[str]:
         """The message kinds this host's roles need (it subscribes to those only)."""
@@ -967,18 +973,17 @@ class Host:
         reqs = gs.requests(cyc.n)
         offers = gs.propose(cyc.n) if self._offered else ()
         self._send(
-            M.Requests(
-                v=M.PROTOCOL_VERSION,
+            M.requests_wire(
                 host=self.name,
                 epoch=self.epoch,
                 cycle=cyc.n,
-                requests=[M.request_to_msg(r) for r in reqs],
-                events=[M.event_to_msg(e) for e in phase.events],
-                running=list(phase.running),
-                faults=[M.fault_to_msg(f) for f in gs.faults(cyc.n)],
+                requests=reqs,
+                events=phase.events,
+                running=phase.running,
+                faults=gs.faults(cyc.n),
                 unmet=gs.unmet_user_goals(),
                 goals=gs.user_goal_states(),
-                commands=[M.command_to_msg(c) for c in offers],
+                commands=offers,
             )
         )
         custom = sorted({lay.mutexes[r.mutex] for r in reqs if r.custom_activation})
@@ -1128,13 +1133,12 @@ class Host:
             return
         cmds = gs.act(cyc.n, cyc.winners)
         self._send(
-            M.Commands(
-                v=M.PROTOCOL_VERSION,
+            M.commands_wire(
                 host=self.name,
                 epoch=self.epoch,
                 cycle=cyc.n,
-                commands=[M.command_to_msg(c) for c in cmds],
-                faults=[M.fault_to_msg(f) for f in gs.faults(cyc.n)],
+                commands=cmds,
+                faults=gs.faults(cyc.n),
             )
         )
 
@@ -1160,6 +1164,8 @@ class Host:
             for c in batch:
                 if c.mutex not in guarded:
                     continue  # another device host's actuator
+                if offered and c.via is not None and c.via != cyc.winners.get(c.mutex):
+                    continue  # a loser's offer: dropped unread (select_offered would)
                 try:
                     cmd = M.command_from_msg(cyc.n, c)
                 except M.MessageError as e:

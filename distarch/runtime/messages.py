@@ -12,7 +12,7 @@ live here too, so the core stays free of wire concerns.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from typing import Annotated, Any, Literal
 
 import msgpack
@@ -46,8 +46,12 @@ __all__ = [
     "Sense",
     "Stop",
     "Tick",
+    "Wire",
+    "commands_wire",
     "decode",
     "encode",
+    "requests_wire",
+    "validate",
 ]
 
 #: Bumped whenever a message changes shape; hosts refuse other versions.
@@ -332,10 +336,29 @@ Message = Annotated[
 _ADAPTER: TypeAdapter[Message] = TypeAdapter(Message)
 
 
-def encode(msg: _Base) -> bytes:
-    """The message as msgpack bytes."""
-    data = msg.model_dump(mode="python")
+Wire = dict[str, Any]
+"""A message as plain data, built straight from the core's values by the ``*_wire``
+functions below: what :func:`encode` packs. Hosts build the per-cycle messages this
+way because a pydantic model per message (and per request, counter and command in
+it) costs more than the rest of a behavior host's cycle; every message is still
+validated by its pydantic model where it is received (:func:`decode`)."""
+
+
+def encode(msg: _Base | Wire) -> bytes:
+    """The message (a model, or its :data:`Wire` form) as msgpack bytes."""
+    data = msg if isinstance(msg, dict) else msg.model_dump(mode="python")
     return msgpack.packb(data, use_bin_type=True)  # type: ignore[no-any-return]
+
+
+def validate(data: Wire) -> Message:
+    """A :data:`Wire` message as its model (for a host's own messages), or
+    :class:`MessageError`."""
+    try:
+        return _ADAPTER.validate_python(data)
+    except ValidationError as e:
+        first = e.errors()[0]
+        loc = ".".join(str(x) for x in first["loc"])
+        raise MessageError("schema", f"{loc}: {first['msg']}") from None
 
 
 def decode(payload: bytes) -> Message:
@@ -353,12 +376,7 @@ def decode(payload: bytes) -> Message:
         raise MessageError(
             "version", f"protocol version {v!r}, this host speaks {PROTOCOL_VERSION}"
         )
-    try:
-        return _ADAPTER.validate_python(data)
-    except ValidationError as e:
-        first = e.errors()[0]
-        loc = ".".join(str(x) for x in first["loc"])
-        raise MessageError("schema", f"{loc}: {first['msg']}") from None
+    return validate(data)
 
 
 # -- conversions to and from the core ---------------------------------------------------
@@ -492,3 +510,88 @@ def fault_to_msg(f: BehaviorFault) -> FaultMsg:
 
 def fault_from_msg(cycle: int, m: FaultMsg) -> BehaviorFault:
     return BehaviorFault(cycle, m.behavior, m.hook, m.error)
+
+
+# -- wire forms (plain data, the same fields as the models) ----------------------------
+
+
+def _counter_wire(c: Counter) -> Wire:
+    return {"count": c.count, "scalar": c.scalar, "res": c.res}
+
+
+def request_wire(r: Request) -> Wire:
+    """:func:`request_to_msg` as plain data."""
+    d = r.denial
+    return {
+        "behavior": r.behavior,
+        "mutex": r.mutex,
+        "distances": dict(r.distances),
+        "counters": {k: _counter_wire(c) for k, c in r.counters.items()},
+        "rank": list(r.rank),
+        "denial": None if d is None else {"scalar": d.scalar, "res": d.res},
+        "custom": r.custom_activation,
+    }
+
+
+def command_wire(c: Command) -> Wire:
+    """:func:`command_to_msg` as plain data."""
+    return {
+        "mutex": c.mutex,
+        "behavior": c.behavior,
+        "via": c.via,
+        "payload": encode_value(c.payload),
+    }
+
+
+def _faults_wire(faults: Iterable[BehaviorFault]) -> list[Wire]:
+    return [{"behavior": f.behavior, "hook": f.hook, "error": f.error} for f in faults]
+
+
+def requests_wire(
+    *,
+    host: str,
+    epoch: int,
+    cycle: int,
+    requests: Iterable[Request],
+    events: Iterable[GoalEvent] = (),
+    running: Iterable[str] = (),
+    faults: Iterable[BehaviorFault] = (),
+    unmet: int = 0,
+    goals: Mapping[str, str] | None = None,
+    commands: Iterable[Command] = (),
+) -> Wire:
+    """A :class:`Requests` message as plain data."""
+    return {
+        "kind": "requests",
+        "v": PROTOCOL_VERSION,
+        "host": host,
+        "epoch": epoch,
+        "cycle": cycle,
+        "requests": [request_wire(r) for r in requests],
+        "events": [{"goal": e.goal, "event": e.event.value} for e in events],
+        "running": list(running),
+        "faults": _faults_wire(faults),
+        "unmet": unmet,
+        "goals": dict(goals or {}),
+        "commands": [command_wire(c) for c in commands],
+    }
+
+
+def commands_wire(
+    *,
+    host: str,
+    epoch: int,
+    cycle: int,
+    commands: Iterable[Command],
+    faults: Iterable[BehaviorFault] = (),
+) -> Wire:
+    """A :class:`Commands` message as plain data."""
+    return {
+        "kind": "commands",
+        "v": PROTOCOL_VERSION,
+        "host": host,
+        "epoch": epoch,
+        "cycle": cycle,
+        "commands": [command_wire(c) for c in commands],
+        "faults": _faults_wire(faults),
+    }
