@@ -16,6 +16,7 @@ float to the last bit.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
@@ -46,7 +47,7 @@ DEFAULT_SCALAR = 100.0
 DEFAULT_RES = 100.0
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class CounterSpec:
     """How a counter enters the activation: ``count / scalar`` until ``count >= res``.
 
@@ -62,10 +63,10 @@ class CounterSpec:
 
     def at(self, count: int) -> Counter:
         """This spec with a count."""
-        return Counter(count, self.scalar, self.res)
+        return _counter_at(count, self.scalar, self.res)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Counter:
     """A state counter as a behavior reports it (paper section III-D.2)."""
 
@@ -81,7 +82,13 @@ class Counter:
         return self.count / self.scalar
 
 
-@dataclass(frozen=True)
+@functools.lru_cache(maxsize=4096)
+def _counter_at(count: int, scalar: float, res: float) -> Counter:
+    # Counters are values: a mutex asks for the same denial counts cycle after cycle.
+    return Counter(count, scalar, res)
+
+
+@dataclass(slots=True)
 class Activation:
     """An activation level with the terms that made it, for records and ``why``."""
 
@@ -208,14 +215,15 @@ def compute_activation(
     (it does when taken over a set of requests that includes this one); a missing
     one is taken as the behavior's own value, as if it had no rival on it.
     """
+    # In the order given (requests carry their maps sorted by name); the sums are
+    # exact (fsum), so the order cannot change a level.
     ratios: dict[str, float] = {}
-    for name in sorted(distances):
-        v = distances[name]
+    for name, v in distances.items():
         if v < 0:
             continue
         m = maxima.get(name, v)
         ratios[name] = 0.0 if m == 0 else v / m
-    terms = {name: counters[name].term for name in sorted(counters)}
+    terms = {name: c.term for name, c in counters.items()}
     np_ = len(ratios)
     nc = len(terms)
     f = np_ - math.fsum(ratios.values())

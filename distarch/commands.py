@@ -16,9 +16,13 @@ from dataclasses import dataclass
 __all__ = ["Command", "RejectReason", "Rejection", "gate", "select_offered"]
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True, unsafe_hash=True)
 class Command:
-    """A command a behavior sent for the actuator behind ``mutex`` in ``cycle``."""
+    """A command a behavior sent for the actuator behind ``mutex`` in ``cycle``.
+
+    A value: do not change one (not frozen only because a frozen dataclass costs
+    five times as much to build, and commands are built every cycle).
+    """
 
     cycle: int
     mutex: str

@@ -190,6 +190,10 @@ class _Cycle:
     requests: list[Request] = field(default_factory=list)
 
 
+def _by_rank(run: Running) -> Rank:
+    return run.rank
+
+
 class GoalSet:
     """The user goals of one processor, with their sub-goals and behaviors.
 
@@ -208,6 +212,7 @@ class GoalSet:
         self.vocabulary = vocabulary if vocabulary is not None else Vocabulary.standard()
         self.mutexes = None if mutexes is None else frozenset(mutexes)
         self._user: dict[str, _UserGoal] = {}
+        self._user_order: tuple[str, ...] | None = None  # user_goals, until they change
         self._rules: list[tuple[int, DiscoveryRule]] = []
         self._state: dict[str, _State] = {}
         self._latched: set[str] = set()
@@ -257,6 +262,7 @@ class GoalSet:
             position = self._next_position
         self._next_position = max(self._next_position, position + 1)
         self._user[goal.name] = _UserGoal(goal, join_cycle, position)
+        self._user_order = None
         self._pending_events.append((goal.name, GoalEventKind.ADDED))
 
     def remove_goal(self, name: str) -> None:
@@ -264,6 +270,7 @@ class GoalSet:
         if name not in self._user:
             raise ConfigError(f"no user goal named {name!r} (have: {', '.join(self._user)})")
         del self._user[name]
+        self._user_order = None
         self._pending_events.append((name, GoalEventKind.REMOVED))
 
     def add_rule(self, rule: DiscoveryRule, *, position: int | None = None) -> None:
@@ -277,12 +284,15 @@ class GoalSet:
     @property
     def user_goals(self) -> tuple[str, ...]:
         """Names of the user goals, in deployment order."""
-        return tuple(
-            n
-            for n, _ in sorted(
-                self._user.items(), key=lambda kv: (kv[1].join_cycle, kv[1].position, kv[0])
+        if self._user_order is None:
+            self._user_order = tuple(
+                n
+                for n, _ in sorted(
+                    self._user.items(),
+                    key=lambda kv: (kv[1].join_cycle, kv[1].position, kv[0]),
+                )
             )
-        )
+        return self._user_order
 
     def user_goal_states(self) -> dict[str, str]:
         """Each user goal's state at its last evaluation: idle, active or met."""
@@ -452,28 +462,32 @@ class GoalSet:
         """
         cyc = self._current(cycle)
         out: list[Request] = []
-        for run in sorted(cyc.running.values(), key=lambda r: r.rank):
+        snap = cyc.snap
+        vocabulary = self.vocabulary
+        for run in sorted(cyc.running.values(), key=_by_rank):
+            if run.withdrawn:
+                continue
             b = run.behavior
-            wanted = [m for m in b.mutexes if m not in run.delegated]
-            if run.withdrawn or not wanted:
+            delegated = run.delegated
+            wanted = [m for m in b.mutexes if m not in delegated] if delegated else b.mutexes
+            if not wanted:
                 continue
             try:
-                distances = validate_distances(b.name, b.distances(cyc.snap), self.vocabulary)
-                counters = validate_counters(b.name, b.counters(cyc.snap))
+                distances = validate_distances(b.name, b.distances(snap), vocabulary)
+                counters = validate_counters(b.name, b.counters(snap))
             except Exception as e:
                 run.withdrawn = True
                 self._fault(cyc, b.name, "distances/counters", e)
                 continue
+            # Sorted by name once (records and wire bytes do not depend on the order a
+            # behavior built its maps in); each request gets its own copies.
+            dist_items = sorted(distances.items()) if len(distances) > 1 else distances.items()
+            count_items = sorted(counters.items()) if len(counters) > 1 else counters.items()
+            custom = b.custom_activation
             for m in wanted:
                 out.append(
                     Request(
-                        behavior=b.name,
-                        mutex=m,
-                        distances=dict(sorted(distances.items())),
-                        counters=dict(sorted(counters.items())),
-                        rank=run.rank,
-                        denial=b.denial,
-                        custom_activation=b.custom_activation,
+                        b.name, m, dict(dist_items), dict(count_items), run.rank, b.denial, custom
                     )
                 )
         cyc.requests = out
@@ -534,7 +548,7 @@ class GoalSet:
         for m, (o, _) in owners.items():
             holding.setdefault(o, set()).add(m)
         out: list[Command] = []
-        for run in sorted(cyc.running.values(), key=lambda r: r.rank):
+        for run in sorted(cyc.running.values(), key=_by_rank):
             if run.withdrawn or run.blocked_by is not None:
                 continue
             b = run.behavior
@@ -579,7 +593,7 @@ class GoalSet:
                 o = o.blocked_by
             held.setdefault(o.behavior.name, {}).setdefault(r.mutex, []).append(r.behavior)
         out: list[Command] = []
-        for run in sorted(cyc.running.values(), key=lambda r: r.rank):
+        for run in sorted(cyc.running.values(), key=_by_rank):
             if run.withdrawn or run.blocked_by is not None:
                 continue
             b = run.behavior

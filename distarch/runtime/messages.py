@@ -12,6 +12,7 @@ live here too, so the core stays free of wire concerns.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterable, Mapping
 from typing import Annotated, Any, Literal
 
@@ -410,14 +411,21 @@ def request_to_msg(r: Request) -> RequestMsg:
     )
 
 
+@functools.lru_cache(maxsize=256)
+def _spec(scalar: float, res: float) -> CounterSpec:
+    # Every request of a behavior carries the same denial spec: build (and check) it once.
+    return CounterSpec(scalar, res)
+
+
 def request_from_msg(m: RequestMsg) -> Request:
+    # The model's maps are fresh objects of this message: no copies needed.
     return Request(
         behavior=m.behavior,
         mutex=m.mutex,
-        distances=dict(m.distances),
-        counters={k: _counter(c) for k, c in m.counters.items()},
-        rank=(m.rank[0], m.rank[1], m.rank[2]),
-        denial=None if m.denial is None else CounterSpec(m.denial.scalar, m.denial.res),
+        distances=m.distances,
+        counters={k: _counter(c) for k, c in m.counters.items()} if m.counters else {},
+        rank=m.rank,
+        denial=None if m.denial is None else _spec(m.denial.scalar, m.denial.res),
         custom_activation=m.custom,
     )
 
