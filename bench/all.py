@@ -51,6 +51,10 @@ from bench.scaling import combos  # noqa: E402
 from bench.scaling import plot as plot_scaling  # noqa: E402
 
 SECTIONS = ("cycle", "scaling", "pytrees", "dora", "sim", "realtime")
+# The runtime in both act modes (the deployment's cycle.act): the paper's order
+# (tick, requests, awards, commands: as many hops as the bare cycle), and commands
+# offered with the requests (tick, requests: half the hops).
+RUNTIME_ACTS = {"runtime": "after_award", "runtime offered": "with_requests"}
 
 
 class Unavailable(Exception):
@@ -75,39 +79,42 @@ def section_cycle(cfg: dict[str, Any]) -> dict[str, Any]:
                 except TimeoutError as e:
                     res = {"error": str(e)}
                 r["bare"][name] = res
-        rt, _ = run_runtime(processes, mutexes, behaviors, cycles, warmup)
-        r["runtime"] = {
-            k: rt[k]
-            for k in (
-                "cycles",
-                "cycles_per_s",
-                "median_us",
-                "p99_us",
-                "cpu_us_per_cycle",
-                "cpu_us_per_cycle_total",
-                "stages",
-                "failed_attempts",
-            )
-        }
+        for name, act in RUNTIME_ACTS.items():
+            rt, _ = run_runtime(processes, mutexes, behaviors, cycles, warmup, act=act)
+            r[name] = {
+                k: rt[k]
+                for k in (
+                    "cycles",
+                    "cycles_per_s",
+                    "median_us",
+                    "p99_us",
+                    "cpu_us_per_cycle",
+                    "cpu_us_per_cycle_total",
+                    "stages",
+                    "failed_attempts",
+                )
+            }
         per_round.append(r)
     rows: dict[str, dict[str, float]] = {}
-    names = ["runtime", *per_round[0]["bare"]]
+    names = [*RUNTIME_ACTS, *per_round[0]["bare"]]
+
+    def entry(r: dict[str, Any], n: str) -> dict[str, Any]:
+        return r[n] if n in RUNTIME_ACTS else r["bare"][n]
+
     for n in names:
-        got = [
-            (r["runtime"] if n == "runtime" else r["bare"][n])
-            for r in per_round
-            if not (r["runtime"] if n == "runtime" else r["bare"][n]).get("error")
-        ]
+        got = [entry(r, n) for r in per_round if not entry(r, n).get("error")]
         if got:
             rows[n] = {
                 k: statistics.median(g[k] for g in got)
                 for k in ("cycles_per_s", "median_us", "p99_us")
             }
     ratios = {
-        f"runtime_over_bare_{n.replace(' ', '_')}": rows["runtime"]["cycles_per_s"]
+        f"{rt.replace(' ', '_')}_over_bare_{n.replace(' ', '_')}": rows[rt]["cycles_per_s"]
         / rows[n]["cycles_per_s"]
+        for rt in RUNTIME_ACTS
+        if rt in rows
         for n in rows
-        if n != "runtime" and rows[n]["cycles_per_s"]
+        if n not in RUNTIME_ACTS and rows[n]["cycles_per_s"]
     }
     return {
         "config": {
@@ -118,6 +125,7 @@ def section_cycle(cfg: dict[str, Any]) -> dict[str, Any]:
             "warmup": warmup,
             "rounds": rounds,
             "mode": "lockstep",
+            "act": RUNTIME_ACTS,
         },
         "summary": rows,
         "ratios": ratios,
@@ -137,17 +145,30 @@ def _loglog_slope(xs: list[float], ys: list[float]) -> float | None:
 
 def section_scaling(cfg: dict[str, Any]) -> dict[str, Any]:
     """The runtime over behaviors x processes x mutexes x split; fits and the 100x8 target."""
+    # The grid runs with commands offered with the requests (the faster act mode);
+    # the 100 behaviors x 8 processes points also in the paper's order, to compare.
     if cfg["quick"]:
         todo = [(10, 8, 3, False), (100, 8, 3, False)]
     else:
         todo = combos([10, 30, 100, 300], [2, 4, 8], [1, 3])
+    runs = [(*t, "with_requests") for t in todo] + [
+        (*t, "after_award") for t in todo if t[0] == 100 and t[1] == 8
+    ]
     results: list[dict[str, Any]] = []
-    for b, procs, m, split in todo:
-        row: dict[str, Any] = {"behaviors": b, "processes": procs, "mutexes": m, "split": split}
+    for b, procs, m, split, act in runs:
+        row: dict[str, Any] = {
+            "behaviors": b,
+            "processes": procs,
+            "mutexes": m,
+            "split": split,
+            "act": act,
+        }
         # Fewer cycles for the big ones (hundreds of behaviors run at tens of cycles/s).
         n = max(cfg["scaling_cycles_min"], cfg["scaling_cycles"] * 30 // max(30, b))
         try:
-            rt, _ = run_runtime(procs, m, b, n, min(cfg["warmup"], n // 5 + 1), split=split)
+            rt, _ = run_runtime(
+                procs, m, b, n, min(cfg["warmup"], n // 5 + 1), split=split, act=act
+            )
             row.update(
                 {
                     k: rt[k]
@@ -167,7 +188,7 @@ def section_scaling(cfg: dict[str, Any]) -> dict[str, Any]:
         results.append(row)
         print(
             f"  scaling {b:4d} behaviors {procs} processes {m} mutexes"
-            f"{' split' if split else ''}: "
+            f"{' split' if split else ''} ({act}): "
             + (
                 f"{row['cycles_per_s']:.0f} cycles/s, CPU {row['cpu_us_per_cycle_total']:.0f}"
                 " us/cycle"
@@ -179,7 +200,7 @@ def section_scaling(cfg: dict[str, Any]) -> dict[str, Any]:
     fits: dict[str, dict[str, Any]] = {}
     groups: dict[str, list[dict[str, Any]]] = {}
     for r in results:
-        if "error" in r:
+        if "error" in r or r["act"] != "with_requests":
             continue
         label = f"{r['processes']}p {r['mutexes']}m" + (" split" if r["split"] else "")
         groups.setdefault(label, []).append(r)
@@ -204,9 +225,10 @@ def section_scaling(cfg: dict[str, Any]) -> dict[str, Any]:
         "max_exponent": max(exps) if exps else None,
         "meets_linear": bool(exps) and max(exps) <= 1.0,
         "at_100_behaviors_8_processes": [
-            {k: r[k] for k in ("mutexes", "split", "cycles_per_s")} for r in at100x8
+            {k: r[k] for k in ("mutexes", "split", "act", "cycles_per_s")} for r in at100x8
         ],
-        "meets_200_at_100x8": bool(at100x8) and min(r["cycles_per_s"] for r in at100x8) >= 200,
+        "meets_200_at_100x8": bool(at100x8)
+        and min(r["cycles_per_s"] for r in at100x8 if r["act"] == "with_requests") >= 200,
     }
 
 
@@ -240,6 +262,11 @@ def section_realtime(cfg: dict[str, Any]) -> dict[str, Any]:
     doc = realtime_latency.run(cfg["realtime_cycles"], min(cfg["warmup"], 100), 0.01)
     if doc.get("error"):
         raise RuntimeError(doc["error"])
+    offered = realtime_latency.run(
+        cfg["realtime_cycles"], min(cfg["warmup"], 100), 0.01, act="with_requests"
+    )
+    offered.pop("latencies_ms", None)
+    doc["offered"] = offered
     return doc
 
 
@@ -277,15 +304,25 @@ def table(doc: dict[str, Any]) -> list[tuple[str, str, str, str]]:
         for n, r in c.items():
             rows.append(
                 (
-                    f"cycle: {'runtime (4p 3m 10b)' if n == 'runtime' else 'bare ' + n}",
+                    f"cycle: {n + ' (4p 3m 10b)' if n in RUNTIME_ACTS else 'bare ' + n}",
                     f"{r['cycles_per_s']:.0f} c/s, med {r['median_us']:.0f} us,"
                     f" p99 {r['p99_us']:.0f} us",
                     "",
                     "",
                 )
             )
-        rat = s["cycle"]["result"]["ratios"].get("runtime_over_bare_asyncio")
-        rows.append(("cycle: runtime / bare asyncio", _f(rat, ".1%"), "", "(issue 4: >= 70 %)"))
+        for n in RUNTIME_ACTS:
+            rat = s["cycle"]["result"]["ratios"].get(f"{n.replace(' ', '_')}_over_bare_asyncio")
+            rows.append(
+                (
+                    f"cycle: {n} / bare asyncio",
+                    _f(rat, ".1%"),
+                    ">= 70 % (issue 4), >= 90 % (issue 7)",
+                    "-"
+                    if rat is None
+                    else ("met" if rat >= 0.9 else "issue 4 met" if rat >= 0.7 else "MISSED"),
+                )
+            )
     if not bad("scaling"):
         sc = s["scaling"]["result"]
         for label, f in sc["fits"].items():
@@ -310,7 +347,8 @@ def table(doc: dict[str, Any]) -> list[tuple[str, str, str, str]]:
             rows.append(
                 (
                     f"scaling: 100 behaviors, 8 processes, {r['mutexes']}m"
-                    + (" split" if r["split"] else ""),
+                    + (" split" if r["split"] else "")
+                    + f" ({r.get('act', 'after_award')})",
                     f"{r['cycles_per_s']:.0f} c/s",
                     ">= 200 c/s",
                     "met" if r["cycles_per_s"] >= 200 else "MISSED",
@@ -349,15 +387,19 @@ def table(doc: dict[str, Any]) -> list[tuple[str, str, str, str]]:
                 else f"ERROR {str(r.get('error'))[:60]}"
             )
             rows.append((f"arbitration 1m+3b: {n}", fig, "", ""))
-        ratio = d["distarch_over_dora"]
-        rows.append(
-            (
-                "arbitration: distarch / dora-rs",
-                _f(ratio, ".2f") + "x",
-                "> 1",
-                "-" if ratio is None else ("met" if ratio > 1 else "MISSED"),
+        for label, key in (
+            ("after_award", "distarch_over_dora"),
+            ("with_requests", "distarch_offered_over_dora"),
+        ):
+            ratio = d.get(key)
+            rows.append(
+                (
+                    f"arbitration: distarch ({label}) / dora-rs",
+                    _f(ratio, ".2f") + "x",
+                    "> 1",
+                    "-" if ratio is None else ("met" if ratio > 1 else "MISSED"),
+                )
             )
-        )
     if not bad("sim"):
         sm = s["sim"]["result"]
         pa = sm["parts"]
@@ -370,38 +412,47 @@ def table(doc: dict[str, Any]) -> list[tuple[str, str, str, str]]:
                 "",
             )
         )
-        c = sm["experiment_c_processes"]
-        rows.append(
-            (
-                "experiment C, hosts as processes, whole launch",
-                f"{c['whole_launch_speed']:.1f}x real time ({c['simulated_s']:.1f} s in"
-                f" {c['whole_launch_wall_s']:.2f} s)",
-                ">= 20x",
-                "met" if c["whole_launch_speed"] >= 20 else "MISSED",
-            )
-        )
-        if "cycles_only_speed" in c:
+        for key, label in (
+            ("experiment_c_processes", "after_award"),
+            ("experiment_c_processes_offered", "with_requests"),
+        ):
+            c = sm.get(key)
+            if c is None or "error" in c:
+                continue
             rows.append(
                 (
-                    "experiment C, hosts as processes, cycles only",
-                    f"{c['cycles_only_speed']:.1f}x ({c['ms_per_cycle']:.2f} ms/cycle)",
+                    f"experiment C, hosts as processes, whole launch ({label})",
+                    f"{c['whole_launch_speed']:.1f}x real time ({c['simulated_s']:.1f} s in"
+                    f" {c['whole_launch_wall_s']:.2f} s)",
                     ">= 20x",
-                    "met" if c["cycles_only_speed"] >= 20 else "MISSED",
+                    "met" if c["whole_launch_speed"] >= 20 else "MISSED",
                 )
             )
+            if "cycles_only_speed" in c:
+                rows.append(
+                    (
+                        f"experiment C, hosts as processes, cycles only ({label})",
+                        f"{c['cycles_only_speed']:.1f}x ({c['ms_per_cycle']:.2f} ms/cycle)",
+                        ">= 20x",
+                        "met" if c["cycles_only_speed"] >= 20 else "MISSED",
+                    )
+                )
         i = sm["experiment_c_in_process"]
         rows.append(("experiment C, in process", f"{i['sim_to_wall_speed']}x", "", ""))
     if not bad("realtime"):
-        r = s["realtime"]["result"]
-        rows.append(
-            (
-                "realtime 100 Hz: sensing-to-actuation",
-                f"med {r['sense_to_actuate_median_ms']:.2f} ms, p99"
-                f" {r['sense_to_actuate_p99_ms']:.2f} ms ({r['cycles_per_s']:.1f} c/s)",
-                "p99 < 5 ms",
-                "met" if r["meets_target"] else "MISSED",
+        res = s["realtime"]["result"]
+        for label, r in (("after_award", res), ("with_requests", res.get("offered"))):
+            if not r or "sense_to_actuate_p99_ms" not in r:
+                continue
+            rows.append(
+                (
+                    f"realtime 100 Hz: sensing-to-actuation ({label})",
+                    f"med {r['sense_to_actuate_median_ms']:.2f} ms, p99"
+                    f" {r['sense_to_actuate_p99_ms']:.2f} ms ({r['cycles_per_s']:.1f} c/s)",
+                    "p99 < 5 ms",
+                    "met" if r["meets_target"] else "MISSED",
+                )
             )
-        )
     return rows
 
 
@@ -442,7 +493,7 @@ def plot(doc: dict[str, Any], path: Path) -> None:
         c = s["cycle"]["result"]["summary"]
         bars(
             next(ax),
-            [("distarch runtime" if n == "runtime" else f"bare {n}") for n in c],
+            [(f"distarch {n}" if n in RUNTIME_ACTS else f"bare {n}") for n in c],
             [r["cycles_per_s"] for r in c.values()],
             "lockstep cycle, 4 processes (3 mutexes, 10 behaviors)",
             "cycles/s",
@@ -454,7 +505,7 @@ def plot(doc: dict[str, Any], path: Path) -> None:
         ok = {n: r for n, r in d.items() if "cycles_per_s" in r}
         bars(
             next(ax),
-            [n.replace("distarch-runtime", "distarch runtime") for n in ok],
+            [n.replace("distarch-", "distarch ") for n in ok],
             [r["cycles_per_s"] for r in ok.values()],
             "arbitration cycle, 1 mutex + 3 behavior processes",
             "cycles/s",

@@ -130,12 +130,16 @@ def run_dora(cycles: int, warmup: int, timeout: float = 120.0) -> dict[str, Any]
     return res
 
 
-def run_distarch(cycles: int, warmup: int) -> dict[str, Any]:
-    """The runtime's lockstep cycle: 4 processes, 1 mutex, 3 behaviors, one per host."""
+def run_distarch(cycles: int, warmup: int, act: str = "after_award") -> dict[str, Any]:
+    """The runtime's lockstep cycle: 4 processes, 1 mutex, 3 behaviors, one per host.
+
+    ``act``: ``after_award`` (tick, requests, awards, commands: the same 4 hops as
+    the dora dataflow) or ``with_requests`` (commands offered with the requests: 2).
+    """
     from bench.runtime_cycle import run_runtime
 
     try:
-        rt, _ = run_runtime(4, 1, 3, cycles, warmup)
+        rt, _ = run_runtime(4, 1, 3, cycles, warmup, act=act)
     except RuntimeError as e:
         return {"error": str(e)}
     return {
@@ -162,11 +166,13 @@ def run(cycles: int = 2000, warmup: int = 200, rounds: int = 2) -> dict[str, Any
     res: dict[str, list[dict[str, Any]]] = {
         "dora-rs": [],
         "distarch-runtime": [],
+        "distarch-offered": [],
         "bare-asyncio": [],
     }
     for _ in range(rounds):
         res["dora-rs"].append(run_dora(cycles, warmup))
         res["distarch-runtime"].append(run_distarch(cycles, warmup))
+        res["distarch-offered"].append(run_distarch(cycles, warmup, "with_requests"))
         res["bare-asyncio"].append(run_bare(cycles, warmup))
     summary: dict[str, Any] = {}
     for name, rs in res.items():
@@ -178,12 +184,16 @@ def run(cycles: int = 2000, warmup: int = 200, rounds: int = 2) -> dict[str, Any
             }
         else:
             summary[name] = {"error": rs[0].get("error") if rs else "not run"}
-    d, r = summary["dora-rs"], summary["distarch-runtime"]
-    ratio = (
-        r["cycles_per_s"] / d["cycles_per_s"]
-        if "cycles_per_s" in d and "cycles_per_s" in r and d["cycles_per_s"]
-        else None
-    )
+    d = summary["dora-rs"]
+
+    def over_dora(name: str) -> float | None:
+        r = summary[name]
+        if "cycles_per_s" in d and "cycles_per_s" in r and d["cycles_per_s"]:
+            return float(r["cycles_per_s"] / d["cycles_per_s"])
+        return None
+
+    ratio = over_dora("distarch-runtime")
+    ratio_offered = over_dora("distarch-offered")
     try:
         from importlib import metadata
 
@@ -198,12 +208,15 @@ def run(cycles: int = 2000, warmup: int = 200, rounds: int = 2) -> dict[str, Any
             "rounds": rounds,
             "dora_rs": dv,
             "shape": "1 coordinator/mutex + 3 behavior processes; tick, bids, award, acks",
-            "distarch_deployment": "4 processes, 1 mutex, 3 behaviors, lockstep, stub devices",
+            "distarch_deployment": "4 processes, 1 mutex, 3 behaviors, lockstep, stub devices;"
+            " act after_award (4 hops, as dora) and with_requests (2 hops)",
         },
         "summary": summary,
         "distarch_over_dora": ratio,
+        "distarch_offered_over_dora": ratio_offered,
         "target": "distarch's cross-process arbitration cycle faster than dora-rs's",
         "meets_target": None if ratio is None else ratio > 1.0,
+        "offered_meets_target": None if ratio_offered is None else ratio_offered > 1.0,
         "dora_error": d.get("error"),
         "rounds": res,
     }
@@ -217,7 +230,12 @@ def print_table(doc: dict[str, Any]) -> None:
         else:
             print(f"{name:28} {s['cycles_per_s']:9.0f} {s['median_us']:10.0f} {s['p99_us']:9.0f}")
     if doc["distarch_over_dora"] is not None:
-        print(f"distarch / dora-rs cycles/s: {doc['distarch_over_dora']:.2f}x")
+        print(f"distarch (act after_award) / dora-rs cycles/s: {doc['distarch_over_dora']:.2f}x")
+    if doc.get("distarch_offered_over_dora") is not None:
+        print(
+            "distarch (act with_requests) / dora-rs cycles/s:"
+            f" {doc['distarch_offered_over_dora']:.2f}x"
+        )
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -48,7 +48,10 @@ def run(
     processes: int = 4,
     mutexes: int = 3,
     behaviors: int = 10,
+    act: str = "after_award",
 ) -> dict[str, Any]:
+    """``act``: the deployment's ``cycle.act``; with ``with_requests`` the winner's
+    command is applied as soon as the requests are in (no awards/commands hops)."""
     tmp = Path(tempfile.mkdtemp(prefix="distarch-rt-"))
     lat_file = tmp / "latencies.json"
     spec = stub_deployment(
@@ -60,7 +63,7 @@ def run(
         devices="bench.stubs:TimedStubDevices",
         device_params={"out": str(lat_file)},
         behavior="bench.stubs:StampedSeek",
-        cycle={"mode": "realtime", "period": period, "step": period},
+        cycle={"mode": "realtime", "period": period, "step": period, "act": act},
     )
     doc: dict[str, Any] = {
         "bench": "realtime_latency",
@@ -72,6 +75,7 @@ def run(
             "warmup": warmup,
             "period_s": period,
             "mode": "realtime",
+            "act": act,
         },
         "target": f"p99 sensing-to-actuation < {TARGET_P99_MS} ms at a 100 Hz period",
     }
@@ -113,7 +117,8 @@ def print_table(doc: dict[str, Any]) -> None:
         print(f"realtime {1 / c['period_s']:.0f} Hz: ERROR {doc['error'].splitlines()[0]}")
         return
     print(
-        f"realtime {1 / c['period_s']:.0f} Hz, {c['processes']} processes: sensing-to-actuation"
+        f"realtime {1 / c['period_s']:.0f} Hz, {c['processes']} processes, act"
+        f" {c.get('act', 'after_award')}: sensing-to-actuation"
         f" median {doc['sense_to_actuate_median_ms']:.2f} ms, p99"
         f" {doc['sense_to_actuate_p99_ms']:.2f} ms, max {doc['sense_to_actuate_max_ms']:.2f} ms"
         f" ({doc['samples']} commands); {doc['cycles_per_s']:.1f} cycles/s;"
@@ -129,12 +134,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--processes", type=int, default=4)
     p.add_argument("--mutexes", type=int, default=3)
     p.add_argument("--behaviors", type=int, default=10)
+    p.add_argument("--act", choices=("after_award", "with_requests"), default="after_award")
     p.add_argument("--quick", action="store_true", help="500 cycles (5 s at 100 Hz)")
     p.add_argument("--out", type=Path)
     a = p.parse_args(argv)
     cycles = a.cycles or (500 if a.quick else 3000)
     warmup = a.warmup if a.warmup is not None else (50 if a.quick else 100)
-    doc = run(cycles, warmup, a.period, a.processes, a.mutexes, a.behaviors)
+    doc = run(cycles, warmup, a.period, a.processes, a.mutexes, a.behaviors, a.act)
     doc.pop("latencies_ms", None)
     print_table(doc)
     if a.out:

@@ -53,10 +53,13 @@ def plot(doc: dict[str, Any], path: Path) -> None:
 
     fig, (a, b) = plt.subplots(1, 2, figsize=(12, 4.8))
     series: dict[str, list[dict[str, Any]]] = {}
+    acts = {r.get("act", "after_award") for r in doc["results"]}
     for r in doc["results"]:
         if r.get("error"):
             continue
         label = f"{r['processes']}p {r['mutexes']}m" + (" split" if r["split"] else "")
+        if len(acts) > 1 and r.get("act", "after_award") != "with_requests":
+            continue  # the grid's mode only; the extra points are in the table
         series.setdefault(label, []).append(r)
     for label, rs in sorted(series.items()):
         rs.sort(key=lambda r: r["behaviors"])
@@ -66,7 +69,10 @@ def plot(doc: dict[str, Any], path: Path) -> None:
         b.plot(xs, [r["cpu_us_per_cycle_total"] / 1000 for r in rs], style, marker="o", label=label)
     a.set_xlabel("behaviors")
     a.set_ylabel("cycles/s")
-    a.set_title("runtime cycle rate (lockstep, stub devices)")
+    a.set_title(
+        "runtime cycle rate (lockstep, stub devices"
+        + (", act with_requests)" if "with_requests" in acts else ")")
+    )
     b.set_xlabel("behaviors")
     b.set_ylabel("CPU ms per cycle, all hosts")
     b.set_title(f"per-cycle cost ({doc['machine']['cpus']} CPUs)")

@@ -75,9 +75,30 @@ def _launch(deployment: Path, extra: list[str], timeout: float) -> tuple[float, 
     return time.perf_counter() - t0, proc.stdout + proc.stderr, proc.returncode
 
 
-def processes_run(deployment: Path = EXPERIMENT_C, timeout: float = 300.0) -> dict[str, Any]:
-    """Experiment C with every host a process: whole launch, and the cycles alone."""
-    out: dict[str, Any] = {"deployment": str(deployment.relative_to(ROOT))}
+def with_act(deployment: Path, act: str, tmp: Path) -> Path:
+    """A copy of ``deployment`` in ``tmp`` with ``cycle.act`` set (world path made absolute)."""
+    import yaml
+
+    spec = yaml.safe_load(deployment.read_text())
+    spec["cycle"] = dict(spec.get("cycle", {}), act=act)
+    if spec.get("world"):
+        spec["world"] = str((deployment.parent / spec["world"]).resolve())
+    out = tmp / f"{deployment.stem}-{act}.yaml"
+    out.write_text(yaml.safe_dump(spec, sort_keys=False))
+    return out
+
+
+def processes_run(
+    deployment: Path = EXPERIMENT_C, timeout: float = 300.0, act: str | None = None
+) -> dict[str, Any]:
+    """Experiment C with every host a process: whole launch, and the cycles alone.
+
+    ``act``: run it with this ``cycle.act`` instead of the file's.
+    """
+    out: dict[str, Any] = {"deployment": str(deployment.relative_to(ROOT)), "act": act}
+    if act is not None:
+        tmpdir = Path(tempfile.mkdtemp(prefix="distarch-simspeed-act-"))
+        deployment = with_act(deployment, act, tmpdir)
     wall, text, code = _launch(deployment, ["--no-record"], timeout)
     m = _ENDED.search(text)
     if code != 0 or m is None:
@@ -134,6 +155,7 @@ def run(quick: bool = False) -> dict[str, Any]:
         "target": f"experiment C >= {TARGET_SPEED:.0f}x real time with every host a process",
         "parts": parts(),
         "experiment_c_processes": processes_run(),
+        "experiment_c_processes_offered": processes_run(act="with_requests"),
         "experiment_c_in_process": in_process_run(),
         "quick": quick,
     }
@@ -147,12 +169,24 @@ def print_table(doc: dict[str, Any]) -> None:
         f" {p['laser_rays']} rays {p['us_per_laser_scan_vectorised']} (per-ray queries"
         f" {p['us_per_laser_scan_per_ray_queries']}), blobfinder {p['us_per_blobfinder_update']}"
     )
-    c = doc["experiment_c_processes"]
+    for key in ("experiment_c_processes", "experiment_c_processes_offered"):
+        if key in doc:
+            _print_processes(doc[key])
+    i = doc["experiment_c_in_process"]
+    print(
+        f"experiment C, in process: {i['simulated_s']} simulated s in {i['wall_s']} s ="
+        f" {i['sim_to_wall_speed']}x ({i['ms_per_cycle']} ms/cycle)"
+    )
+
+
+def _print_processes(c: dict[str, Any]) -> None:
+    act = c.get("act") or "as in the file"
     if "error" in c:
-        print(f"experiment C, processes: ERROR {c['error'].splitlines()[0]}")
+        print(f"experiment C, processes (act {act}): ERROR {c['error'].splitlines()[0]}")
     else:
         line = (
-            f"experiment C, every host a process: {c['cycles']} cycles, {c['simulated_s']:.1f}"
+            f"experiment C, every host a process (act {act}): {c['cycles']} cycles,"
+            f" {c['simulated_s']:.1f}"
             f" simulated s; whole launch {c['whole_launch_wall_s']:.2f} s ="
             f" {c['whole_launch_speed']:.1f}x real time"
         )
@@ -162,11 +196,6 @@ def print_table(doc: dict[str, Any]) -> None:
                 f" ({c['ms_per_cycle']:.2f} ms/cycle)"
             )
         print(line)
-    i = doc["experiment_c_in_process"]
-    print(
-        f"experiment C, in process: {i['simulated_s']} simulated s in {i['wall_s']} s ="
-        f" {i['sim_to_wall_speed']}x ({i['ms_per_cycle']} ms/cycle)"
-    )
 
 
 def main(argv: list[str] | None = None) -> int:

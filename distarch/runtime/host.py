@@ -203,6 +203,7 @@ class Host:
         self._permits: asyncio.Semaphore | None = asyncio.Semaphore(0) if manual else None
         self._report_waiters: dict[int, asyncio.Future[CycleReport]] = {}
         self._subscribed = frozenset(self._kinds())
+        self._keys: dict[str, str] = {}  # kind -> this host's key for it
         # Membership: this process's epoch, the hosts whose tokens went, the members
         # of the cycle under way (from its tick), and (clock) misses in a row.
         self.epoch = secrets.randbits(62)
@@ -576,7 +577,9 @@ class Host:
         validated into its model before it files it, like any received one.
         """
         kind = msg["kind"] if isinstance(msg, dict) else msg.kind
-        key = keys.key(self.layout.deployment, kind, self.name)
+        key = self._keys.get(kind)
+        if key is None:
+            key = self._keys[kind] = keys.key(self.layout.deployment, kind, self.name)
         self.transport.publish(key, M.encode(msg), local=False)
         if kind in self._subscribed:
             self._accept(M.validate(msg) if isinstance(msg, dict) else msg, key)

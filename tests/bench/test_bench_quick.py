@@ -123,19 +123,29 @@ def test_all_quick_writes_json_and_pngs(bench_all: tuple[Path, str | None]) -> N
     assert set(s) == {"cycle", "scaling", "pytrees", "dora", "sim", "realtime"}
     for name in ("cycle", "scaling", "sim", "realtime"):
         assert s[name]["status"] == "ok", (name, s[name].get("reason"))
-    assert {"runtime", "asyncio", "callback", "asyncio a2a", "callback a2a"} <= set(
-        s["cycle"]["result"]["summary"]
-    )
+    assert {
+        "runtime",
+        "runtime offered",
+        "asyncio",
+        "callback",
+        "asyncio a2a",
+        "callback a2a",
+    } <= set(s["cycle"]["result"]["summary"])
+    assert "runtime_offered_over_bare_asyncio" in s["cycle"]["result"]["ratios"]
     sc = s["scaling"]["result"]
-    assert len(sc["results"]) == 2 and "max_exponent" in sc
-    c = s["sim"]["result"]["experiment_c_processes"]
-    assert {"whole_launch_speed", "simulated_s", "cycles"} <= c.keys()
+    # the grid (offered commands) and the 100 x 8 point in the paper's order too
+    assert [r["act"] for r in sc["results"]] == ["with_requests"] * 2 + ["after_award"]
+    assert "max_exponent" in sc
+    for key in ("experiment_c_processes", "experiment_c_processes_offered"):
+        c = s["sim"]["result"][key]
+        assert {"whole_launch_speed", "simulated_s", "cycles"} <= c.keys(), key
     assert {"us_per_physics_step", "us_per_laser_scan_vectorised", "us_per_blobfinder_update"} <= (
         s["sim"]["result"]["parts"].keys()
     )
     rt = s["realtime"]["result"]
     assert rt["config"]["period_s"] == 0.01 and rt["samples"] > 0
     assert {"sense_to_actuate_median_ms", "sense_to_actuate_p99_ms"} <= rt.keys()
+    assert rt["offered"]["config"]["act"] == "with_requests" and rt["offered"]["samples"] > 0
     # py_trees is in the bench extra: a plain install reports it unavailable.
     assert s["pytrees"]["status"] in {"ok", "unavailable"}
     assert doc["table"]
@@ -155,4 +165,6 @@ def test_all_quick_dora_peer(bench_all: tuple[Path, str | None]) -> None:
     summary = d["result"]["summary"]
     assert summary["dora-rs"]["cycles_per_s"] > 0
     assert summary["distarch-runtime"]["cycles_per_s"] > 0
+    assert summary["distarch-offered"]["cycles_per_s"] > 0
     assert d["result"]["distarch_over_dora"] is not None
+    assert d["result"]["distarch_offered_over_dora"] is not None
