@@ -129,7 +129,7 @@ async def _host_main(args: argparse.Namespace) -> int:
     import contextlib
     import signal
 
-    from distarch.hosts.process import host_parts, zenoh_settings
+    from distarch.hosts.process import host_parts, settle_memory, zenoh_settings
     from distarch.runtime.deployment import load_deployment
     from distarch.runtime.host import CycleReport, Host
     from distarch.runtime.zenoh_transport import ZenohTransport
@@ -150,6 +150,7 @@ async def _host_main(args: argparse.Namespace) -> int:
         asyncio.get_running_loop().add_signal_handler(signal.SIGTERM, task.cancel)
     error: str | None = None
     await inner.start()
+    settle_memory()  # as distarch host does
     try:
         await node.run()
     except BaseException as e:

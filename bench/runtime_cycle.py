@@ -151,7 +151,8 @@ def summarise(rounds: list[dict[str, Any]]) -> dict[str, Any]:
     for v in BARE_VARIANTS:
         base = out.get(f"bare_{v}_cycles_per_s")
         if base:
-            out[f"ratio_vs_{v}"] = out["runtime_cycles_per_s"] / base
+            if "runtime_cycles_per_s" in out:
+                out[f"ratio_vs_{v}"] = out["runtime_cycles_per_s"] / base
             if "offered_cycles_per_s" in out:
                 out[f"offered_ratio_vs_{v}"] = out["offered_cycles_per_s"] / base
     out["target_ratio_vs_asyncio"] = TARGET
@@ -345,6 +346,7 @@ def main(argv: list[str] | None = None) -> int:
             cycles,
             warmup,
             split=args.split,
+            act="with_requests" if args.act == "with_requests" else "after_award",
             profile_hosts=("dev", "b0"),
         )
         doc["profile"] = {

@@ -28,7 +28,14 @@ from distarch.runtime.zenoh_transport import ZenohSettings, ZenohTransport
 if TYPE_CHECKING:
     from distarch.record.writer import RunRecorder
 
-__all__ = ["check_record_path", "host_parts", "open_recorder", "run_host", "zenoh_settings"]
+__all__ = [
+    "check_record_path",
+    "host_parts",
+    "open_recorder",
+    "run_host",
+    "settle_memory",
+    "zenoh_settings",
+]
 
 log = logging.getLogger("distarch.hosts")
 
@@ -191,10 +198,7 @@ async def run_host(
             loop.add_signal_handler(sig, task.cancel)
     with recorder if recorder is not None else contextlib.nullcontext():
         await transport.start()
-        # Everything built so far lives as long as the process: keep the collector
-        # from walking it again and again (long pauses on the cycle's p99 otherwise).
-        gc.collect()
-        gc.freeze()
+        settle_memory()
         try:
             stats = await node.run()
         finally:
@@ -217,6 +221,21 @@ async def run_host(
                 f" rejected commands: {stats.rejected_commands}"
             )
     return 0
+
+
+def settle_memory() -> None:
+    """Before the first cycle: freeze what start-up built, collect young objects less often.
+
+    Everything built so far lives as long as the process: ``gc.freeze`` keeps the
+    collector from walking it again and again (long pauses on the cycle's p99
+    otherwise). A cycle allocates a few thousand short-lived containers; a larger
+    first-generation threshold collects them a few times a second instead of a few
+    times a cycle (the objects are freed by reference counting anyway; the collector
+    is only there for cycles of references, which the runtime does not make).
+    """
+    gc.collect()
+    gc.freeze()
+    gc.set_threshold(20_000, 20, 20)
 
 
 def run_event_loop(main: Coroutine[Any, Any, int]) -> int:
