@@ -206,12 +206,7 @@ async def run_host(
     if layout.clock == host and node.reports:
         last = node.reports[-1]
         users = node.user_goals
-        met = [
-            (e.goal, e.cycle, e.t)
-            for r in node.reports
-            for e in r.events
-            if e.event == "met" and e.goal in users
-        ]
+        met = [(e.goal, e.cycle, e.t) for e in node.goals_met if e.goal in users]
         print(f"run ended after {stats.cycles} cycles (t={last.t:.2f}s)")
         for goal, cycle, t in met:
             print(f"  goal {goal} met at cycle {cycle}, t={t:.2f}s")

@@ -35,6 +35,7 @@ import logging
 import secrets
 import time
 from collections import Counter as Tally
+from collections import deque
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
@@ -159,7 +160,9 @@ class Host:
     ``goal_builder`` turns a goal entry of a control message into a goal (the
     clock uses it to check a person's change before scheduling it; behavior hosts
     to build it). ``manual=True`` makes the clock wait for :meth:`permit` before
-    each cycle, so a test can step a deployment cycle by cycle.
+    each cycle, so a test can step a deployment cycle by cycle. The clock keeps the
+    reports of the last ``keep_reports`` cycles (``None``: all) in :attr:`reports`: a
+    robot runs for hours; the run record (``on_cycle``) keeps every cycle.
     """
 
     def __init__(
@@ -171,6 +174,7 @@ class Host:
         on_cycle: Callable[[CycleReport], None] | None = None,
         goal_builder: GoalBuilder | None = None,
         manual: bool = False,
+        keep_reports: int | None = 10_000,
     ) -> None:
         if parts.name not in layout.hosts:
             raise HostFailure(f"host {parts.name!r} is not in deployment {layout.deployment!r}")
@@ -182,7 +186,10 @@ class Host:
         self.goal_builder = goal_builder
         self.auctions = {m: MutexAuction(m) for m in parts.auctions}
         self.is_clock = layout.clock == self.name
-        self.reports: list[CycleReport] = []
+        self.reports: deque[CycleReport] = deque(maxlen=keep_reports)
+        """The clock's reports of the last cycles, oldest first."""
+        self.goals_met: list[GoalEvent] = []
+        """The clock: every goal-met event of the run (user goals and sub-goals)."""
         self._inbox: dict[str, _Inbox] = {}
         self._heard: dict[str, set[str]] = {}
         self._hello_changed: asyncio.Event | None = None
@@ -1255,6 +1262,7 @@ class Host:
             gone=tuple(cyc.tick.gone),
         )
         self.reports.append(report)
+        self.goals_met.extend(e for e in events if e.event is GoalEventKind.MET)
         if self.on_cycle is not None:
             self.on_cycle(report)
         fut = self._report_waiters.pop(cyc.n, None)

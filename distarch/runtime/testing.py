@@ -117,7 +117,7 @@ class RunningDeployment:
     @property
     def reports(self) -> list[CycleReport]:
         """Every cycle's report so far."""
-        return self.clock.reports
+        return list(self.clock.reports)
 
     async def step(self, cycles: int = 1, *, timeout: float = 60.0) -> CycleReport:
         """Run ``cycles`` more cycles; the report of the last one."""
@@ -202,6 +202,7 @@ async def start_deployment(
                 t,
                 goal_builder=plan.goal_builder,
                 manual=h == layout.clock,
+                keep_reports=None,  # a test may look at any cycle
             )
             for h, t in transports.items()
         }

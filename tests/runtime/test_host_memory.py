@@ -118,3 +118,36 @@ async def test_memory_run_matches_the_engine(
     # The run itself is the paper's: blue (closer) first, then red.
     met = [e.goal for d in got for e in d.events if e.event == "met"]
     assert met == ["visit_blue", "visit_red"]
+
+
+@pytest.mark.asyncio
+async def test_the_clock_keeps_only_its_last_reports_but_every_goal_met() -> None:
+    goals = corridor_goals()
+    layout = Layout(
+        deployment="corridor",
+        hosts=("sim", "nav"),
+        behavior_hosts=("nav",),
+        mutex_hosts={"sim": ("motor", "camera")},
+        device_hosts={"sim": ("motor", "camera")},
+        clock="sim",
+        cycle=CycleSettings(step=0.5, max_cycles=60, until_goals_met=False),
+    )
+    gs = GoalSet(mutexes=["motor", "camera"])
+    for pos, _, g in goals:
+        gs.add_goal(g, position=pos)
+    bus = MemoryBus()
+    clock = Host(
+        layout,
+        HostParts("sim", auctions=("motor", "camera"), devices=Corridor()),
+        bus.transport("sim"),
+        keep_reports=5,
+    )
+    nav = Host(layout, HostParts("nav", goals=gs), bus.transport("nav"))
+    for h in (clock, nav):
+        await h.transport.start()
+    async with asyncio.timeout(60), asyncio.TaskGroup() as tg:
+        for h in (clock, nav):
+            tg.create_task(h.run())
+    # A long run does not grow without bound; what the summary needs is kept apart.
+    assert [r.cycle for r in clock.reports] == [55, 56, 57, 58, 59]
+    assert [e.goal for e in clock.goals_met] == ["visit_blue", "visit_red"]
