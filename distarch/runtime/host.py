@@ -390,6 +390,10 @@ class Host:
             if not fut.done():
                 fut.set_exception(HostFailure(f"run stopped: {msg.reason}"))
 
+    def _bad_reading(self, device: str, error: M.MessageError) -> None:
+        """A reading this host cannot decode: left out of the snapshot, counted."""
+        self._reject(error.kind, str(error))
+
     def _reject(self, kind: str, detail: str) -> None:
         self._rejected[kind] += 1
         if self._rejected[kind] == 1:
@@ -974,11 +978,11 @@ class Host:
     async def _goals_and_requests(self, cyc: _Cycle, gs: GoalSet) -> None:
         """Phases 1-2: snapshot, goals, requests (and custom activations if asked)."""
         lay = self.layout
-        cyc.readings.update(M.readings_from_wire(cyc.tick.readings))
+        cyc.readings.update(M.readings_from_wire(cyc.tick.readings, self._bad_reading))
         others = [h for h in lay.hosts if h in lay.device_hosts and h != lay.clock]
         if others:
             for _, s in await self._collect(cyc, "sense", others, 0, M.Sense):
-                cyc.readings.update(M.readings_from_wire(s.readings))
+                cyc.readings.update(M.readings_from_wire(s.readings, self._bad_reading))
         phase = gs.evaluate(Snapshot(cyc.n, cyc.t, cyc.readings))
         reqs = gs.requests(cyc.n)
         offers = gs.propose(cyc.n) if self._offered else ()
@@ -1248,7 +1252,8 @@ class Host:
         report = CycleReport(
             cycle=cyc.n,
             t=cyc.t,
-            readings=dict(cyc.readings) or M.readings_from_wire(cyc.tick.readings),
+            readings=dict(cyc.readings)
+            or M.readings_from_wire(cyc.tick.readings, self._bad_reading),
             auctions=dict(sorted(cyc.auctions.items())),
             events=tuple(events),
             applied=dict(cyc.applied),

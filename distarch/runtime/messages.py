@@ -13,7 +13,7 @@ live here too, so the core stays free of wire concerns.
 from __future__ import annotations
 
 import functools
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from typing import Annotated, Any, Literal
 
 import msgpack
@@ -497,11 +497,29 @@ def readings_to_wire(readings: dict[str, object]) -> dict[str, Any]:
     return {k: encode_value(v) for k, v in readings.items()}
 
 
-def readings_from_wire(data: dict[str, Any]) -> dict[str, object]:
-    try:
-        return {k: decode_value(v) for k, v in data.items()}
-    except WireDecodeError as e:
-        raise MessageError("payload", str(e)) from None
+def readings_from_wire(
+    data: Mapping[str, Any], on_error: Callable[[str, MessageError], None] | None = None
+) -> dict[str, object]:
+    """Decode a message's readings.
+
+    Without ``on_error``, the first reading that does not decode raises
+    :class:`MessageError`. With it, each such reading is handed to ``on_error`` and
+    left out, and the others are kept: a host that does not know one device's type
+    (a newer device host, a type registered on one side only) loses that device,
+    not the cycle; a behavior that needs it then fails with a clear "no reading".
+    """
+    if on_error is None:
+        try:
+            return {k: decode_value(v) for k, v in data.items()}
+        except WireDecodeError as e:
+            raise MessageError("payload", str(e)) from None
+    out: dict[str, object] = {}
+    for k, v in data.items():
+        try:
+            out[k] = decode_value(v)
+        except WireDecodeError as e:
+            on_error(k, MessageError("payload", f"reading {k!r}: {e}"))
+    return out
 
 
 def event_to_msg(e: GoalEvent) -> EventMsg:

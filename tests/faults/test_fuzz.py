@@ -277,3 +277,46 @@ def test_loader_control_character_is_a_deployment_error() -> None:
     # Found by the fuzzer: it used to escape as yaml.reader.ReaderError.
     with pytest.raises(DeploymentError, match="not valid YAML"):
         parse_deployment("\x1f" + CORRIDOR, "fuzz.yaml")
+
+
+class _UnknownDeviceTicks:
+    """The clock's transport, as if its host had a device type the others lack: every
+    tick carries one more reading, of a wire type nobody registered here."""
+
+    def __init__(self, inner: Any) -> None:
+        self.inner = inner
+
+    def publish(self, key: str, payload: bytes, *, local: bool = True) -> None:
+        if "/tick/" in key:
+            data = msgpack.unpackb(payload)
+            data["readings"]["lidar3d"] = {"$t": "PointCloud", "points": []}
+            payload = packed(data)
+        self.inner.publish(key, payload, local=local)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.inner, name)
+
+
+def test_a_reading_of_an_unknown_type_is_left_out_and_counted_not_fatal() -> None:
+    async def run() -> tuple[Host, Host]:
+        gs = GoalSet(mutexes=["motor"])
+        gs.add_goal(Goal("visit", GoTo1D("go", 1000.0), at(1000.0), latch=True))
+        bus = MemoryBus()
+        lay = layout()
+        robot = Host(lay, HostParts("robot", auctions=("motor",), devices=Corridor()),
+                     _UnknownDeviceTicks(bus.transport("robot")))  # fmt: skip
+        nav = Host(lay, HostParts("nav", goals=gs), bus.transport("nav"))
+        for h in (robot, nav):
+            await h.transport.start()
+        async with asyncio.timeout(30), asyncio.TaskGroup() as tg:
+            tg.create_task(robot.run())
+            tg.create_task(nav.run())
+        return robot, nav
+
+    robot, nav = asyncio.run(run())
+    assert robot.statistics().cycles == 30
+    # Every tick's unknown reading was refused and counted; the known ones were used:
+    # the behavior, which reads the robot's position only, bid and drove all along.
+    assert nav.statistics().rejected_messages == {"payload": 30}
+    assert all(r.owners.get("motor") == "go" for r in robot.reports)
+    assert all(r.applied["motor"].behavior == "go" for r in robot.reports)
