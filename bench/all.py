@@ -526,12 +526,19 @@ def plot(doc: dict[str, Any], path: Path) -> None:
         na(next(ax), "pytrees")
     if s.get("sim", {}).get("status") == "ok":
         sm = s["sim"]["result"]
-        c = sm["experiment_c_processes"]
-        labels = ["processes, whole launch"]
-        vals = [c["whole_launch_speed"]]
-        if "cycles_only_speed" in c:
-            labels.append("processes, cycles only")
-            vals.append(c["cycles_only_speed"])
+        labels = []
+        vals = []
+        for key, tag in (
+            ("experiment_c_processes", ""),
+            ("experiment_c_processes_offered", " (offered)"),
+        ):
+            c = sm.get(key, {})
+            if "whole_launch_speed" in c:
+                labels.append(f"processes, whole launch{tag}")
+                vals.append(c["whole_launch_speed"])
+            if "cycles_only_speed" in c:
+                labels.append(f"processes, cycles only{tag}")
+                vals.append(c["cycles_only_speed"])
         labels.append("in process")
         vals.append(sm["experiment_c_in_process"]["sim_to_wall_speed"])
         a = next(ax)

@@ -125,8 +125,8 @@ def validate_distances(
     """
     out: dict[str, float] = {}
     for name, value in distances.items():
-        if vocabulary is not None:
-            vocabulary.check(behavior, name)
+        if vocabulary is not None and name not in vocabulary.names:
+            vocabulary.check(behavior, name)  # raises, unless the vocabulary is open
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise InvalidRequestError(
                 behavior, f"distance {name!r} must be a number, got {value!r}"

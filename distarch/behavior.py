@@ -36,6 +36,11 @@ Lifecycle, hook by hook (the engine calls them; none of them does I/O):
     parent whose prerequisite it serves). Return the commands to send, keyed by
     mutex; commands for a mutex you do not own are rejected by the actuator and
     counted. A behavior may do useful work with ``owned`` empty.
+    With ``act: with_requests`` (a deployment's cycle setting, or
+    ``Engine(act=...)``) it is called in the requests phase instead, with ``owned``
+    = the mutexes it would hold if it won every auction it entered; the actuator
+    applies the winner's command and drops the others. Same results for a behavior
+    whose command for a mutex depends only on the snapshot and on holding that mutex.
 ``terminate(snap)``
     when the behavior stops running (its goal was met, or its parent stopped).
 

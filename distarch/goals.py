@@ -149,7 +149,7 @@ class _State(enum.Enum):
     MET = "met"
 
 
-@dataclass
+@dataclass(slots=True)
 class Running:
     """A behavior that runs this cycle, and why."""
 
@@ -182,7 +182,7 @@ class _UserGoal:
     position: int
 
 
-@dataclass
+@dataclass(slots=True)
 class _Cycle:
     snap: Snapshot
     running: dict[str, Running] = field(default_factory=dict)
