@@ -205,6 +205,7 @@ class Host:
         self._changes: list[M.GoalChange] = []
         self._added = 0
         self._next_cycle = 0
+        self._tick_sent = -1  # the last cycle whose tick went out
         self._goal_states: dict[str, M.GoalState] = {}
         self._manual = manual
         self._permits: asyncio.Semaphore | None = asyncio.Semaphore(0) if manual else None
@@ -935,7 +936,7 @@ class Host:
     async def _open(self, n: int) -> _Cycle | None:
         """Phase 0: the clock paces and sends the tick; everyone takes it."""
         lay = self.layout
-        if self.is_clock:
+        if self.is_clock and self._tick_sent != n:
             if self._permits is not None:
                 await self._permits.acquire()
                 if self._stop is not None:
@@ -944,29 +945,7 @@ class Host:
                 delay = self._t0 + n * lay.cycle.period - time.monotonic()
                 if delay > 0:
                     await asyncio.sleep(delay)
-                t = n * lay.cycle.period
-            else:
-                t = n * lay.cycle.step
-            due = [c for c in self._changes if c.cycle == n]
-            self._changes = [c for c in self._changes if c.cycle != n]
-            self._next_cycle = n + 1
-            joined, gone = self._pending_membership
-            self._pending_membership = ([], [])
-            own = self.parts.devices.readings() if self.parts.devices else {}
-            self._send(
-                M.Tick(
-                    v=M.PROTOCOL_VERSION,
-                    host=self.name,
-                    epoch=self.epoch,
-                    cycle=n,
-                    t=t,
-                    readings=M.readings_to_wire(own),
-                    changes=due,
-                    members=dict(self._members),
-                    joined=joined,
-                    gone=gone,
-                )
-            )
+            self._send_tick(n)
         start = time.monotonic()
         ticks, _ = await self._gather("tick", n, [lay.clock], None)
         if self._stop is not None or lay.clock not in ticks:
@@ -974,6 +953,32 @@ class Host:
         tick = ticks[lay.clock]
         assert isinstance(tick, M.Tick)
         return _Cycle(n, tick.t, start, tick)
+
+    def _send_tick(self, n: int) -> None:
+        """Clock: open cycle ``n`` (its time, this host's readings, members, changes)."""
+        lay = self.layout
+        t = n * (lay.cycle.period if lay.cycle.mode is CycleMode.REALTIME else lay.cycle.step)
+        due = [c for c in self._changes if c.cycle == n]
+        self._changes = [c for c in self._changes if c.cycle != n]
+        self._next_cycle = n + 1
+        joined, gone = self._pending_membership
+        self._pending_membership = ([], [])
+        own = self.parts.devices.readings() if self.parts.devices else {}
+        self._tick_sent = n
+        self._send(
+            M.Tick(
+                v=M.PROTOCOL_VERSION,
+                host=self.name,
+                epoch=self.epoch,
+                cycle=n,
+                t=t,
+                readings=M.readings_to_wire(own),
+                changes=due,
+                members=dict(self._members),
+                joined=joined,
+                gone=gone,
+            )
+        )
 
     async def _goals_and_requests(self, cyc: _Cycle, gs: GoalSet) -> None:
         """Phases 1-2: snapshot, goals, requests (and custom activations if asked)."""
@@ -1249,6 +1254,25 @@ class Host:
                     )
         joined, gone = self._membership(cyc)
         self._pending_membership = (joined, gone)
+        if self.parts.devices is not None:
+            self.parts.devices.step(self._dt())
+        settings = lay.cycle
+        reason = None
+        pending = any(c.op == "add" for c in self._changes)
+        if settings.until_goals_met and unmet == 0 and lay.behavior_hosts and not pending:
+            reason = "all goals met"
+        elif settings.max_cycles is not None and cyc.n + 1 >= settings.max_cycles:
+            reason = f"cycle limit {settings.max_cycles} reached"
+        if (
+            reason is None
+            and self._stop is None
+            and settings.mode is CycleMode.LOCKSTEP
+            and self._permits is None
+        ):
+            # Lockstep: the next cycle needs nothing of this one's report, so its tick
+            # goes out first and the report (and the record) is built while the other
+            # hosts work on it: the record's cost is off the cycle's critical path.
+            self._send_tick(cyc.n + 1)
         report = CycleReport(
             cycle=cyc.n,
             t=cyc.t,
@@ -1273,15 +1297,6 @@ class Host:
         fut = self._report_waiters.pop(cyc.n, None)
         if fut is not None and not fut.done():
             fut.set_result(report)
-        if self.parts.devices is not None:
-            self.parts.devices.step(self._dt())
-        settings = lay.cycle
-        reason = None
-        pending = any(c.op == "add" for c in self._changes)
-        if settings.until_goals_met and unmet == 0 and lay.behavior_hosts and not pending:
-            reason = "all goals met"
-        elif settings.max_cycles is not None and cyc.n + 1 >= settings.max_cycles:
-            reason = f"cycle limit {settings.max_cycles} reached"
         if reason is not None:
             self.stop(reason, cyc.n)
 
