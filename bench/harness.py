@@ -50,7 +50,7 @@ __all__ = [
     "run_deployment",
 ]
 
-CYCLE_KINDS = frozenset({"tick", "sense", "requests", "maxima", "awards", "commands", "done"})
+CYCLE_KINDS = frozenset({"tick", "sense", "requests", "awards", "commands", "done"})
 
 # One event: (cycle, direction "in"/"out", kind, peer host, t, seconds spent, bytes)
 Event = tuple[int, str, str, str, float, float, int]
@@ -420,7 +420,7 @@ def _loopback(per: dict[int, list[Event]], me: str, measured: list[int]) -> dict
     gaps: dict[str, list[float]] = defaultdict(list)
     for c in measured:
         evs = per.get(c, [])
-        for kind in ("tick", "awards", "maxima"):
+        for kind in ("tick", "awards"):
             o = [e[4] for e in evs if e[1] == "out" and e[2] == kind]
             i = [e[4] for e in evs if e[1] == "in" and e[2] == kind and e[3] == me]
             if o and i:
@@ -441,8 +441,6 @@ def _clock_stages(
     """The clock's milestones in order, each as the median gap (us) from the previous."""
     names = [
         ("tick -> last requests in", "in", "requests"),
-        ("-> maxima out (local maxima, encode)", "out", "maxima"),
-        ("-> last maxima in", "in", "maxima"),
         ("-> awards out (auction, encode)", "out", "awards"),
         ("-> last commands in", "in", "commands"),
         ("-> last done in", "in", "done"),

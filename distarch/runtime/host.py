@@ -40,7 +40,7 @@ from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
-from distarch.activation import merge_maxima
+from distarch.activation import maxima_of
 from distarch.auction import AuctionResult, MutexAuction, Request
 from distarch.behavior import Snapshot
 from distarch.commands import Command, Rejection, gate, select_offered
@@ -603,7 +603,7 @@ class Host:
         if self.parts.goals is not None:
             kinds |= {"sense", "scoring"} if offered else {"sense", "awards", "scoring"}
         if self.auctions:
-            kinds |= {"requests", "maxima", "scores"}
+            kinds |= {"requests", "scores"}
         if self.parts.devices is not None:
             kinds |= {"awards", "requests"} if offered else {"awards", "commands"}
         if self.is_clock:
@@ -1036,7 +1036,7 @@ class Host:
             )
 
     async def _award(self, cyc: _Cycle) -> None:
-        """Phases 3-4: maxima exchange, then every auction of this host."""
+        """Phases 3-4: the shared maxima, then every auction of this host."""
         lay = self.layout
         by_mutex: dict[str, list[Request]] = {m: [] for m in self.auctions}
         sender: dict[tuple[str, str], str] = {}
@@ -1045,26 +1045,24 @@ class Host:
                 if r.mutex in by_mutex:
                     by_mutex[r.mutex].append(M.request_from_msg(r))
                     sender[(r.mutex, r.behavior)] = h
-        local = {m: MutexAuction.local_maxima(rs) for m, rs in by_mutex.items()}
         if lay.maxima is MaximaMode.GLOBAL:
-            shared_parts = list(local.values())
-            others = [h for h in self._mutex_hosts if h != self.name]
-            if others:
-                self._send(
-                    M.Maxima(
-                        v=M.PROTOCOL_VERSION,
-                        host=self.name,
-                        epoch=self.epoch,
-                        cycle=cyc.n,
-                        maxima=local,
-                    )
+            # Every mutex host receives every behavior host's requests (each host sends
+            # all of its requests, for every mutex, in one message), so each computes the
+            # maxima over all requests of the cycle at all mutexes itself: the exchange
+            # phase costs no message and no hop.
+            shared = dict(
+                sorted(
+                    maxima_of(
+                        r.distances for h in sorted(cyc.requests) for r in cyc.requests[h].requests
+                    ).items()
                 )
-                for _, mm in await self._collect(cyc, "maxima", others, 1, M.Maxima):
-                    shared_parts.extend(mm.maxima.values())
-            shared = merge_maxima(shared_parts)
-            maxima = {m: dict(shared) for m in local}
+            )
+            maxima = {m: dict(shared) for m in by_mutex}
         else:
-            maxima = {m: dict(sorted(v.items())) for m, v in local.items()}
+            maxima = {
+                m: dict(sorted(MutexAuction.local_maxima(rs).items()))
+                for m, rs in by_mutex.items()
+            }
         custom = await self._custom_scores(cyc, by_mutex, maxima, sender)
         results = []
         for m in sorted(self.auctions):

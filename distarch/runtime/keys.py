@@ -90,8 +90,6 @@ class Kind(enum.StrEnum):
     """A device host's readings of the cycle."""
     REQUESTS = "requests"
     """A behavior host's requests of the cycle."""
-    MAXIMA = "maxima"
-    """A mutex host's local maxima, for the exchange."""
     SCORING = "scoring"
     """A mutex host asks for custom activation levels (only when a request needs one)."""
     SCORES = "scores"

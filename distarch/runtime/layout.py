@@ -144,7 +144,7 @@ class Layout:
         if host in behavior:
             out |= mutex | device | {self.clock}  # requests, scores, commands
         if host in mutex:
-            out |= mutex | behavior | device | {self.clock}  # maxima, scoring, awards
+            out |= behavior | device | {self.clock}  # scoring, awards, auctions
         out.discard(host)
         return frozenset(out)
 

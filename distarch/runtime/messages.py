@@ -37,7 +37,6 @@ __all__ = [
     "Done",
     "GoalChange",
     "Hello",
-    "Maxima",
     "Message",
     "MessageError",
     "Reply",
@@ -56,7 +55,7 @@ __all__ = [
 ]
 
 #: Bumped whenever a message changes shape; hosts refuse other versions.
-PROTOCOL_VERSION = 3
+PROTOCOL_VERSION = 4
 #: Larger payloads are refused before decoding (a deployment's messages are KiBs).
 MAX_MESSAGE_BYTES = 4 * 1024 * 1024
 
@@ -209,13 +208,6 @@ class Requests(_CycleMsg):
     """``act: with_requests``: the commands offered, each for one requester's award."""
 
 
-class Maxima(_CycleMsg):
-    """A mutex host's local maxima per mutex, for the exchange."""
-
-    kind: Literal["maxima"] = "maxima"
-    maxima: dict[str, dict[str, float]]
-
-
 class Awards(_CycleMsg):
     """A mutex host's winners of the cycle: all that behavior and device hosts need."""
 
@@ -322,7 +314,6 @@ Message = Annotated[
     | Tick
     | Sense
     | Requests
-    | Maxima
     | Scoring
     | Scores
     | Awards

@@ -129,7 +129,7 @@ def allowed_kinds(layout: Layout, host: str) -> tuple[Kind, ...]:
     if host in layout.behavior_hosts:
         kinds |= {Kind.REQUESTS, Kind.SCORES, Kind.COMMANDS}
     if layout.mutex_hosts.get(host):
-        kinds |= {Kind.MAXIMA, Kind.SCORING, Kind.AWARDS, Kind.AUCTIONS}
+        kinds |= {Kind.SCORING, Kind.AWARDS, Kind.AUCTIONS}
     return tuple(k for k in Kind if k in kinds)
 
 

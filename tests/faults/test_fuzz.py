@@ -31,7 +31,7 @@ from .fault_helpers import figure
 
 CORRIDOR = (Path(__file__).resolve().parents[2] / "deploy" / "corridor.yaml").read_text()
 KINDS = [
-    M.Hello, M.Tick, M.Sense, M.Requests, M.Maxima, M.Scoring, M.Scores, M.Awards,
+    M.Hello, M.Tick, M.Sense, M.Requests, M.Scoring, M.Scores, M.Awards,
     M.Auctions, M.Commands, M.Done, M.Control, M.Reply, M.Stop,
 ]  # fmt: skip
 

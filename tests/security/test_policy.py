@@ -50,10 +50,10 @@ def _may_put(acl: dict[str, Any], subject: str, key: str) -> bool:
 def test_kinds_follow_the_roles() -> None:
     assert {k.value for k in S.allowed_kinds(LAYOUT, "robot")} == {
         "hello", "tick", "stop", "reply", "sense", "done",
-        "maxima", "scoring", "awards", "auctions",
+        "scoring", "awards", "auctions",
     }  # fmt: skip
     assert {k.value for k in S.allowed_kinds(LAYOUT, "arm")} == {
-        "hello", "maxima", "scoring", "awards", "auctions",
+        "hello", "scoring", "awards", "auctions",
     }  # fmt: skip
     assert {k.value for k in S.allowed_kinds(LAYOUT, "nav")} == {
         "hello", "requests", "scores", "commands",
@@ -68,8 +68,8 @@ def test_policy_names_every_member_by_certificate_and_denies_the_rest() -> None:
     assert all("usernames" not in s for s in acl["subjects"])
     ids = [r["id"] for r in acl["rules"]]
     assert len(ids) == len(set(ids))
-    # Only the mutex host publishes its awards, auctions, maxima, scoring.
-    for kind in ("awards", "auctions", "maxima", "scoring"):
+    # Only the mutex host publishes its awards, auctions, scoring.
+    for kind in ("awards", "auctions", "scoring"):
         for owner in ("robot", "arm"):
             k = keys.key("d", kind, owner)
             assert [h for h in ("robot", "arm", "nav", "nav2") if _may_put(acl, h, k)] == [owner]
