@@ -55,6 +55,11 @@ for _cls in (corridor.Position, corridor.Speed, corridor.Pan):
     register(_cls)
 
 
+def _all_floats(seq: Any) -> bool:
+    # Exact float type only (not bool/int, which must keep their own path).
+    return bool(seq) and all(type(v) is float for v in seq)
+
+
 def encode_value(obj: Any) -> Any:
     """A registered dataclass (or a plain value) as msgpack-ready data."""
     if obj is None or isinstance(obj, bool | int | str):
@@ -62,6 +67,8 @@ def encode_value(obj: Any) -> Any:
     if isinstance(obj, float):
         return obj
     if isinstance(obj, tuple | list):
+        if _all_floats(obj):
+            return list(obj)  # a laser scan: 181 numbers, no call per number
         return [encode_value(v) for v in obj]
     if isinstance(obj, dict):
         return {str(k): encode_value(v) for k, v in obj.items()}
@@ -90,6 +97,11 @@ def decode_value(data: Any) -> Any:
             raise WireDecodeError(f"non-finite number {data!r}")
         return data
     if isinstance(data, list | tuple):
+        if _all_floats(data):
+            if not all(map(math.isfinite, data)):
+                bad = next(v for v in data if not math.isfinite(v))
+                raise WireDecodeError(f"non-finite number {bad!r}")
+            return tuple(data)
         return tuple(decode_value(v) for v in data)
     if isinstance(data, dict):
         if "$t" not in data:

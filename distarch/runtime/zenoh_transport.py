@@ -107,6 +107,11 @@ class ZenohSettings:
     """Merge bursts of samples into one loop wake-up (see module docstring)."""
     max_batch: int = 1024
     """At most this many samples per loop callback, so a flood cannot starve the loop."""
+    connect_retry_ms: tuple[int, int] = (50, 1000)
+    """``connect/retry``: first and longest wait (ms) before trying a ``connect``
+    endpoint again. Zenoh's default starts at 1 s: hosts started together try each
+    other before every listener is up, and a whole second went by before the first
+    cycle."""
     open_timeout: float = 10.0
     """Seconds ``start()`` waits for ``zenoh.open``."""
     close_timeout: float = 2.0
@@ -122,6 +127,8 @@ class ZenohSettings:
             raise ValueError("lease_ms and keep_alive must be positive")
         if self.max_batch <= 0:
             raise ValueError("max_batch must be positive")
+        if not 0 < self.connect_retry_ms[0] <= self.connect_retry_ms[1]:
+            raise ValueError("connect_retry_ms must be (first, longest) with 0 < first <= longest")
         if self.namespace is not None:
             keys.validate_keyexpr(self.namespace)
             if "*" in self.namespace:
@@ -142,6 +149,13 @@ def build_config(settings: ZenohSettings) -> zenoh.Config:
         "scouting/multicast/enabled": settings.multicast_scouting,
         "transport/link/tx/lease": settings.lease_ms,
         "transport/link/tx/keep_alive": settings.keep_alive,
+    }
+    first, longest = settings.connect_retry_ms
+    # The whole object: zenoh refuses a single path inside it (zenoh-notes).
+    values["connect/retry"] = {
+        "period_init_ms": first,
+        "period_max_ms": longest,
+        "period_increase_factor": 2,
     }
     if settings.gossip is not None:
         values["scouting/gossip/enabled"] = settings.gossip
