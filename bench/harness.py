@@ -151,6 +151,12 @@ async def _host_main(args: argparse.Namespace) -> int:
     error: str | None = None
     await inner.start()
     settle_memory()  # as distarch host does
+    prof = None
+    if args.host in os.environ.get("DISTARCH_BENCH_CPROFILE", "").split(","):
+        import cProfile  # a developer's look at one host: DISTARCH_BENCH_CPROFILE=dev,b0
+
+        prof = cProfile.Profile()
+        prof.enable()
     try:
         await node.run()
     except BaseException as e:
@@ -159,6 +165,9 @@ async def _host_main(args: argparse.Namespace) -> int:
     finally:
         with contextlib.suppress(Exception):
             await inner.close()
+        if prof is not None:
+            prof.disable()
+            prof.dump_stats(f"{args.timings}.prof")
         # Written even when the host fails: which messages it saw tells why.
         stats = node.statistics()
         doc = {
