@@ -124,9 +124,15 @@ def _map_lines(node: yaml.Node, loc: Loc, out: dict[Loc, int], dups: list[Config
     out.setdefault(loc, node.start_mark.line + 1)
     if isinstance(node, yaml.MappingNode):
         for key_node, value_node in node.value:
+            line = key_node.start_mark.line + 1
+            if not isinstance(key_node, yaml.ScalarNode):
+                # `[]: x` or `{a: 1}: x`: YAML allows it, no file of ours means it.
+                dups.append(
+                    ConfigIssue(loc, "a key must be a plain name, not a list or a mapping", line)
+                )
+                continue
             key = key_node.value
             sub = (*loc, key)
-            line = key_node.start_mark.line + 1
             if sub in out:
                 # PyYAML keeps the last of duplicate keys without a word; a file with
                 # two `robot:` keys is a mistake worth naming.

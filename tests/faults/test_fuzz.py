@@ -273,6 +273,13 @@ def test_loader_cut_and_spliced_corridor(at_: int, cut: int, insert: str) -> Non
     loads(CORRIDOR[:at_] + insert + CORRIDOR[at_ + cut :])
 
 
+@pytest.mark.parametrize("text", ["[]:", "{a: 1}: 2", "name: x\nhosts:\n  - {[1]: 2}\n"])
+def test_loader_key_that_is_a_list_or_a_mapping_is_a_deployment_error(text: str) -> None:
+    # Found by the fuzzer in CI: it used to escape as TypeError (unhashable list).
+    with pytest.raises(DeploymentError, match="a key must be a plain name"):
+        parse_deployment(text)
+
+
 def test_loader_control_character_is_a_deployment_error() -> None:
     # Found by the fuzzer: it used to escape as yaml.reader.ReaderError.
     with pytest.raises(DeploymentError, match="not valid YAML"):

@@ -96,8 +96,10 @@ async def test_zenoh_harness_with_hosts_as_processes_matches_the_engine() -> Non
 
 
 @pytest.mark.asyncio
-async def test_custom_activation_across_hosts_matches_the_engine(tmp_path: Path) -> None:
+@pytest.mark.parametrize("act", ["after_award", "with_requests"])
+async def test_custom_activation_across_hosts_matches_the_engine(tmp_path: Path, act: str) -> None:
     spec = yaml.safe_load(CORRIDOR.read_text())
+    spec["cycle"] = dict(spec["cycle"], act=act)
     nav = spec["hosts"][1]
     nav["goals"][0]["behavior"]["type"] = "tests.runtime.behaviors_for_tests:Eager"
     path = tmp_path / "custom.yaml"
@@ -109,4 +111,7 @@ async def test_custom_activation_across_hosts_matches_the_engine(tmp_path: Path)
         await dep.step(40)
         got = dep.reports
     assert [r.auctions for r in got] == [dict(r.auctions) for r in ref]
-    assert plan.name == "corridor"
+    assert [{m: c.behavior for m, c in r.applied.items()} for r in got] == [
+        {m: c.behavior for m, c in r.applied.items()} for r in ref
+    ]
+    assert plan.name == "corridor" and plan.layout().cycle.act.value == act

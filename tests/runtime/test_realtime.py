@@ -12,10 +12,10 @@ from distarch.testing import start_deployment
 PERIOD = 0.1
 
 
-def deployment(tmp_path: Path) -> Path:
+def deployment(tmp_path: Path, act: str = "after_award") -> Path:
     spec = {
         "name": "realtime",
-        "cycle": {"mode": "realtime", "period": PERIOD, "deadline": 0.5},
+        "cycle": {"mode": "realtime", "period": PERIOD, "deadline": 0.5, "act": act},
         "hosts": [
             {"name": "robot", "devices": {"type": "corridor"}, "mutexes": ["motor"]},
             {
@@ -55,8 +55,10 @@ def deployment(tmp_path: Path) -> Path:
 
 
 @pytest.mark.asyncio
-async def test_a_slow_behavior_is_left_out_and_the_period_holds(tmp_path: Path) -> None:
-    async with start_deployment(deployment(tmp_path), transport="zenoh", processes=True) as dep:
+@pytest.mark.parametrize("act", ["after_award", "with_requests"])
+async def test_a_slow_behavior_is_left_out_and_the_period_holds(tmp_path: Path, act: str) -> None:
+    path = deployment(tmp_path, act)
+    async with start_deployment(path, transport="zenoh", processes=True) as dep:
         await dep.step(40)
         reports = list(dep.reports)
         stats = dep.clock.statistics()
