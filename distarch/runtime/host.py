@@ -998,7 +998,6 @@ class Host:
                 cycle=cyc.n,
                 requests=reqs,
                 events=phase.events,
-                running=phase.running,
                 faults=gs.faults(cyc.n),
                 unmet=gs.unmet_user_goals(),
                 goals=gs.user_goal_states(),

@@ -13,7 +13,7 @@ live here too, so the core stays free of wire concerns.
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Annotated, Any, Literal
 
 import msgpack
@@ -55,7 +55,7 @@ __all__ = [
 ]
 
 #: Bumped whenever a message changes shape; hosts refuse other versions.
-PROTOCOL_VERSION = 4
+PROTOCOL_VERSION = 5
 #: Larger payloads are refused before decoding (a deployment's messages are KiBs).
 MAX_MESSAGE_BYTES = 4 * 1024 * 1024
 
@@ -92,8 +92,8 @@ class RequestMsg(_Model):
     behavior: Name
     mutex: Name
     distances: dict[str, Distance]
-    counters: dict[str, CounterMsg]
     rank: tuple[int, int, str]
+    counters: dict[str, CounterMsg] = {}
     denial: SpecMsg | None = None
     custom: bool = False
 
@@ -198,7 +198,6 @@ class Requests(_CycleMsg):
     kind: Literal["requests"] = "requests"
     requests: list[RequestMsg]
     events: list[EventMsg] = []
-    running: list[Name] = []
     faults: list[FaultMsg] = []
     unmet: Annotated[int, Field(ge=0)] = 0
     """User goals of the host not met yet (the clock stops when no host has any)."""
@@ -537,17 +536,22 @@ def _counter_wire(c: Counter) -> Wire:
 
 
 def request_wire(r: Request) -> Wire:
-    """:func:`request_to_msg` as plain data."""
-    d = r.denial
-    return {
+    """:func:`request_to_msg` as plain data; fields at their defaults are left out
+    (the message is on the critical path twice: built here, validated at the mutex)."""
+    out: Wire = {
         "behavior": r.behavior,
         "mutex": r.mutex,
         "distances": dict(r.distances),
-        "counters": {k: _counter_wire(c) for k, c in r.counters.items()},
         "rank": list(r.rank),
-        "denial": None if d is None else {"scalar": d.scalar, "res": d.res},
-        "custom": r.custom_activation,
     }
+    if r.counters:
+        out["counters"] = {k: _counter_wire(c) for k, c in r.counters.items()}
+    d = r.denial
+    if d is not None:
+        out["denial"] = {"scalar": d.scalar, "res": d.res}
+    if r.custom_activation:
+        out["custom"] = True
+    return out
 
 
 def command_wire(c: Command) -> Wire:
@@ -570,28 +574,30 @@ def requests_wire(
     epoch: int,
     cycle: int,
     requests: Iterable[Request],
-    events: Iterable[GoalEvent] = (),
-    running: Iterable[str] = (),
-    faults: Iterable[BehaviorFault] = (),
+    events: Sequence[GoalEvent] = (),
+    faults: Sequence[BehaviorFault] = (),
     unmet: int = 0,
     goals: Mapping[str, str] | None = None,
-    commands: Iterable[Command] = (),
+    commands: Sequence[Command] = (),
 ) -> Wire:
-    """A :class:`Requests` message as plain data."""
-    return {
+    """A :class:`Requests` message as plain data (empty lists left out)."""
+    out: Wire = {
         "kind": "requests",
         "v": PROTOCOL_VERSION,
         "host": host,
         "epoch": epoch,
         "cycle": cycle,
         "requests": [request_wire(r) for r in requests],
-        "events": [{"goal": e.goal, "event": e.event.value} for e in events],
-        "running": list(running),
-        "faults": _faults_wire(faults),
         "unmet": unmet,
         "goals": dict(goals or {}),
-        "commands": [command_wire(c) for c in commands],
     }
+    if events:
+        out["events"] = [{"goal": e.goal, "event": e.event.value} for e in events]
+    if faults:
+        out["faults"] = _faults_wire(faults)
+    if commands:
+        out["commands"] = [command_wire(c) for c in commands]
+    return out
 
 
 def commands_wire(

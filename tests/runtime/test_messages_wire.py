@@ -42,7 +42,6 @@ def test_requests_wire_decodes_to_the_model_the_conversions_build() -> None:
         cycle=7,
         requests=reqs,
         events=events,
-        running=("go", "look"),
         faults=faults,
         unmet=1,
         goals={"visit": "met"},
@@ -55,7 +54,6 @@ def test_requests_wire_decodes_to_the_model_the_conversions_build() -> None:
         cycle=7,
         requests=[M.request_to_msg(r) for r in reqs],
         events=[M.event_to_msg(e) for e in events],
-        running=["go", "look"],
         faults=[M.fault_to_msg(f) for f in faults],
         unmet=1,
         goals={"visit": "met"},
@@ -66,6 +64,13 @@ def test_requests_wire_decodes_to_the_model_the_conversions_build() -> None:
     assert isinstance(got, M.Requests)
     assert [M.request_from_msg(r) for r in got.requests] == reqs
     assert M.command_from_msg(7, got.commands[0]) == cmds[0]
+    # Fields at their defaults are left out of the bytes, and come back as defaults.
+    bare = M.requests_wire(host="nav", epoch=1, cycle=0, requests=reqs[1:])
+    assert set(bare) == {"kind", "v", "host", "epoch", "cycle", "requests", "unmet", "goals"}
+    assert set(bare["requests"][0]) == {"behavior", "mutex", "distances", "rank", "custom"}
+    back = M.decode(M.encode(bare))
+    assert isinstance(back, M.Requests) and back.commands == [] and back.events == []
+    assert [M.request_from_msg(r) for r in back.requests] == reqs[1:]
 
 
 def test_commands_wire_decodes_to_the_model() -> None:
