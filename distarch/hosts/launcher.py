@@ -82,17 +82,6 @@ async def _launch_once(
     """One launch; the exit code, and whether it failed only for a port taken."""
     plan = load_deployment(path)
     endpoints = {h: loopback_endpoint(free_tcp_port()) for h in plan.host_names}
-    # Where `distarch goal` finds this run (hosts that name their own endpoints in the
-    # file use those instead; the file lists what the launcher chose for the others).
-    from distarch.hosts.process import zenoh_settings
-    from distarch.runtime.operator import endpoints_file, write_endpoints
-
-    reach: dict[str, str] = {}
-    for h in plan.host_names:
-        listen = zenoh_settings(plan, h, endpoints).listen
-        if listen:
-            reach[h] = listen[0]
-    write_endpoints(plan.name, reach)
     procs: dict[str, asyncio.subprocess.Process] = {}
     tails: dict[str, deque[str]] = {}
     pumps: list[asyncio.Task[None]] = []
@@ -117,6 +106,19 @@ async def _launch_once(
         assert out is not None and err is not None
         pumps.append(asyncio.create_task(_pump(h, out, tails[h], False)))
         pumps.append(asyncio.create_task(_pump(h, err, tails[h], True)))
+    # Where `distarch goal` finds this run (hosts that name their own endpoints in the
+    # file use those instead; the file lists what the launcher chose for the others).
+    # Written once the hosts are starting: the imports it needs would otherwise delay
+    # every host by a tenth of a second.
+    from distarch.hosts.process import zenoh_settings
+    from distarch.runtime.operator import endpoints_file, write_endpoints
+
+    reach: dict[str, str] = {}
+    for h in plan.host_names:
+        listen = zenoh_settings(plan, h, endpoints).listen
+        if listen:
+            reach[h] = listen[0]
+    write_endpoints(plan.name, reach)
     clock_tail = tails[clock]
     failed: tuple[str, int] | None = None
     try:
