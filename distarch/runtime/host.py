@@ -370,8 +370,13 @@ class Host:
             return
         self._dead.add(host)
         self._dead_since.setdefault(host, time.monotonic())
-        if self._stop is None:
+        # The clock speaks for the deployment (it declares members gone); another
+        # host warns only of the clock. At a run's end the hosts leave in any order,
+        # and one may see another go before the clock's stop reaches it.
+        if self._stop is None and (self.is_clock or host == self.layout.clock):
             log.warning("host %s: host %s is gone (its liveliness token went)", self.name, host)
+        else:
+            log.debug("host %s: host %s is gone (its liveliness token went)", self.name, host)
         if self._all_gone is not None and self._dead >= set(self.layout.hosts) - {self.name}:
             self._all_gone.set()
         for box in self._inbox.values():
