@@ -46,7 +46,7 @@ if str(ROOT) not in sys.path:  # run as a script from a checkout
     sys.path.insert(0, str(ROOT))
 
 from bench import bare_cycle, peers_dora, peers_pytrees, realtime_latency, sim_speed  # noqa: E402
-from bench.runtime_cycle import machine, run_runtime  # noqa: E402
+from bench.runtime_cycle import figures_of, machine, run_runtime  # noqa: E402
 from bench.scaling import combos  # noqa: E402
 from bench.scaling import plot as plot_scaling  # noqa: E402
 
@@ -81,19 +81,7 @@ def section_cycle(cfg: dict[str, Any]) -> dict[str, Any]:
                 r["bare"][name] = res
         for name, act in RUNTIME_ACTS.items():
             rt, _ = run_runtime(processes, mutexes, behaviors, cycles, warmup, act=act)
-            r[name] = {
-                k: rt[k]
-                for k in (
-                    "cycles",
-                    "cycles_per_s",
-                    "median_us",
-                    "p99_us",
-                    "cpu_us_per_cycle",
-                    "cpu_us_per_cycle_total",
-                    "stages",
-                    "failed_attempts",
-                )
-            }
+            r[name] = figures_of(rt, "stages")
         per_round.append(r)
     rows: dict[str, dict[str, float]] = {}
     names = [*RUNTIME_ACTS, *per_round[0]["bare"]]
@@ -169,20 +157,7 @@ def section_scaling(cfg: dict[str, Any]) -> dict[str, Any]:
             rt, _ = run_runtime(
                 procs, m, b, n, min(cfg["warmup"], n // 5 + 1), split=split, act=act
             )
-            row.update(
-                {
-                    k: rt[k]
-                    for k in (
-                        "cycles",
-                        "cycles_per_s",
-                        "median_us",
-                        "p99_us",
-                        "cpu_us_per_cycle",
-                        "cpu_us_per_cycle_total",
-                        "failed_attempts",
-                    )
-                }
-            )
+            row.update(figures_of(rt))
         except RuntimeError as e:
             row["error"] = str(e)
         results.append(row)

@@ -136,23 +136,13 @@ def run_distarch(cycles: int, warmup: int, act: str = "after_award") -> dict[str
     ``act``: ``after_award`` (tick, requests, awards, commands: the same 4 hops as
     the dora dataflow) or ``with_requests`` (commands offered with the requests: 2).
     """
-    from bench.runtime_cycle import run_runtime
+    from bench.runtime_cycle import figures_of, run_runtime
 
     try:
         rt, _ = run_runtime(4, 1, 3, cycles, warmup, act=act)
     except RuntimeError as e:
         return {"error": str(e)}
-    return {
-        k: rt[k]
-        for k in (
-            "cycles",
-            "cycles_per_s",
-            "median_us",
-            "p99_us",
-            "wall_s",
-            "cpu_us_per_cycle_total",
-        )
-    } | {"error": None}
+    return figures_of(rt, "wall_s") | {"error": None}
 
 
 def run_bare(cycles: int, warmup: int) -> dict[str, Any]:

@@ -119,6 +119,23 @@ def run_runtime(
     return res, run
 
 
+#: The figures of a runtime run that the benchmarks keep (the analysis has more).
+RUN_FIGURES = (
+    "cycles",
+    "cycles_per_s",
+    "median_us",
+    "p99_us",
+    "cpu_us_per_cycle",
+    "cpu_us_per_cycle_total",
+    "failed_attempts",
+)
+
+
+def figures_of(rt: dict[str, Any], *extra: str) -> dict[str, Any]:
+    """:data:`RUN_FIGURES` (and ``extra`` keys) of an analysed runtime run."""
+    return {k: rt[k] for k in (*RUN_FIGURES, *extra)}
+
+
 def run_bare(variant: str, workers: int, cycles: int, warmup: int) -> dict[str, Any]:
     """One bare_cycle variant (all-to-all off); errors are reported, not raised."""
     try:

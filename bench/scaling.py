@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # run as a script from a checkout
     sys.path.insert(0, str(ROOT))
 
-from bench.runtime_cycle import machine, run_runtime  # noqa: E402
+from bench.runtime_cycle import figures_of, machine, run_runtime  # noqa: E402
 
 
 def _ints(text: str) -> list[int]:
@@ -111,21 +111,7 @@ def main(argv: list[str] | None = None) -> int:
         row: dict[str, Any] = {"behaviors": b, "processes": procs, "mutexes": m, "split": split}
         try:
             rt, _ = run_runtime(procs, m, b, args.cycles, args.warmup, split=split)
-            row.update(
-                {
-                    k: rt[k]
-                    for k in (
-                        "cycles_per_s",
-                        "median_us",
-                        "p99_us",
-                        "cpu_us_per_cycle",
-                        "cpu_us_per_cycle_total",
-                        "stages",
-                        "messages",
-                        "failed_attempts",
-                    )
-                }
-            )
+            row.update(figures_of(rt, "stages", "messages"))
             print(
                 f"{b:5d} {procs:4d} {m:5d} {split!s:>5} {rt['cycles_per_s']:9.0f}"
                 f" {rt['median_us']:10.0f} {rt['p99_us']:9.0f}"

@@ -19,6 +19,7 @@ import enum
 import logging
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 from .activation import Counter, validate_activation, validate_counters, validate_distances
 from .auction import Rank, Request
@@ -553,20 +554,25 @@ class GoalSet:
                 continue
             b = run.behavior
             owned = frozenset(holding.get(b.name, ()))
-            try:
-                cmds = b.act(cyc.snap, owned)
-                if not isinstance(cmds, Mapping):
-                    raise InvalidRequestError(
-                        b.name, f"act() must return a mapping of mutex -> command, got {cmds!r}"
-                    )
-                items = sorted(cmds.items())
-            except Exception as e:
-                self._fault(cyc, b.name, "act", e)
-                continue
+            items = self._act_one(cyc, b, owned)
             for m, payload in items:
                 via = owners[m][1] if m in owned else None
                 out.append(Command(cycle, m, b.name, via, payload))
         return out
+
+    def _act_one(self, cyc: _Cycle, b: Behavior, owned: frozenset[str]) -> list[tuple[str, Any]]:
+        """``b.act`` checked: its (mutex, command) pairs by mutex, or none if it failed
+        (the fault is recorded)."""
+        try:
+            cmds = b.act(cyc.snap, owned)
+            if not isinstance(cmds, Mapping):
+                raise InvalidRequestError(
+                    b.name, f"act() must return a mapping of mutex -> command, got {cmds!r}"
+                )
+            return sorted(cmds.items())
+        except Exception as e:
+            self._fault(cyc, b.name, "act", e)
+            return []
 
     def propose(self, cycle: int) -> list[Command]:
         """Act with the requests (``act: with_requests``): every command offered before
@@ -598,17 +604,7 @@ class GoalSet:
                 continue
             b = run.behavior
             mine = held.get(b.name, {})
-            try:
-                cmds = b.act(cyc.snap, frozenset(mine))
-                if not isinstance(cmds, Mapping):
-                    raise InvalidRequestError(
-                        b.name, f"act() must return a mapping of mutex -> command, got {cmds!r}"
-                    )
-                items = sorted(cmds.items())
-            except Exception as e:
-                self._fault(cyc, b.name, "act", e)
-                continue
-            for m, payload in items:
+            for m, payload in self._act_one(cyc, b, frozenset(mine)):
                 for w in mine.get(m) or (None,):
                     out.append(Command(cycle, m, b.name, w, payload))
         return out

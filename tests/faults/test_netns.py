@@ -106,6 +106,11 @@ def driving(c: CycleRecord) -> bool:
     return c.owner("motor") == "go_to_red"
 
 
+def nav_missed(c: CycleRecord) -> bool:
+    """The clock waited for nav in some phase of ``c`` and went on without it."""
+    return any("nav" in hosts for hosts in c.missed.values())
+
+
 FAULTS = {
     "link down": (("link", "set", "{dev}", "down"), ("link", "set", "{dev}", "up")),
     "blackhole route": (
@@ -131,20 +136,16 @@ async def test_link_cut_then_restored(fault: str, tmp_path: Path) -> None:
             await until(rec, lambda cs: len(cs) > 5 and driving(cs[-1]), timeout=60)
             t_cut = time.monotonic()
             ip("-n", a, *cut)
-            await until(
-                rec,
-                lambda cs: (
-                    any("nav" in c.missed.get("requests", ()) for c in cs)
-                    and not driving(cs[-1])
-                ),
-            )
+            # The cut lands in whichever phase the clock is waiting for nav in
+            # (requests, or commands in the paper's order): either is a miss.
+            await until(rec, lambda cs: any(nav_missed(c) for c in cs) and not driving(cs[-1]))
             t_seen = time.monotonic()
             await asyncio.sleep(1.0)  # the fault: the link stays cut a while longer
             cycles = await until(rec, lambda cs: True)
             ip("-n", a, *restore)
             t_restore = time.monotonic()
             # The cycle that waited for nav lasted about a lease (its token went).
-            i = next(i for i, c in enumerate(cycles) if "nav" in c.missed.get("requests", ()))
+            i = next(i for i, c in enumerate(cycles) if nav_missed(c))
             waited = (cycles[i + 1].marker.wall or 0) - (cycles[i].marker.wall or 0)
             assert 0.2 < waited < 2.5, waited
             # No owner, no command: the robot stood still while nav was away.
