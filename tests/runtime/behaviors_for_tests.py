@@ -66,3 +66,17 @@ class WatchedCorridor(Corridor):
         self.safe.append((mutex, time.monotonic()))
         if mutex == "motor":
             self.motor_safe.set()
+
+
+class StubReached:
+    """Condition: the stub actuator of ``mutex`` (bench.stubs) is within ``tol`` of
+    ``target``."""
+
+    def __init__(self, mutex: str, target: float, tol: float = 0.05) -> None:
+        self.mutex, self.target, self.tol = mutex, target, tol
+
+    def __call__(self, snap: Snapshot) -> bool:
+        from bench.stubs import StubReading, device_of
+
+        x = snap.reading(device_of(self.mutex), StubReading).x
+        return abs(x - self.target) <= self.tol

@@ -1,0 +1,90 @@
+"""Two device hosts: the clock drives one actuator, another host drives the other.
+
+The other device host sends its readings (``sense``) to the behavior hosts and its
+``done`` to the clock; with ``act: with_requests`` it takes the offered commands from
+the requests and, when its mutex is auctioned on another host, that host's awards.
+Both act modes must award and apply exactly what the in-process reference does.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from distarch.runtime.deployment import load_deployment
+from distarch.runtime.reference import run_reference
+from distarch.testing import start_deployment
+
+CYCLES = 60
+
+
+def _seek(j: int, mutex: str, target: float) -> dict:  # type: ignore[type-arg]
+    return {
+        "name": f"g{j}",
+        "condition": {
+            "type": "tests.runtime.behaviors_for_tests:StubReached",
+            "params": {"mutex": mutex, "target": target},
+        },
+        "latch": True,
+        "behavior": {
+            "type": "bench.stubs:StubSeek",
+            "params": {"mutex": mutex, "target": target, "speed": 0.5},
+        },
+        "behavior_name": f"seek{j}",
+    }
+
+
+def deployment(tmp_path: Path, act: str, eyes_auction: bool) -> Path:
+    """``dev`` (clock) drives m0; ``eyes`` drives m1, and runs its auction or not."""
+    spec = {
+        "name": "two-device-hosts",
+        "cycle": {"step": 0.5, "max_cycles": CYCLES, "until": "never", "act": act},
+        "hosts": [
+            {
+                "name": "dev",
+                "devices": {"type": "bench.stubs:StubDevices", "params": {"mutexes": ["m0"]}},
+                "mutexes": ["m0"] if eyes_auction else ["m0", "m1"],
+                "guards": ["m0"],
+            },
+            {
+                "name": "eyes",
+                "devices": {"type": "bench.stubs:StubDevices", "params": {"mutexes": ["m1"]}},
+                **({"mutexes": ["m1"]} if eyes_auction else {}),
+                "guards": ["m1"],
+            },
+            {
+                "name": "b0",
+                "goals": [_seek(0, "m0", 1.0), _seek(1, "m1", -1.0), _seek(2, "m0", -2.0)],
+            },
+            {"name": "b1", "goals": [_seek(3, "m1", 2.0), _seek(4, "m0", 3.0)]},
+        ],
+    }
+    path = tmp_path / "dep.yaml"
+    path.write_text(yaml.safe_dump(spec, sort_keys=False))
+    return path
+
+
+@pytest.mark.asyncio
+@pytest.mark.parametrize("act", ["after_award", "with_requests"])
+@pytest.mark.parametrize("eyes_auction", [True, False], ids=["own-auction", "auction-on-clock"])
+async def test_a_second_device_host_matches_the_engine(
+    tmp_path: Path, act: str, eyes_auction: bool
+) -> None:
+    path = deployment(tmp_path, act, eyes_auction)
+    plan = load_deployment(path)
+    assert plan.layout().guards == {"m0": "dev", "m1": "eyes"}
+    ref = run_reference(plan)
+    async with start_deployment(path, transport="memory") as dep:
+        await dep.step(CYCLES)
+        got = dep.reports
+    assert len(got) == len(ref) == CYCLES
+    for g, r in zip(got, ref, strict=True):
+        assert g.auctions == dict(r.auctions), f"cycle {r.cycle}"
+        # m1's command is applied on eyes: the clock learns whose from its done.
+        applied = {m: c.behavior for m, c in g.applied.items()} | g.applied_elsewhere
+        assert applied == {m: c.behavior for m, c in r.applied.items()}, f"cycle {r.cycle}"
+    # Goals were met one after another: both mutexes changed owner over the run.
+    assert len({r.winner("m0") for r in ref} - {None}) > 1
+    assert len({r.winner("m1") for r in ref} - {None}) > 1
