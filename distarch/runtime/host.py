@@ -276,9 +276,7 @@ class Host:
         if not self.is_clock:
             raise HostFailure(f"host {self.name}: only the clock stops a run")
         msg = M.Stop(
-            v=M.PROTOCOL_VERSION,
-            host=self.name,
-            epoch=self.epoch,
+            **self._head(),
             cycle=self._next_cycle if cycle is None else cycle,
             reason=reason,
         )
@@ -354,7 +352,7 @@ class Host:
             return
         self._hello_sent[host] = now
         heard = sorted(h for h in self._heard if h in self.layout.hosts)
-        self._send(M.Hello(v=M.PROTOCOL_VERSION, host=self.name, epoch=self.epoch, heard=heard))
+        self._send(M.Hello(**self._head(), heard=heard))
 
     def _on_liveliness(self, key: str, alive: bool) -> None:
         """A host's token appeared (it is up) or went (its process or link died)."""
@@ -410,9 +408,7 @@ class Host:
         goals = sorted(self._goal_states.values(), key=lambda g: g.goal) if ctl.op == "list" else []
         self._send(
             M.Reply(
-                v=M.PROTOCOL_VERSION,
-                host=self.name,
-                epoch=self.epoch,
+                **self._head(),
                 request=ctl.request,
                 ok=ok,
                 detail=detail,
@@ -601,6 +597,10 @@ class Host:
         if kind in self._subscribed:
             self._accept(M.validate(msg) if isinstance(msg, dict) else msg, key)
 
+    def _head(self) -> dict[str, Any]:
+        """The fields every message of this host starts with: version, sender, epoch."""
+        return {"v": M.PROTOCOL_VERSION, "host": self.name, "epoch": self.epoch}
+
     def _kinds(self) -> list[str]:
         """The message kinds this host's roles need (it subscribes to those only)."""
         kinds = {"hello", "stop", "tick"}
@@ -635,7 +635,7 @@ class Host:
         delay = 0.01
         while self._stop is None:
             heard = sorted(h for h in self._heard if h in everyone)
-            self._send(M.Hello(v=M.PROTOCOL_VERSION, host=self.name, epoch=self.epoch, heard=heard))
+            self._send(M.Hello(**self._head(), heard=heard))
             if self.is_clock and all(
                 self.layout.audience(h) <= self._heard.get(h, set()) for h in everyone
             ):
@@ -866,9 +866,7 @@ class Host:
         if parts.devices is not None and not self.is_clock:
             self._send(
                 M.Sense(
-                    v=M.PROTOCOL_VERSION,
-                    host=self.name,
-                    epoch=self.epoch,
+                    **self._head(),
                     cycle=n,
                     readings=M.readings_to_wire(parts.devices.readings()),
                 )
@@ -972,9 +970,7 @@ class Host:
         self._tick_sent = n
         self._send(
             M.Tick(
-                v=M.PROTOCOL_VERSION,
-                host=self.name,
-                epoch=self.epoch,
+                **self._head(),
                 cycle=n,
                 t=t,
                 readings=M.readings_to_wire(own),
@@ -1030,9 +1026,7 @@ class Host:
                 scores.append(M.Score(mutex=w.mutex, behavior=w.behavior, activation=value))
             self._send(
                 M.Scores(
-                    v=M.PROTOCOL_VERSION,
-                    host=self.name,
-                    epoch=self.epoch,
+                    **self._head(),
                     cycle=cyc.n,
                     to=h,
                     scores=scores,
@@ -1064,8 +1058,7 @@ class Host:
             maxima = {m: dict(shared) for m in by_mutex}
         else:
             maxima = {
-                m: dict(sorted(MutexAuction.local_maxima(rs).items()))
-                for m, rs in by_mutex.items()
+                m: dict(sorted(MutexAuction.local_maxima(rs).items())) for m, rs in by_mutex.items()
             }
         custom = await self._custom_scores(cyc, by_mutex, maxima, sender)
         results = []
@@ -1081,9 +1074,7 @@ class Host:
         if not self._offered or self._remote_guards:
             self._send(
                 M.Awards(
-                    v=M.PROTOCOL_VERSION,
-                    host=self.name,
-                    epoch=self.epoch,
+                    **self._head(),
                     cycle=cyc.n,
                     winners=winners,
                 )
@@ -1095,9 +1086,7 @@ class Host:
         else:
             self._send(
                 M.Auctions(
-                    v=M.PROTOCOL_VERSION,
-                    host=self.name,
-                    epoch=self.epoch,
+                    **self._head(),
                     cycle=cyc.n,
                     results=[M.auction_to_msg(r) for r in results],
                 )
@@ -1129,9 +1118,7 @@ class Host:
         for h, ws in wanted.items():
             self._send(
                 M.Scoring(
-                    v=M.PROTOCOL_VERSION,
-                    host=self.name,
-                    epoch=self.epoch,
+                    **self._head(),
                     cycle=cyc.n,
                     to=h,
                     wanted=ws,
@@ -1207,9 +1194,7 @@ class Host:
         if not self.is_clock:
             self._send(
                 M.Done(
-                    v=M.PROTOCOL_VERSION,
-                    host=self.name,
-                    epoch=self.epoch,
+                    **self._head(),
                     cycle=cyc.n,
                     applied={m: c.behavior for m, c in cyc.applied.items()},
                     rejected=[
