@@ -148,7 +148,7 @@ async def wait_file(path: Path, timeout: float = 30.0) -> None:
     while not path.exists():
         if time.monotonic() > end:
             raise AssertionError(f"{path.name} never appeared within {timeout} s")
-        await asyncio.sleep(0.005)
+        await asyncio.sleep(0.005)  # another process creates it: no event to await
 
 
 # -- liveliness tokens, seen from a test-side session -----------------------------------
