@@ -31,6 +31,7 @@ __all__ = [
     "Activation",
     "Counter",
     "CounterSpec",
+    "activation_level",
     "compute_activation",
     "maxima_of",
     "merge_maxima",
@@ -124,9 +125,14 @@ def validate_distances(
     :class:`~distarch.errors.UnknownVariableError` for a name outside ``vocabulary``.
     """
     out: dict[str, float] = {}
+    names = None if vocabulary is None else vocabulary.names
     for name, value in distances.items():
-        if vocabulary is not None and name not in vocabulary.names:
+        if names is not None and name not in names:
+            assert vocabulary is not None
             vocabulary.check(behavior, name)  # raises, unless the vocabulary is open
+        if type(value) is float and 0.0 <= value < math.inf:  # the usual case, at once
+            out[name] = value
+            continue
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise InvalidRequestError(
                 behavior, f"distance {name!r} must be a number, got {value!r}"
@@ -232,3 +238,35 @@ def compute_activation(
     # Rounding can put a sum a hair outside [0, 1]; the equation cannot.
     level = min(1.0, max(0.0, level))
     return Activation(level, ratios, terms, f, y, np_, nc)
+
+
+def activation_level(
+    distances: Mapping[str, float],
+    counters: Mapping[str, Counter],
+    maxima: Mapping[str, float],
+) -> float:
+    """``compute_activation(distances, counters, maxima).activation``, to the last bit.
+
+    The auction's hot path: the same arithmetic in the same order, without building
+    the maps of terms (a :class:`~distarch.auction.Bid` derives those when a record
+    or ``why`` asks for them). A sum of one term skips ``fsum`` (which returns that
+    term unchanged).
+    """
+    ratios = []
+    for name, v in distances.items():
+        if v < 0:
+            continue
+        m = maxima.get(name, v)
+        ratios.append(0.0 if m == 0 else v / m)
+    np_ = len(ratios)
+    nc = len(counters)
+    if np_ + nc == 0:
+        return 0.0
+    f = np_ - (ratios[0] if np_ == 1 else math.fsum(ratios))
+    y = 0.0
+    if nc == 1:
+        for c in counters.values():
+            y = 1.0 if c.count >= c.res else c.count / c.scalar
+    elif nc:
+        y = math.fsum([1.0 if c.count >= c.res else c.count / c.scalar for c in counters.values()])
+    return min(1.0, max(0.0, (f + y) / (np_ + nc)))

@@ -21,6 +21,8 @@ from dataclasses import dataclass, field
 from .activation import (
     Counter,
     CounterSpec,
+    _counter_at,
+    activation_level,
     compute_activation,
     maxima_of,
     validate_activation,
@@ -82,20 +84,105 @@ class Request:
     custom_activation: bool = False
 
 
-@dataclass(slots=True)
 class Bid:
     """One challenger's line in an auction result: its inputs and its score (a value,
-    like :class:`Request`)."""
+    like :class:`Request`).
 
-    behavior: str
-    distances: Mapping[str, float]
-    counters: Mapping[str, Counter]
-    ratios: Mapping[str, float]
-    counter_terms: Mapping[str, float]
-    activation: float
-    custom: bool
-    run_start: int
-    rank: Rank
+    ``ratios`` and ``counter_terms`` (the terms of eq. (6), for records and ``why``)
+    are derived from the inputs and ``maxima`` when first read, unless given: an
+    auction scores every challenger every cycle, and most bids are never explained.
+    """
+
+    __slots__ = (
+        "_counter_terms",
+        "_maxima",
+        "_ratios",
+        "activation",
+        "behavior",
+        "counters",
+        "custom",
+        "distances",
+        "rank",
+        "run_start",
+    )
+
+    def __init__(
+        self,
+        behavior: str,
+        distances: Mapping[str, float],
+        counters: Mapping[str, Counter],
+        ratios: Mapping[str, float] | None = None,
+        counter_terms: Mapping[str, float] | None = None,
+        activation: float = 0.0,
+        custom: bool = False,
+        run_start: int = 0,
+        rank: Rank = (0, 0, ""),
+        maxima: Mapping[str, float] | None = None,
+    ) -> None:
+        if (ratios is None or counter_terms is None) and maxima is None:
+            raise TypeError("Bid needs ratios and counter_terms, or the maxima to derive them")
+        self.behavior = behavior
+        self.distances = distances
+        self.counters = counters
+        self.activation = activation
+        self.custom = custom
+        self.run_start = run_start
+        self.rank = rank
+        self._maxima = maxima
+        self._ratios = ratios
+        self._counter_terms = counter_terms
+
+    def _derive(self) -> None:
+        assert self._maxima is not None
+        act = compute_activation(self.distances, self.counters, self._maxima)
+        if self._ratios is None:
+            self._ratios = act.ratios
+        if self._counter_terms is None:
+            self._counter_terms = act.counter_terms
+
+    @property
+    def ratios(self) -> Mapping[str, float]:
+        """``V / M`` per reported variable (eq. (1))."""
+        if self._ratios is None:
+            self._derive()
+        assert self._ratios is not None
+        return self._ratios
+
+    @property
+    def counter_terms(self) -> Mapping[str, float]:
+        """``Y`` per counter (eq. (5))."""
+        if self._counter_terms is None:
+            self._derive()
+        assert self._counter_terms is not None
+        return self._counter_terms
+
+    def _key(self) -> tuple[object, ...]:
+        return (
+            self.behavior,
+            self.distances,
+            self.counters,
+            self.ratios,
+            self.counter_terms,
+            self.activation,
+            self.custom,
+            self.run_start,
+            self.rank,
+        )
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Bid):
+            return NotImplemented
+        return self._key() == other._key()
+
+    __hash__ = None  # type: ignore[assignment]  # a value with maps inside: not hashable
+
+    def __repr__(self) -> str:
+        return (
+            f"Bid(behavior={self.behavior!r}, distances={self.distances!r},"
+            f" counters={self.counters!r}, ratios={self.ratios!r},"
+            f" counter_terms={self.counter_terms!r}, activation={self.activation!r},"
+            f" custom={self.custom!r}, run_start={self.run_start!r}, rank={self.rank!r})"
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -169,20 +256,24 @@ def score(
     custom: float | None = None,
 ) -> Bid:
     """Score one challenger: eq. (6), or its custom activation when given."""
-    act = compute_activation(distances, counters, maxima)
-    level = act.activation if custom is None else validate_activation(behavior, custom)
+    level = (
+        activation_level(distances, counters, maxima)
+        if custom is None
+        else validate_activation(behavior, custom)
+    )
     # No copies: a request's maps are its own (the goal set and the wire build them
     # fresh for every request) and results are not changed after the fact.
     return Bid(
-        behavior=behavior,
-        distances=distances,
-        counters=counters,
-        ratios=act.ratios,
-        counter_terms=act.counter_terms,
-        activation=level,
-        custom=custom is not None,
-        run_start=run_start,
-        rank=rank,
+        behavior,
+        distances,
+        counters,
+        None,
+        None,
+        level,
+        custom is not None,
+        run_start,
+        rank,
+        maxima,
     )
 
 
@@ -194,22 +285,26 @@ def select_winner(bids: Iterable[Bid]) -> tuple[str | None, Reason]:
     pool = list(bids)
     if not pool:
         return None, Reason.NO_REQUESTS
-    top = max(b.activation for b in pool)
+    best = pool[0]
+    tie = False
+    for b in pool[1:]:  # one pass for the common case: a strict highest
+        if b.activation > best.activation:
+            best, tie = b, False
+        elif b.activation == best.activation:
+            tie = True
+    if not tie:
+        return best.behavior, Reason.HIGHEST
+    top = best.activation
     pool = [b for b in pool if b.activation == top]
-    if len(pool) == 1:
-        return pool[0].behavior, Reason.HIGHEST
     first = min(b.run_start for b in pool)
     pool = [b for b in pool if b.run_start == first]
     if len(pool) == 1:
         return pool[0].behavior, Reason.EARLIEST_RUN
-    return min(pool, key=lambda b: b.rank).behavior, Reason.DEPLOYMENT_ORDER
+    return min(pool, key=_rank_of).behavior, Reason.DEPLOYMENT_ORDER
 
 
-@dataclass
-class _History:
-    run_start: int
-    last_cycle: int
-    denied: int
+def _rank_of(b: Bid | Request) -> Rank:
+    return b.rank
 
 
 class MutexAuction:
@@ -224,33 +319,39 @@ class MutexAuction:
 
     def __init__(self, name: str) -> None:
         self.name = name
-        self._history: dict[str, _History] = {}
+        # behavior -> (start of its unbroken run of requests, last cycle it requested,
+        # consecutive denials up to then); plain tuples, rebuilt every cycle.
+        self._history: dict[str, tuple[int, int, int]] = {}
         self._last_cycle: int | None = None
 
     def denial_count(self, behavior: str) -> int:
         """Consecutive cycles, up to the last committed one, that ``behavior`` was denied."""
         h = self._history.get(behavior)
-        return 0 if h is None else h.denied
+        return 0 if h is None else h[2]
 
     def _run_start(self, behavior: str, cycle: int) -> int:
         h = self._history.get(behavior)
-        if h is not None and h.last_cycle == cycle - 1:
-            return h.run_start
+        if h is not None and h[1] == cycle - 1:
+            return h[0]
         return cycle
 
     def _denied_before(self, behavior: str, cycle: int) -> int:
         h = self._history.get(behavior)
         # A behavior that did not request in the previous cycle stopped its run:
         # its denial counter starts again from zero.
-        if h is not None and h.last_cycle == cycle - 1:
-            return h.denied
+        if h is not None and h[1] == cycle - 1:
+            return h[2]
         return 0
 
     def counters_for(self, request: Request, cycle: int) -> dict[str, Counter]:
         """The request's counters, plus the mutex's denial counter when it asks for one."""
+        return self._counters(request, self._denied_before(request.behavior, cycle))
+
+    @staticmethod
+    def _counters(request: Request, denied: int) -> dict[str, Counter]:
         if request.denial is None:
             return dict(request.counters)
-        denial = request.denial.at(self._denied_before(request.behavior, cycle))
+        denial = request.denial.at(denied)
         if not request.counters:
             return {DENIAL: denial}
         if DENIAL in request.counters:
@@ -279,6 +380,8 @@ class MutexAuction:
         ``custom`` holds the activation levels of behaviors that compute their own.
         Raises :class:`InvalidRequestError` for a request to another mutex, two
         requests of one behavior, or a custom activation outside [0, 1].
+
+        ``maxima`` is kept in the result as given (not copied): do not change it after.
         """
         if self._last_cycle is not None and cycle <= self._last_cycle:
             raise ValueError(
@@ -288,43 +391,72 @@ class MutexAuction:
         custom = custom or {}
         seen: set[str] = set()
         bids: list[Bid] = []
+        history = self._history
+        previous = cycle - 1
+        name = self.name
         for r in requests:
-            if r.mutex != self.name:
+            behavior = r.behavior
+            if r.mutex != name:
                 raise InvalidRequestError(
-                    r.behavior, f"request for mutex {r.mutex!r} sent to mutex {self.name!r}"
+                    behavior, f"request for mutex {r.mutex!r} sent to mutex {name!r}"
                 )
-            if r.behavior in seen:
+            if behavior in seen:
                 raise InvalidRequestError(
-                    r.behavior, f"requested mutex {self.name!r} twice in cycle {cycle}"
+                    behavior, f"requested mutex {name!r} twice in cycle {cycle}"
                 )
-            seen.add(r.behavior)
-            if r.custom_activation and r.behavior not in custom:
-                raise InvalidRequestError(
-                    r.behavior, "declares a custom activation but none was computed"
-                )
+            seen.add(behavior)
+            h = history.get(behavior)
+            if h is not None and h[1] == previous:  # its run of requests goes on
+                run_start, denied = h[0], h[2]
+            else:
+                run_start, denied = cycle, 0
+            spec = r.denial
+            if spec is not None and not r.counters:  # the usual: the denial counter alone
+                counters: Mapping[str, Counter] = {
+                    DENIAL: _counter_at(denied, spec.scalar, spec.res)
+                }
+            else:
+                counters = self._counters(r, denied)
+            if r.custom_activation:
+                level = custom.get(behavior)
+                if level is None:
+                    raise InvalidRequestError(
+                        behavior, "declares a custom activation but none was computed"
+                    )
+                level = validate_activation(behavior, level)
+            else:
+                level = activation_level(r.distances, counters, maxima)
             bids.append(
-                score(
-                    r.behavior,
+                Bid(
+                    behavior,
                     r.distances,
-                    self.counters_for(r, cycle),
+                    counters,
+                    None,
+                    None,
+                    level,
+                    r.custom_activation,
+                    run_start,
+                    r.rank,
                     maxima,
-                    run_start=self._run_start(r.behavior, cycle),
-                    rank=r.rank,
-                    custom=custom.get(r.behavior) if r.custom_activation else None,
                 )
             )
-        bids.sort(key=lambda b: b.rank)
+        bids.sort(key=_rank_of)
         winner, reason = select_winner(bids)
-        return AuctionResult(cycle, self.name, dict(maxima), tuple(bids), winner, reason)
+        return AuctionResult(cycle, name, maxima, tuple(bids), winner, reason)
 
     def commit(self, result: AuctionResult) -> None:
         """Fold a decided cycle into the state: run starts and denial counters."""
-        history: dict[str, _History] = {}
+        old = self._history
+        history: dict[str, tuple[int, int, int]] = {}
+        previous = result.cycle - 1
+        winner = result.winner
         for b in result.bids:
-            prev = self._history.get(b.behavior)
-            denied_before = prev.denied if prev and prev.last_cycle == result.cycle - 1 else 0
-            denied = 0 if b.behavior == result.winner else denied_before + 1
-            history[b.behavior] = _History(b.run_start, result.cycle, denied)
+            if b.behavior == winner:
+                denied = 0
+            else:
+                prev = old.get(b.behavior)
+                denied = prev[2] + 1 if prev is not None and prev[1] == previous else 1
+            history[b.behavior] = (b.run_start, result.cycle, denied)
         # Behaviors that did not request this cycle are forgotten: their run ended.
         self._history = history
         self._last_cycle = result.cycle

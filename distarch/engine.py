@@ -13,7 +13,7 @@ import enum
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 
-from .activation import merge_maxima
+from .activation import maxima_of, merge_maxima
 from .auction import AuctionResult, MutexAuction, Request
 from .behavior import Snapshot, check_name
 from .commands import Command, Rejection, gate, select_offered
@@ -161,41 +161,56 @@ class Engine:
     def step(self, snap: Snapshot) -> CycleResult:
         """Run one whole cycle on ``snap``: goals, requests, maxima, award, act."""
         m = self._machine
-        m.begin(snap.cycle)
-        phase = self.goals.evaluate(snap)
+        cycle = snap.cycle
+        m.begin(cycle)
+        goals = self.goals
+        phase = goals.evaluate(snap)
 
         m.enter(Phase.REQUESTS)
-        by_mutex: dict[str, list[Request]] = {name: [] for name in self.auctions}
-        for r in self.goals.requests(snap.cycle):
+        auctions = self.auctions
+        requests = goals.requests(cycle)
+        by_mutex: dict[str, list[Request]] = {name: [] for name in auctions}
+        any_custom = False
+        for r in requests:
             by_mutex[r.mutex].append(r)
+            any_custom = any_custom or r.custom_activation
         offered = self.act_mode is ActMode.WITH_REQUESTS
         if offered:
-            commands = self.goals.propose(snap.cycle)
+            commands = goals.propose(cycle)
 
         m.enter(Phase.MAXIMA)
-        local = {name: MutexAuction.local_maxima(rs) for name, rs in by_mutex.items()}
-        maxima = exchange_maxima(local, self.maxima_mode)
+        maxima: Mapping[str, Mapping[str, float]]
+        if self.maxima_mode is MaximaMode.GLOBAL:
+            # The exchange's result in one pass: the maxima over every request of the
+            # cycle, one map that every mutex scores with (results keep it, unchanged).
+            shared = dict(sorted(maxima_of(r.distances for r in requests).items()))
+            maxima = dict.fromkeys(auctions, shared)
+        else:
+            local = {name: MutexAuction.local_maxima(rs) for name, rs in by_mutex.items()}
+            maxima = exchange_maxima(local, self.maxima_mode)
 
         m.enter(Phase.AWARD)
         results: dict[str, AuctionResult] = {}
-        for name, auction in self.auctions.items():
+        for name, auction in auctions.items():
+            kept = by_mutex[name]
             custom: dict[str, float] = {}
-            kept: list[Request] = []
-            for r in by_mutex[name]:
-                if r.custom_activation:
-                    value = self.goals.custom_activation(
-                        snap.cycle, r, auction.counters_for(r, snap.cycle), maxima[name]
-                    )
-                    if value is None:
-                        continue
-                    custom[r.behavior] = value
-                kept.append(r)
-            results[name] = auction.run(snap.cycle, kept, maxima[name], custom)
+            if any_custom:
+                kept = []
+                for r in by_mutex[name]:
+                    if r.custom_activation:
+                        value = goals.custom_activation(
+                            cycle, r, auction.counters_for(r, cycle), maxima[name]
+                        )
+                        if value is None:
+                            continue
+                        custom[r.behavior] = value
+                    kept.append(r)
+            results[name] = auction.run(cycle, kept, maxima[name], custom)
 
         m.enter(Phase.ACT)
         awards = {name: r.winner for name, r in results.items()}
         if not offered:
-            commands = self.goals.act(snap.cycle, awards)
+            commands = goals.act(cycle, awards)
         select = select_offered if offered else gate
         applied: dict[str, Command] = {}
         rejected: list[Rejection] = []
@@ -203,26 +218,27 @@ class Engine:
         for c in commands:
             per_mutex.setdefault(c.mutex, []).append(c)
         for name, cs in sorted(per_mutex.items()):
-            if name not in self.auctions:
-                _, rej = gate(snap.cycle, name, None, cs)
+            if name not in auctions:
+                _, rej = gate(cycle, name, None, cs)
                 rejected.extend(rej)
                 continue
-            cmd, rej = select(snap.cycle, name, awards[name], cs)
+            cmd, rej = select(cycle, name, awards[name], cs)
             if cmd is not None:
                 applied[name] = cmd
-            rejected.extend(rej)
+            if rej:
+                rejected.extend(rej)
         self._rejected += len(rejected)
         m.end()
         self._cycles += 1
         return CycleResult(
-            cycle=snap.cycle,
+            cycle=cycle,
             t=snap.t,
             events=phase.events,
             running=phase.running,
             auctions=results,
             applied=applied,
             rejected=tuple(rejected),
-            faults=self.goals.faults(snap.cycle),
+            faults=goals.faults(cycle),
         )
 
     def run(self, snapshots: Iterable[Snapshot]) -> Iterator[CycleResult]:

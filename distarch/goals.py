@@ -189,6 +189,12 @@ class _Cycle:
     running: dict[str, Running] = field(default_factory=dict)
     faults: list[BehaviorFault] = field(default_factory=list)
     requests: list[Request] = field(default_factory=list)
+    order: list[Running] = field(default_factory=list)
+    """``running`` in rank order (sorted once, in the goals phase)."""
+
+
+_NONE: frozenset[str] = frozenset()
+_GOAL_IS_MET = Goal.is_met
 
 
 def _by_rank(run: Running) -> Rank:
@@ -333,24 +339,23 @@ class GoalSet:
     def evaluate(self, snap: Snapshot) -> GoalPhase:
         """Phase 1: evaluate every relevant goal, decide who runs, run discovery."""
         cyc = _Cycle(snap)
+        cycle, t = snap.cycle, snap.t
         events: list[GoalEvent] = [
-            GoalEvent(snap.cycle, snap.t, name, kind) for name, kind in self._pending_events
+            GoalEvent(cycle, t, name, kind) for name, kind in self._pending_events
         ]
         self._pending_events.clear()
         visited: dict[str, bool] = {}
-
-        def set_state(goal: Goal, state: _State) -> None:
-            if self._state.get(goal.name) is not state:
-                self._state[goal.name] = state
-                if state is not _State.IDLE:
-                    kind = GoalEventKind.MET if state is _State.MET else GoalEventKind.ACTIVE
-                    events.append(GoalEvent(snap.cycle, snap.t, goal.name, kind))
+        state = self._state
+        latched = self._latched
+        running = cyc.running
+        met_state, active_state = _State.MET, _State.ACTIVE
 
         def visit(goal: Goal, parent: Running | None, kind: str, rank: Rank) -> bool | None:
             """Evaluate ``goal``; True if met, False if active, None if withdrawn."""
-            if goal.name in visited:
-                return visited[goal.name]
-            if goal.name in self._latched:
+            gname = goal.name
+            if gname in visited:
+                return visited[gname]
+            if gname in latched:
                 met: bool | None = True
             else:
                 try:
@@ -359,28 +364,32 @@ class GoalSet:
                     self._fault(cyc, goal.behavior.name, "is_met", e)
                     met = None
             if met is None:
-                visited[goal.name] = False
+                visited[gname] = False
                 return None
-            visited[goal.name] = met
+            visited[gname] = met
             if met:
                 if goal.latch:
-                    self._latched.add(goal.name)
-                set_state(goal, _State.MET)
+                    latched.add(gname)
+                if state.get(gname) is not met_state:
+                    state[gname] = met_state
+                    events.append(GoalEvent(cycle, t, gname, GoalEventKind.MET))
                 return True
-            set_state(goal, _State.ACTIVE)
+            if state.get(gname) is not active_state:
+                state[gname] = active_state
+                events.append(GoalEvent(cycle, t, gname, GoalEventKind.ACTIVE))
             b = goal.behavior
-            delegated: frozenset[str] = frozenset()
+            delegated = _NONE
             if kind == "prerequisite" and parent is not None:
                 delegated = frozenset(b.mutexes) & (
                     frozenset(parent.behavior.mutexes) | parent.delegated
                 )
             run = Running(b, goal, kind, (rank[0], rank[1], b.name), delegated)
-            cyc.running.setdefault(b.name, run)
+            running.setdefault(b.name, run)
             for p in goal.prerequisites:
                 sub = visit(p, run, "prerequisite", rank)
                 if sub is not True:
                     if sub is False:
-                        run.blocked_by = cyc.running.get(p.behavior.name)
+                        run.blocked_by = running.get(p.behavior.name)
                     else:  # the prerequisite is withdrawn: so is its parent's action
                         run.withdrawn = True
                     break
@@ -388,16 +397,45 @@ class GoalSet:
                 visit(c, run, "corequisite", rank)
             return False
 
+        user = self._user
         for name in self.user_goals:
-            ug = self._user[name]
-            if ug.join_cycle > snap.cycle:
+            ug = user[name]
+            if ug.join_cycle > cycle:
                 continue
-            visit(ug.goal, None, "user", (ug.join_cycle, ug.position, ""))
+            g = ug.goal
+            if not (g.prerequisites or g.corequisites or name in visited or name in latched):
+                # A user goal with no sub-goals (most are): what visit() does, inline.
+                if g.condition is None and type(g).is_met is _GOAL_IS_MET:
+                    met = False  # a standing goal: never met
+                else:
+                    try:
+                        met = g.is_met(snap)
+                    except Exception as e:
+                        self._fault(cyc, g.behavior.name, "is_met", e)
+                        visited[name] = False
+                        continue
+                visited[name] = met
+                if met:
+                    if g.latch:
+                        latched.add(name)
+                    if state.get(name) is not met_state:
+                        state[name] = met_state
+                        events.append(GoalEvent(cycle, t, name, GoalEventKind.MET))
+                    continue
+                if state.get(name) is not active_state:
+                    state[name] = active_state
+                    events.append(GoalEvent(cycle, t, name, GoalEventKind.ACTIVE))
+                b = g.behavior
+                running.setdefault(
+                    b.name, Running(b, g, "user", (ug.join_cycle, ug.position, b.name), _NONE)
+                )
+                continue
+            visit(g, None, "user", (ug.join_cycle, ug.position, ""))
 
         # Goals that nobody evaluated this cycle are idle.
-        for gname in list(self._state):
-            if gname not in visited and self._state[gname] is _State.ACTIVE:
-                self._state[gname] = _State.IDLE
+        if not state.keys() <= visited.keys():
+            for gname in [g for g, st in state.items() if st is active_state and g not in visited]:
+                state[gname] = _State.IDLE
 
         # Discovery: found goals are announced now and join next cycle.
         for position, rule in self._rules:
@@ -410,28 +448,31 @@ class GoalSet:
                 if self.knows(g.name):
                     continue
                 try:
-                    self.add_goal(g, position=position, join_cycle=snap.cycle + 1)
+                    self.add_goal(g, position=position, join_cycle=cycle + 1)
                 except ConfigError as e:
                     self._fault(cyc, rule.name, "discover", e)
                     continue
                 self._pending_events.pop()
-                events.append(GoalEvent(snap.cycle, snap.t, g.name, GoalEventKind.ADDED))
+                events.append(GoalEvent(cycle, t, g.name, GoalEventKind.ADDED))
 
-        # Lifecycle: stop what stopped running, start what started.
-        for bname, b in self._was_running.items():
-            if bname not in cyc.running:
-                self._call(cyc, b, "terminate", b.terminate, snap)
-        for bname, run in cyc.running.items():
-            if bname not in self._was_running and not self._call(
-                cyc, run.behavior, "initialise", run.behavior.initialise, snap
-            ):
-                run.withdrawn = True
-        self._was_running = {n: r.behavior for n, r in cyc.running.items()}
+        # Lifecycle: stop what stopped running, start what started (nothing to do
+        # in the usual cycle, where the same behaviors run as in the last).
+        if running.keys() != self._was_running.keys():
+            for bname, b in self._was_running.items():
+                if bname not in running:
+                    self._call(cyc, b, "terminate", b.terminate, snap)
+            for bname, run in running.items():
+                if bname not in self._was_running and not self._call(
+                    cyc, run.behavior, "initialise", run.behavior.initialise, snap
+                ):
+                    run.withdrawn = True
+            self._was_running = {n: r.behavior for n, r in running.items()}
+        cyc.order = sorted(running.values(), key=_by_rank)
         self._cycle = cyc
         return GoalPhase(
-            snap.cycle,
+            cycle,
             tuple(events),
-            tuple(sorted(cyc.running, key=lambda n: cyc.running[n].rank)),
+            tuple([r.behavior.name for r in cyc.order]),
             tuple(cyc.faults),
         )
 
@@ -465,7 +506,7 @@ class GoalSet:
         out: list[Request] = []
         snap = cyc.snap
         vocabulary = self.vocabulary
-        for run in sorted(cyc.running.values(), key=_by_rank):
+        for run in cyc.order:
             if run.withdrawn:
                 continue
             b = run.behavior
@@ -475,22 +516,23 @@ class GoalSet:
                 continue
             try:
                 distances = validate_distances(b.name, b.distances(snap), vocabulary)
-                counters = validate_counters(b.name, b.counters(snap))
+                counters = b.counters(snap)
+                counters = validate_counters(b.name, counters) if counters else {}
             except Exception as e:
                 run.withdrawn = True
                 self._fault(cyc, b.name, "distances/counters", e)
                 continue
             # Sorted by name once (records and wire bytes do not depend on the order a
-            # behavior built its maps in); each request gets its own copies.
-            dist_items = sorted(distances.items()) if len(distances) > 1 else distances.items()
-            count_items = sorted(counters.items()) if len(counters) > 1 else counters.items()
+            # behavior built its maps in). The maps are fresh (validated copies) and
+            # requests are values: a behavior's requests for several mutexes share them.
+            if len(distances) > 1:
+                distances = dict(sorted(distances.items()))
+            if len(counters) > 1:
+                counters = dict(sorted(counters.items()))
             custom = b.custom_activation
+            rank, denial = run.rank, b.denial
             for m in wanted:
-                out.append(
-                    Request(
-                        b.name, m, dict(dist_items), dict(count_items), run.rank, b.denial, custom
-                    )
-                )
+                out.append(Request(b.name, m, distances, counters, rank, denial, custom))
         cyc.requests = out
         return out
 
@@ -549,13 +591,13 @@ class GoalSet:
         for m, (o, _) in owners.items():
             holding.setdefault(o, set()).add(m)
         out: list[Command] = []
-        for run in sorted(cyc.running.values(), key=_by_rank):
+        for run in cyc.order:
             if run.withdrawn or run.blocked_by is not None:
                 continue
             b = run.behavior
-            owned = frozenset(holding.get(b.name, ()))
-            items = self._act_one(cyc, b, owned)
-            for m, payload in items:
+            held = holding.get(b.name)
+            owned = _NONE if held is None else frozenset(held)
+            for m, payload in self._act_one(cyc, b, owned):
                 via = owners[m][1] if m in owned else None
                 out.append(Command(cycle, m, b.name, via, payload))
         return out
@@ -565,10 +607,12 @@ class GoalSet:
         (the fault is recorded)."""
         try:
             cmds = b.act(cyc.snap, owned)
-            if not isinstance(cmds, Mapping):
+            if type(cmds) is not dict and not isinstance(cmds, Mapping):
                 raise InvalidRequestError(
                     b.name, f"act() must return a mapping of mutex -> command, got {cmds!r}"
                 )
+            if len(cmds) < 2:
+                return list(cmds.items())
             return sorted(cmds.items())
         except Exception as e:
             self._fault(cyc, b.name, "act", e)
@@ -593,18 +637,20 @@ class GoalSet:
         cyc = self._current(cycle)
         # acting behavior -> mutex -> the requesters whose award it would act with
         held: dict[str, dict[str, list[str]]] = {}
+        running = cyc.running
         for r in cyc.requests:
-            o = cyc.running[r.behavior]
+            o = running[r.behavior]
             while o.blocked_by is not None and r.mutex in o.blocked_by.delegated:
                 o = o.blocked_by
             held.setdefault(o.behavior.name, {}).setdefault(r.mutex, []).append(r.behavior)
         out: list[Command] = []
-        for run in sorted(cyc.running.values(), key=_by_rank):
+        nobody: dict[str, list[str]] = {}
+        for run in cyc.order:
             if run.withdrawn or run.blocked_by is not None:
                 continue
             b = run.behavior
-            mine = held.get(b.name, {})
-            for m, payload in self._act_one(cyc, b, frozenset(mine)):
+            mine = held.get(b.name, nobody)
+            for m, payload in self._act_one(cyc, b, frozenset(mine) if mine else _NONE):
                 for w in mine.get(m) or (None,):
                     out.append(Command(cycle, m, b.name, w, payload))
         return out
