@@ -194,8 +194,12 @@ async def run_host(
     loop = asyncio.get_running_loop()
     task = asyncio.current_task()
     if task is not None:
-        for sig in (signal.SIGTERM,):
-            loop.add_signal_handler(sig, task.cancel)
+        # Both signals through the loop's own handlers: the loop wakes at once and the
+        # run is cancelled (then cleaned up: tokens removed, the session closed). A
+        # Ctrl-C left to asyncio.Runner's handler under uvloop was now and then never
+        # acted on (a host that went on cycling after SIGINT, seen in the fault tests).
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            loop.add_signal_handler(sig, _stopped_by, sig, task)
     with recorder if recorder is not None else contextlib.nullcontext():
         await transport.start()
         settle_memory()
@@ -216,6 +220,14 @@ async def run_host(
                 f" rejected commands: {stats.rejected_commands}"
             )
     return 0
+
+
+_STOP_SIGNAL: list[int] = []  # the signal that stopped this process's run, if any
+
+
+def _stopped_by(sig: int, task: asyncio.Task[Any]) -> None:
+    _STOP_SIGNAL.append(sig)
+    task.cancel()
 
 
 def settle_memory() -> None:
@@ -259,9 +271,7 @@ def main(
         prefix = "" if text.startswith(f"host {host}:") else f"host {host}: "
         print(f"{prefix}{text}", file=sys.stderr, flush=True)
         return 1
-    except KeyboardInterrupt:
-        print(f"host {host}: stopped by SIGINT (Ctrl-C)", file=sys.stderr, flush=True)
-        return 130
-    except asyncio.CancelledError:  # SIGTERM cancels the run (see run_host)
-        print(f"host {host}: stopped by SIGTERM", file=sys.stderr, flush=True)
+    except (KeyboardInterrupt, asyncio.CancelledError):  # a signal cancels the run (run_host)
+        name = "SIGTERM" if _STOP_SIGNAL[:1] == [signal.SIGTERM] else "SIGINT (Ctrl-C)"
+        print(f"host {host}: stopped by {name}", file=sys.stderr, flush=True)
         return 130

@@ -6,12 +6,13 @@ and exits non-zero without hanging. The clock's run record stays readable."""
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import os
 import signal
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import pytest
 
@@ -37,8 +38,11 @@ class Launch:
     """``distarch run FILE --record R`` as a process of its own session (like a shell
     job: Ctrl-C goes to its whole process group)."""
 
+    started: ClassVar[list[Launch]] = []  # killed at the end of each test (a failed test too)
+
     def __init__(self, proc: asyncio.subprocess.Process, out: Path, err: Path) -> None:
         self.proc, self.out, self.err = proc, out, err
+        Launch.started.append(self)
 
     @classmethod
     async def start(cls, path: Path, tmp: Path) -> Launch:
@@ -69,6 +73,18 @@ class Launch:
 
     def stderr(self) -> str:
         return self.err.read_text(errors="replace")
+
+
+@pytest.fixture(autouse=True)
+def _no_launch_left() -> Any:
+    """A test that fails half-way must not leave its launcher and hosts cycling (they
+    would load the machine for the rest of the suite): kill each launch's group."""
+    yield
+    while Launch.started:
+        run = Launch.started.pop()
+        if run.proc.returncode is None:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(run.proc.pid, signal.SIGKILL)
 
 
 def launched(tmp: Path, **kw: Any) -> tuple[Path, dict[str, str]]:
