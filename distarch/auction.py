@@ -15,7 +15,7 @@ over many processes awards exactly what the in-process engine awards.
 from __future__ import annotations
 
 import enum
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 from .activation import (
@@ -185,16 +185,100 @@ class Bid:
         )
 
 
-@dataclass(frozen=True, slots=True)
-class AuctionResult:
-    """The outcome of one mutex's auction in one cycle, explaining itself."""
+#: One scored request, as :meth:`MutexAuction.decide` keeps it until someone reads the
+#: result's bids: (activation, run start, rank, behavior, request, counters).
+_Row = tuple[float, int, Rank, str, Request, Mapping[str, Counter]]
 
-    cycle: int
-    mutex: str
-    maxima: Mapping[str, float]
-    bids: tuple[Bid, ...]
-    winner: str | None
-    reason: Reason
+
+class AuctionResult:
+    """The outcome of one mutex's auction in one cycle, explaining itself (a value:
+    do not change one).
+
+    ``bids`` are in rank order. An auction decided here builds them when they are
+    first read: the award needs only the levels, and most results are never explained.
+    """
+
+    __slots__ = ("_bids", "_rows", "cycle", "maxima", "mutex", "reason", "winner")
+
+    def __init__(
+        self,
+        cycle: int,
+        mutex: str,
+        maxima: Mapping[str, float],
+        bids: tuple[Bid, ...],
+        winner: str | None,
+        reason: Reason,
+    ) -> None:
+        self.cycle = cycle
+        self.mutex = mutex
+        self.maxima = maxima
+        self.winner = winner
+        self.reason = reason
+        self._bids: tuple[Bid, ...] | None = bids
+        self._rows: list[_Row] | None = None
+
+    @classmethod
+    def _scored(
+        cls,
+        cycle: int,
+        mutex: str,
+        maxima: Mapping[str, float],
+        rows: list[_Row],
+        winner: str | None,
+        reason: Reason,
+    ) -> AuctionResult:
+        self = cls.__new__(cls)
+        self.cycle, self.mutex, self.maxima = cycle, mutex, maxima
+        self.winner, self.reason = winner, reason
+        self._bids, self._rows = None, rows
+        return self
+
+    @property
+    def bids(self) -> tuple[Bid, ...]:
+        """Every challenger's bid, in rank order."""
+        if self._bids is None:
+            assert self._rows is not None
+            maxima = self.maxima
+            self._bids = tuple(
+                Bid(
+                    behavior,
+                    r.distances,
+                    counters,
+                    None,
+                    None,
+                    level,
+                    r.custom_activation,
+                    run_start,
+                    rank,
+                    maxima,
+                )
+                for level, run_start, rank, behavior, r, counters in self._rows
+            )
+            self._rows = None
+        return self._bids
+
+    def _runs(self) -> list[tuple[str, int]]:
+        """(behavior, run start) of every challenger, without building the bids."""
+        if self._rows is not None:
+            return [(row[3], row[1]) for row in self._rows]
+        assert self._bids is not None
+        return [(b.behavior, b.run_start) for b in self._bids]
+
+    def _key(self) -> tuple[object, ...]:
+        return (self.cycle, self.mutex, self.maxima, self.bids, self.winner, self.reason)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, AuctionResult):
+            return NotImplemented
+        return self._key() == other._key()
+
+    __hash__ = None  # type: ignore[assignment]  # a value with maps inside: not hashable
+
+    def __repr__(self) -> str:
+        return (
+            f"AuctionResult(cycle={self.cycle!r}, mutex={self.mutex!r}, maxima={self.maxima!r},"
+            f" bids={self.bids!r}, winner={self.winner!r}, reason={self.reason!r})"
+        )
 
     def bid(self, behavior: str) -> Bid:
         """The bid of ``behavior``; :class:`KeyError` if it did not request."""
@@ -282,29 +366,33 @@ def select_winner(bids: Iterable[Bid]) -> tuple[str | None, Reason]:
 
     Activation levels are compared exactly. The order of ``bids`` does not matter.
     """
-    pool = list(bids)
-    if not pool:
+    return _award([(b.activation, b.run_start, b.rank, b.behavior) for b in bids])
+
+
+def _award(entries: Sequence[tuple[float, int, Rank, str] | _Row]) -> tuple[str | None, Reason]:
+    """:func:`select_winner` over (activation, run start, rank, behavior, ...) entries."""
+    if not entries:
         return None, Reason.NO_REQUESTS
-    best = pool[0]
+    best = entries[0]
     tie = False
-    for b in pool[1:]:  # one pass for the common case: a strict highest
-        if b.activation > best.activation:
-            best, tie = b, False
-        elif b.activation == best.activation:
+    for e in entries[1:]:  # one pass for the common case: a strict highest
+        if e[0] > best[0]:
+            best, tie = e, False
+        elif e[0] == best[0]:
             tie = True
     if not tie:
-        return best.behavior, Reason.HIGHEST
-    top = best.activation
-    pool = [b for b in pool if b.activation == top]
-    first = min(b.run_start for b in pool)
-    pool = [b for b in pool if b.run_start == first]
+        return best[3], Reason.HIGHEST
+    top = best[0]
+    pool = [e for e in entries if e[0] == top]
+    first = min(e[1] for e in pool)
+    pool = [e for e in pool if e[1] == first]
     if len(pool) == 1:
-        return pool[0].behavior, Reason.EARLIEST_RUN
-    return min(pool, key=_rank_of).behavior, Reason.DEPLOYMENT_ORDER
+        return pool[0][3], Reason.EARLIEST_RUN
+    return min(pool, key=_entry_rank)[3], Reason.DEPLOYMENT_ORDER
 
 
-def _rank_of(b: Bid | Request) -> Rank:
-    return b.rank
+def _entry_rank(e: tuple[float, int, Rank, str] | _Row) -> Rank:
+    return e[2]
 
 
 class MutexAuction:
@@ -390,7 +478,7 @@ class MutexAuction:
             )
         custom = custom or {}
         seen: set[str] = set()
-        bids: list[Bid] = []
+        rows: list[_Row] = []
         history = self._history
         previous = cycle - 1
         name = self.name
@@ -411,10 +499,9 @@ class MutexAuction:
             else:
                 run_start, denied = cycle, 0
             spec = r.denial
+            counters: Mapping[str, Counter]
             if spec is not None and not r.counters:  # the usual: the denial counter alone
-                counters: Mapping[str, Counter] = {
-                    DENIAL: _counter_at(denied, spec.scalar, spec.res)
-                }
+                counters = {DENIAL: _counter_at(denied, spec.scalar, spec.res)}
             else:
                 counters = self._counters(r, denied)
             if r.custom_activation:
@@ -426,23 +513,10 @@ class MutexAuction:
                 level = validate_activation(behavior, level)
             else:
                 level = activation_level(r.distances, counters, maxima)
-            bids.append(
-                Bid(
-                    behavior,
-                    r.distances,
-                    counters,
-                    None,
-                    None,
-                    level,
-                    r.custom_activation,
-                    run_start,
-                    r.rank,
-                    maxima,
-                )
-            )
-        bids.sort(key=_rank_of)
-        winner, reason = select_winner(bids)
-        return AuctionResult(cycle, name, maxima, tuple(bids), winner, reason)
+            rows.append((level, run_start, r.rank, behavior, r, counters))
+        rows.sort(key=_entry_rank)
+        winner, reason = _award(rows)
+        return AuctionResult._scored(cycle, name, maxima, rows, winner, reason)
 
     def commit(self, result: AuctionResult) -> None:
         """Fold a decided cycle into the state: run starts and denial counters."""
@@ -450,13 +524,13 @@ class MutexAuction:
         history: dict[str, tuple[int, int, int]] = {}
         previous = result.cycle - 1
         winner = result.winner
-        for b in result.bids:
-            if b.behavior == winner:
+        for behavior, run_start in result._runs():
+            if behavior == winner:
                 denied = 0
             else:
-                prev = old.get(b.behavior)
+                prev = old.get(behavior)
                 denied = prev[2] + 1 if prev is not None and prev[1] == previous else 1
-            history[b.behavior] = (b.run_start, result.cycle, denied)
+            history[behavior] = (run_start, result.cycle, denied)
         # Behaviors that did not request this cycle are forgotten: their run ended.
         self._history = history
         self._last_cycle = result.cycle
