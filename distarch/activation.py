@@ -250,8 +250,24 @@ def activation_level(
     The auction's hot path: the same arithmetic in the same order, without building
     the maps of terms (a :class:`~distarch.auction.Bid` derives those when a record
     or ``why`` asks for them). A sum of one term skips ``fsum`` (which returns that
-    term unchanged).
+    term unchanged); so does the usual request, one distance and one counter.
     """
+    nc = len(counters)
+    if len(distances) == 1 and nc < 2:
+        ((name, v),) = distances.items()
+        if v < 0:
+            np_, f = 0, 0.0
+        else:
+            m = maxima.get(name, v)
+            np_, f = 1, 1 - (0.0 if m == 0 else v / m)
+        if nc == 0:
+            if np_ == 0:
+                return 0.0
+            y = 0.0
+        else:
+            ((c),) = counters.values()
+            y = 1.0 if c.count >= c.res else c.count / c.scalar
+        return min(1.0, max(0.0, (f + y) / (np_ + nc)))
     ratios = []
     for name, v in distances.items():
         if v < 0:
@@ -259,7 +275,6 @@ def activation_level(
         m = maxima.get(name, v)
         ratios.append(0.0 if m == 0 else v / m)
     np_ = len(ratios)
-    nc = len(counters)
     if np_ + nc == 0:
         return 0.0
     f = np_ - (ratios[0] if np_ == 1 else math.fsum(ratios))

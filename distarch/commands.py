@@ -55,6 +55,10 @@ class Rejection:
     reason: RejectReason
 
 
+def _gate_order(c: Command) -> tuple[str, str]:
+    return (c.behavior, c.via or "")
+
+
 def gate(
     cycle: int, mutex: str, winner: str | None, commands: Iterable[Command]
 ) -> tuple[Command | None, list[Rejection]]:
@@ -65,7 +69,9 @@ def gate(
     """
     applied: Command | None = None
     rejected: list[Rejection] = []
-    for c in sorted(commands, key=lambda c: (c.behavior, c.via or "")):
+    if not isinstance(commands, list) or len(commands) > 1:
+        commands = sorted(commands, key=_gate_order)
+    for c in commands:
         if c.mutex != mutex:
             rejected.append(Rejection(c, RejectReason.UNKNOWN_MUTEX))
         elif c.cycle != cycle:

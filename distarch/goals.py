@@ -197,6 +197,15 @@ _NONE: frozenset[str] = frozenset()
 _GOAL_IS_MET = Goal.is_met
 
 
+def _hooks_of(b: Behavior) -> tuple[bool, bool]:
+    """(whether it has counters of its own, whether it computes its own activation),
+    looked up once when its goal joins: the requests phase asks every cycle."""
+    # Through the bound method, not vars(b): materialising an instance's __dict__
+    # makes every later attribute read of it slower (CPython 3.11's inline values).
+    own_counters = getattr(b.counters, "__func__", None) is not Behavior.counters
+    return own_counters, b.custom_activation
+
+
 def _by_rank(run: Running) -> Rank:
     return run.rank
 
@@ -225,6 +234,7 @@ class GoalSet:
         self._latched: set[str] = set()
         self._goals: dict[str, Goal] = {}
         self._behaviors: dict[str, Behavior] = {}
+        self._hooks: dict[str, tuple[bool, bool]] = {}  # behavior -> _hooks_of(it)
         self._was_running: dict[str, Behavior] = {}
         self._pending_events: list[tuple[str, GoalEventKind]] = []
         self._cycle: _Cycle | None = None
@@ -259,6 +269,7 @@ class GoalSet:
                 self._goals[g.name] = g
                 g.behavior.setup()
             self._behaviors[g.behavior.name] = g.behavior
+            self._hooks[g.behavior.name] = _hooks_of(g.behavior)
 
     def add_goal(self, goal: Goal, *, position: int | None = None, join_cycle: int = 0) -> None:
         """Add a user goal that takes part from cycle ``join_cycle`` on."""
@@ -506,6 +517,7 @@ class GoalSet:
         out: list[Request] = []
         snap = cyc.snap
         vocabulary = self.vocabulary
+        hooks = self._hooks
         for run in cyc.order:
             if run.withdrawn:
                 continue
@@ -514,9 +526,10 @@ class GoalSet:
             wanted = [m for m in b.mutexes if m not in delegated] if delegated else b.mutexes
             if not wanted:
                 continue
+            own_counters, custom = hooks[b.name]
             try:
                 distances = validate_distances(b.name, b.distances(snap), vocabulary)
-                counters = b.counters(snap)
+                counters = b.counters(snap) if own_counters else {}
                 counters = validate_counters(b.name, counters) if counters else {}
             except Exception as e:
                 run.withdrawn = True
@@ -529,7 +542,6 @@ class GoalSet:
                 distances = dict(sorted(distances.items()))
             if len(counters) > 1:
                 counters = dict(sorted(counters.items()))
-            custom = b.custom_activation
             rank, denial = run.rank, b.denial
             for m in wanted:
                 out.append(Request(b.name, m, distances, counters, rank, denial, custom))
