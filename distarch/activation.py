@@ -249,25 +249,33 @@ def activation_level(
 
     The auction's hot path: the same arithmetic in the same order, without building
     the maps of terms (a :class:`~distarch.auction.Bid` derives those when a record
-    or ``why`` asks for them). A sum of one term skips ``fsum`` (which returns that
-    term unchanged); so does the usual request, one distance and one counter.
+    or ``why`` asks for them).
     """
     nc = len(counters)
-    if len(distances) == 1 and nc < 2:
+    if nc == 1:
+        ((c),) = counters.values()
+        y = 1.0 if c.count >= c.res else c.count / c.scalar
+    elif nc:
+        y = math.fsum([1.0 if c.count >= c.res else c.count / c.scalar for c in counters.values()])
+    else:
+        y = 0.0
+    return level_of(distances, maxima, y, nc)
+
+
+def level_of(
+    distances: Mapping[str, float], maxima: Mapping[str, float], y: float, nc: int
+) -> float:
+    """Eq. (6) with the counters already summed: ``y`` = the sum of ``nc`` counter terms
+    (``fsum``, or the one term itself). A sum of one ratio skips ``fsum``, which
+    returns that term unchanged."""
+    if len(distances) == 1:
         ((name, v),) = distances.items()
         if v < 0:
-            np_, f = 0, 0.0
-        else:
-            m = maxima.get(name, v)
-            np_, f = 1, 1 - (0.0 if m == 0 else v / m)
-        if nc == 0:
-            if np_ == 0:
+            if nc == 0:
                 return 0.0
-            y = 0.0
-        else:
-            ((c),) = counters.values()
-            y = 1.0 if c.count >= c.res else c.count / c.scalar
-        return min(1.0, max(0.0, (f + y) / (np_ + nc)))
+            return min(1.0, max(0.0, (0.0 + y) / nc))
+        m = maxima.get(name, v)
+        return min(1.0, max(0.0, (1 - (0.0 if m == 0 else v / m) + y) / (1 + nc)))
     ratios = []
     for name, v in distances.items():
         if v < 0:
@@ -278,10 +286,4 @@ def activation_level(
     if np_ + nc == 0:
         return 0.0
     f = np_ - (ratios[0] if np_ == 1 else math.fsum(ratios))
-    y = 0.0
-    if nc == 1:
-        for c in counters.values():
-            y = 1.0 if c.count >= c.res else c.count / c.scalar
-    elif nc:
-        y = math.fsum([1.0 if c.count >= c.res else c.count / c.scalar for c in counters.values()])
     return min(1.0, max(0.0, (f + y) / (np_ + nc)))

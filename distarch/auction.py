@@ -15,15 +15,16 @@ over many processes awards exactly what the in-process engine awards.
 from __future__ import annotations
 
 import enum
+import operator
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 from .activation import (
     Counter,
     CounterSpec,
-    _counter_at,
     activation_level,
     compute_activation,
+    level_of,
     maxima_of,
     validate_activation,
 )
@@ -186,8 +187,9 @@ class Bid:
 
 
 #: One scored request, as :meth:`MutexAuction.decide` keeps it until someone reads the
-#: result's bids: (activation, run start, rank, behavior, request, counters).
-_Row = tuple[float, int, Rank, str, Request, Mapping[str, Counter]]
+#: result's bids: (activation, run start, rank, behavior, request, counters or ``None``
+#: for the denial counter alone, consecutive denials before this cycle).
+_Row = tuple[float, int, Rank, str, Request, Mapping[str, Counter] | None, int]
 
 
 class AuctionResult:
@@ -243,7 +245,7 @@ class AuctionResult:
                 Bid(
                     behavior,
                     r.distances,
-                    counters,
+                    _denial_only(r, denied) if counters is None else counters,
                     None,
                     None,
                     level,
@@ -252,7 +254,7 @@ class AuctionResult:
                     rank,
                     maxima,
                 )
-                for level, run_start, rank, behavior, r, counters in self._rows
+                for level, run_start, rank, behavior, r, counters, denied in self._rows
             )
             self._rows = None
         return self._bids
@@ -391,8 +393,12 @@ def _award(entries: Sequence[tuple[float, int, Rank, str] | _Row]) -> tuple[str 
     return min(pool, key=_entry_rank)[3], Reason.DEPLOYMENT_ORDER
 
 
-def _entry_rank(e: tuple[float, int, Rank, str] | _Row) -> Rank:
-    return e[2]
+_entry_rank = operator.itemgetter(2)
+
+
+def _denial_only(r: Request, denied: int) -> dict[str, Counter]:
+    assert r.denial is not None
+    return {DENIAL: r.denial.at(denied)}
 
 
 class MutexAuction:
@@ -499,9 +505,12 @@ class MutexAuction:
             else:
                 run_start, denied = cycle, 0
             spec = r.denial
-            counters: Mapping[str, Counter]
-            if spec is not None and not r.counters:  # the usual: the denial counter alone
-                counters = {DENIAL: _counter_at(denied, spec.scalar, spec.res)}
+            counters: Mapping[str, Counter] | None
+            if spec is not None and not r.counters:
+                # The usual request: the denial counter alone. Its term is all the level
+                # needs; the counter itself is made when the bids are read.
+                counters = None
+                y = 1.0 if denied >= spec.res else denied / spec.scalar
             else:
                 counters = self._counters(r, denied)
             if r.custom_activation:
@@ -511,9 +520,11 @@ class MutexAuction:
                         behavior, "declares a custom activation but none was computed"
                     )
                 level = validate_activation(behavior, level)
+            elif counters is None:
+                level = level_of(r.distances, maxima, y, 1)
             else:
                 level = activation_level(r.distances, counters, maxima)
-            rows.append((level, run_start, r.rank, behavior, r, counters))
+            rows.append((level, run_start, r.rank, behavior, r, counters, denied))
         rows.sort(key=_entry_rank)
         winner, reason = _award(rows)
         return AuctionResult._scored(cycle, name, maxima, rows, winner, reason)

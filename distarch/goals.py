@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import enum
 import logging
+import operator
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -181,6 +182,8 @@ class _UserGoal:
     goal: Goal
     join_cycle: int
     position: int
+    run: Running | None = None
+    """Its behavior's :class:`Running` when it ran as a leaf user goal (reused)."""
 
 
 @dataclass(slots=True)
@@ -206,8 +209,7 @@ def _hooks_of(b: Behavior) -> tuple[bool, bool]:
     return own_counters, b.custom_activation
 
 
-def _by_rank(run: Running) -> Rank:
-    return run.rank
+_by_rank = operator.attrgetter("rank")
 
 
 class GoalSet:
@@ -437,9 +439,16 @@ class GoalSet:
                     state[name] = active_state
                     events.append(GoalEvent(cycle, t, name, GoalEventKind.ACTIVE))
                 b = g.behavior
-                running.setdefault(
-                    b.name, Running(b, g, "user", (ug.join_cycle, ug.position, b.name), _NONE)
-                )
+                if b.name not in running:
+                    # Last cycle's Running of this goal, reset, when it is still its own.
+                    run = ug.run
+                    if run is None or run.behavior is not b:
+                        run = ug.run = Running(
+                            b, g, "user", (ug.join_cycle, ug.position, b.name), _NONE
+                        )
+                    else:
+                        run.blocked_by, run.withdrawn = None, False
+                    running[b.name] = run
                 continue
             visit(g, None, "user", (ug.join_cycle, ug.position, ""))
 

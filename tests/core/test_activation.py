@@ -18,7 +18,12 @@ from distarch import (
     maxima_of,
     merge_maxima,
 )
-from distarch.activation import validate_counters, validate_distances
+from distarch.activation import (
+    activation_level,
+    level_of,
+    validate_counters,
+    validate_distances,
+)
 
 
 def test_two_behaviors_three_variables_and_a_denial_counter() -> None:
@@ -180,3 +185,17 @@ def test_scaling_one_variable_type_changes_no_activation(
 
 def test_merge_maxima_takes_the_maximum_per_type() -> None:
     assert merge_maxima([{"a_m": 1.0, "b": 5.0}, {"a_m": 3.0}, {}]) == {"a_m": 3.0, "b": 5.0}
+
+
+@given(st.lists(st.tuples(distances, counters), min_size=1, max_size=6), st.booleans())
+def test_the_hot_path_level_is_the_equation_to_the_last_bit(
+    reqs: list[tuple[dict[str, float], dict[str, Counter]]], partial_maxima: bool
+) -> None:
+    """activation_level and level_of (the auction's) equal compute_activation exactly,
+    also with a maximum missing (taken as the request's own value)."""
+    maxima = maxima_of(d for d, _ in reqs[1:] if partial_maxima) or maxima_of(d for d, _ in reqs)
+    for d, c in reqs:
+        want = compute_activation(d, c, maxima).activation
+        assert activation_level(d, c, maxima) == want
+        y = math.fsum(x.term for x in c.values())
+        assert level_of(d, maxima, y, len(c)) == want
