@@ -200,7 +200,7 @@ class AuctionResult:
     first read: the award needs only the levels, and most results are never explained.
     """
 
-    __slots__ = ("_bids", "_rows", "cycle", "maxima", "mutex", "reason", "winner")
+    __slots__ = ("_basis", "_bids", "_rows", "cycle", "maxima", "mutex", "reason", "winner")
 
     def __init__(
         self,
@@ -218,6 +218,7 @@ class AuctionResult:
         self.reason = reason
         self._bids: tuple[Bid, ...] | None = bids
         self._rows: list[_Row] | None = None
+        self._basis: object = None  # the auction state it was decided on
 
     @classmethod
     def _scored(
@@ -228,11 +229,12 @@ class AuctionResult:
         rows: list[_Row],
         winner: str | None,
         reason: Reason,
+        basis: object,
     ) -> AuctionResult:
         self = cls.__new__(cls)
         self.cycle, self.mutex, self.maxima = cycle, mutex, maxima
         self.winner, self.reason = winner, reason
-        self._bids, self._rows = None, rows
+        self._bids, self._rows, self._basis = None, rows, basis
         return self
 
     @property
@@ -256,7 +258,6 @@ class AuctionResult:
                 )
                 for level, run_start, rank, behavior, r, counters, denied in self._rows
             )
-            self._rows = None
         return self._bids
 
     def _runs(self) -> list[tuple[str, int]]:
@@ -527,7 +528,7 @@ class MutexAuction:
             rows.append((level, run_start, r.rank, behavior, r, counters, denied))
         rows.sort(key=_entry_rank)
         winner, reason = _award(rows)
-        return AuctionResult._scored(cycle, name, maxima, rows, winner, reason)
+        return AuctionResult._scored(cycle, name, maxima, rows, winner, reason, history)
 
     def commit(self, result: AuctionResult) -> None:
         """Fold a decided cycle into the state: run starts and denial counters."""
@@ -535,13 +536,21 @@ class MutexAuction:
         history: dict[str, tuple[int, int, int]] = {}
         previous = result.cycle - 1
         winner = result.winner
-        for behavior, run_start in result._runs():
-            if behavior == winner:
-                denied = 0
-            else:
-                prev = old.get(behavior)
-                denied = prev[2] + 1 if prev is not None and prev[1] == previous else 1
-            history[behavior] = (run_start, result.cycle, denied)
+        cycle = result.cycle
+        rows = result._rows
+        if rows is not None and result._basis is old:
+            # Decided on this very state: the rows carry the denials before this cycle.
+            for row in rows:
+                behavior = row[3]
+                history[behavior] = (row[1], cycle, 0 if behavior == winner else row[6] + 1)
+        else:
+            for behavior, run_start in result._runs():
+                if behavior == winner:
+                    denied = 0
+                else:
+                    prev = old.get(behavior)
+                    denied = prev[2] + 1 if prev is not None and prev[1] == previous else 1
+                history[behavior] = (run_start, cycle, denied)
         # Behaviors that did not request this cycle are forgotten: their run ended.
         self._history = history
         self._last_cycle = result.cycle

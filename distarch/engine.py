@@ -13,7 +13,7 @@ import enum
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 
-from .activation import maxima_of, merge_maxima
+from .activation import merge_maxima
 from .auction import AuctionResult, MutexAuction, Request
 from .behavior import Snapshot, check_name
 from .commands import Command, Rejection, gate, select_offered
@@ -65,9 +65,11 @@ def exchange_maxima(
     return {m: dict(shared) for m in local}
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class CycleResult:
-    """Everything one cycle decided, for assertions, records and ``why``."""
+    """Everything one cycle decided, for assertions, records and ``why`` (a value: do
+    not change one; not frozen because one is built every cycle, and a frozen
+    dataclass costs three times as much to build)."""
 
     cycle: int
     t: float
@@ -171,9 +173,14 @@ class Engine:
         requests = goals.requests(cycle)
         by_mutex: dict[str, list[Request]] = {name: [] for name in auctions}
         any_custom = False
+        top: dict[str, float] = {}  # the maxima over every request (maxima_of, inline)
         for r in requests:
             by_mutex[r.mutex].append(r)
-            any_custom = any_custom or r.custom_activation
+            if r.custom_activation:
+                any_custom = True
+            for k, v in r.distances.items():
+                if v >= 0 and (k not in top or v > top[k]):
+                    top[k] = v
         offered = self.act_mode is ActMode.WITH_REQUESTS
         if offered:
             commands = goals.propose(cycle)
@@ -183,7 +190,7 @@ class Engine:
         if self.maxima_mode is MaximaMode.GLOBAL:
             # The exchange's result in one pass: the maxima over every request of the
             # cycle, one map that every mutex scores with (results keep it, unchanged).
-            shared = dict(sorted(maxima_of(r.distances for r in requests).items()))
+            shared = dict(sorted(top.items())) if len(top) > 1 else top
             maxima = dict.fromkeys(auctions, shared)
         else:
             local = {name: MutexAuction.local_maxima(rs) for name, rs in by_mutex.items()}
@@ -231,14 +238,14 @@ class Engine:
         m.end()
         self._cycles += 1
         return CycleResult(
-            cycle=cycle,
-            t=snap.t,
-            events=phase.events,
-            running=phase.running,
-            auctions=results,
-            applied=applied,
-            rejected=tuple(rejected),
-            faults=goals.faults(cycle),
+            cycle,
+            snap.t,
+            phase.events,
+            phase.running,
+            results,
+            applied,
+            tuple(rejected),
+            goals.faults(cycle),
         )
 
     def run(self, snapshots: Iterable[Snapshot]) -> Iterator[CycleResult]:

@@ -167,9 +167,9 @@ class Running:
     withdrawn: bool = False
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class GoalPhase:
-    """What the goals phase found: events, the running behaviors, faults."""
+    """What the goals phase found: events, the running behaviors, faults (a value)."""
 
     cycle: int
     events: tuple[GoalEvent, ...]
