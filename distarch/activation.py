@@ -40,6 +40,8 @@ __all__ = [
     "validate_distances",
 ]
 
+_INF = math.inf
+
 #: The distance a behavior reports for a variable it cannot estimate this cycle.
 CANNOT_ESTIMATE = -1.0
 #: The paper's counter scale: each count adds 0.01 before the division by Np + Nc.
@@ -130,7 +132,7 @@ def validate_distances(
         if names is not None and name not in names:
             assert vocabulary is not None
             vocabulary.check(behavior, name)  # raises, unless the vocabulary is open
-        if type(value) is float and 0.0 <= value < math.inf:  # the usual case, at once
+        if type(value) is float and 0.0 <= value < _INF:  # the usual case, at once
             out[name] = value
             continue
         if isinstance(value, bool) or not isinstance(value, int | float):

@@ -197,6 +197,7 @@ class _Cycle:
 
 
 _NONE: frozenset[str] = frozenset()
+_NO_COMMANDS: tuple[tuple[str, Any], ...] = ()
 _GOAL_IS_MET = Goal.is_met
 
 
@@ -623,7 +624,9 @@ class GoalSet:
                 out.append(Command(cycle, m, b.name, via, payload))
         return out
 
-    def _act_one(self, cyc: _Cycle, b: Behavior, owned: frozenset[str]) -> list[tuple[str, Any]]:
+    def _act_one(
+        self, cyc: _Cycle, b: Behavior, owned: frozenset[str]
+    ) -> Sequence[tuple[str, Any]]:
         """``b.act`` checked: its (mutex, command) pairs by mutex, or none if it failed
         (the fault is recorded)."""
         try:
@@ -632,7 +635,9 @@ class GoalSet:
                 raise InvalidRequestError(
                     b.name, f"act() must return a mapping of mutex -> command, got {cmds!r}"
                 )
-            if len(cmds) < 2:
+            if not cmds:
+                return _NO_COMMANDS
+            if len(cmds) == 1:
                 return list(cmds.items())
             return sorted(cmds.items())
         except Exception as e:
