@@ -275,17 +275,21 @@ def level_of(
         if v < 0:
             if nc == 0:
                 return 0.0
-            return min(1.0, max(0.0, (0.0 + y) / nc))
-        m = maxima.get(name, v)
-        return min(1.0, max(0.0, (1 - (0.0 if m == 0 else v / m) + y) / (1 + nc)))
-    ratios = []
-    for name, v in distances.items():
-        if v < 0:
-            continue
-        m = maxima.get(name, v)
-        ratios.append(0.0 if m == 0 else v / m)
-    np_ = len(ratios)
-    if np_ + nc == 0:
-        return 0.0
-    f = np_ - (ratios[0] if np_ == 1 else math.fsum(ratios))
-    return min(1.0, max(0.0, (f + y) / (np_ + nc)))
+            level = y / nc
+        else:
+            m = maxima.get(name, v)
+            level = (1 - (0.0 if m == 0 else v / m) + y) / (1 + nc)
+    else:
+        ratios = []
+        for name, v in distances.items():
+            if v < 0:
+                continue
+            m = maxima.get(name, v)
+            ratios.append(0.0 if m == 0 else v / m)
+        np_ = len(ratios)
+        if np_ + nc == 0:
+            return 0.0
+        level = (np_ - (ratios[0] if np_ == 1 else math.fsum(ratios)) + y) / (np_ + nc)
+    # Rounding can put a sum a hair outside [0, 1]; the equation cannot. (The sums
+    # here are never -0.0, so this is min(1.0, max(0.0, level)) to the bit.)
+    return level if 0.0 <= level <= 1.0 else 0.0 if level < 0.0 else 1.0

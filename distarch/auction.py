@@ -506,23 +506,21 @@ class MutexAuction:
             else:
                 run_start, denied = cycle, 0
             spec = r.denial
-            counters: Mapping[str, Counter] | None
-            if spec is not None and not r.counters:
+            if spec is not None and not r.counters and not r.custom_activation:
                 # The usual request: the denial counter alone. Its term is all the level
                 # needs; the counter itself is made when the bids are read.
-                counters = None
                 y = 1.0 if denied >= spec.res else denied / spec.scalar
-            else:
-                counters = self._counters(r, denied)
+                level = level_of(r.distances, maxima, y, 1)
+                rows.append((level, run_start, r.rank, behavior, r, None, denied))
+                continue
+            counters = self._counters(r, denied)
             if r.custom_activation:
-                level = custom.get(behavior)
-                if level is None:
+                given = custom.get(behavior)
+                if given is None:
                     raise InvalidRequestError(
                         behavior, "declares a custom activation but none was computed"
                     )
-                level = validate_activation(behavior, level)
-            elif counters is None:
-                level = level_of(r.distances, maxima, y, 1)
+                level = validate_activation(behavior, given)
             else:
                 level = activation_level(r.distances, counters, maxima)
             rows.append((level, run_start, r.rank, behavior, r, counters, denied))
