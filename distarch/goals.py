@@ -151,9 +151,13 @@ class _State(enum.Enum):
     MET = "met"
 
 
-@dataclass(slots=True)
+@dataclass(slots=True, eq=False)
 class Running:
-    """A behavior that runs this cycle, and why."""
+    """A behavior that runs this cycle, and why.
+
+    Compared by identity: the goal set tells cycles apart by which objects it holds
+    (a leaf user goal's is reused from cycle to cycle, its flags reset).
+    """
 
     behavior: Behavior
     goal: Goal
@@ -239,6 +243,9 @@ class GoalSet:
         self._behaviors: dict[str, Behavior] = {}
         self._hooks: dict[str, tuple[bool, bool]] = {}  # behavior -> _hooks_of(it)
         self._was_running: dict[str, Behavior] = {}
+        self._last_runs: list[Running] = []  # last cycle's running, insertion order
+        self._last_order: list[Running] = []  # ... and in rank order
+        self._last_names: tuple[str, ...] = ()
         self._pending_events: list[tuple[str, GoalEventKind]] = []
         self._cycle: _Cycle | None = None
         self._next_position = 0
@@ -354,10 +361,10 @@ class GoalSet:
         """Phase 1: evaluate every relevant goal, decide who runs, run discovery."""
         cyc = _Cycle(snap)
         cycle, t = snap.cycle, snap.t
-        events: list[GoalEvent] = [
-            GoalEvent(cycle, t, name, kind) for name, kind in self._pending_events
-        ]
-        self._pending_events.clear()
+        events: list[GoalEvent] = []
+        if self._pending_events:
+            events = [GoalEvent(cycle, t, name, kind) for name, kind in self._pending_events]
+            self._pending_events.clear()
         visited: dict[str, bool] = {}
         state = self._state
         latched = self._latched
@@ -488,12 +495,19 @@ class GoalSet:
                 ):
                     run.withdrawn = True
             self._was_running = {n: r.behavior for n, r in running.items()}
-        cyc.order = sorted(running.values(), key=_by_rank)
+        # Rank order: the same Running objects as last cycle (reused, ranks unchanged)
+        # are in the same order; otherwise sort.
+        runs = list(running.values())
+        if runs != self._last_runs:  # identity first: cheap when nothing changed
+            self._last_runs = runs
+            self._last_order = sorted(runs, key=_by_rank)
+            self._last_names = tuple([r.behavior.name for r in self._last_order])
+        cyc.order = self._last_order
         self._cycle = cyc
         return GoalPhase(
             cycle,
             tuple(events),
-            tuple([r.behavior.name for r in cyc.order]),
+            self._last_names,
             tuple(cyc.faults),
         )
 
