@@ -179,7 +179,7 @@ class Engine:
             if r.custom_activation:
                 any_custom = True
             for k, v in r.distances.items():
-                if v >= 0 and (k not in top or v > top[k]):
+                if v > top.get(k, -1.0):  # -1 (cannot estimate) never counts
                     top[k] = v
         offered = self.act_mode is ActMode.WITH_REQUESTS
         if offered:
