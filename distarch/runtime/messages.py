@@ -70,6 +70,9 @@ class MessageError(DistarchError):
 
 
 class _Model(BaseModel):
+    # Empty containers default through default_factory: a literal {} or [] default is
+    # deep-copied for every message that leaves the field out (copy.deepcopy in the
+    # clock's profile, ~16 calls a cycle).
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
@@ -93,7 +96,7 @@ class RequestMsg(_Model):
     mutex: Name
     distances: dict[str, Distance]
     rank: tuple[int, int, str]
-    counters: dict[str, CounterMsg] = {}
+    counters: dict[str, CounterMsg] = Field(default_factory=dict)
     denial: SpecMsg | None = None
     custom: bool = False
 
@@ -176,12 +179,12 @@ class Tick(_CycleMsg):
     kind: Literal["tick"] = "tick"
     t: float
     readings: dict[str, Any]
-    changes: list[GoalChange] = []
-    members: dict[Name, int] = {}
+    changes: list[GoalChange] = Field(default_factory=list)
+    members: dict[Name, int] = Field(default_factory=dict)
     """The hosts taking part in this cycle, with the epoch of each (a host that
     restarts, or rejoins after being declared gone, has a new epoch)."""
-    joined: list[Name] = []
-    gone: list[Name] = []
+    joined: list[Name] = Field(default_factory=list)
+    gone: list[Name] = Field(default_factory=list)
     """Membership changes at this cycle's boundary (for the record)."""
 
 
@@ -197,13 +200,13 @@ class Requests(_CycleMsg):
 
     kind: Literal["requests"] = "requests"
     requests: list[RequestMsg]
-    events: list[EventMsg] = []
-    faults: list[FaultMsg] = []
+    events: list[EventMsg] = Field(default_factory=list)
+    faults: list[FaultMsg] = Field(default_factory=list)
     unmet: Annotated[int, Field(ge=0)] = 0
     """User goals of the host not met yet (the clock stops when no host has any)."""
-    goals: dict[str, str] = {}
+    goals: dict[str, str] = Field(default_factory=dict)
     """Every user goal of the host and its state (for ``distarch goal list``)."""
-    commands: list[CommandMsg] = []
+    commands: list[CommandMsg] = Field(default_factory=list)
     """``act: with_requests``: the commands offered, each for one requester's award."""
 
 
@@ -227,15 +230,15 @@ class Commands(_CycleMsg):
 
     kind: Literal["commands"] = "commands"
     commands: list[CommandMsg]
-    faults: list[FaultMsg] = []
+    faults: list[FaultMsg] = Field(default_factory=list)
 
 
 class Done(_CycleMsg):
     """A device host applied the cycle's commands."""
 
     kind: Literal["done"] = "done"
-    applied: dict[str, str] = {}
-    rejected: list[tuple[str, str, str]] = []
+    applied: dict[str, str] = Field(default_factory=dict)
+    rejected: list[tuple[str, str, str]] = Field(default_factory=list)
 
 
 class Control(_Base):
@@ -267,7 +270,7 @@ class Reply(_Base):
     detail: str
     cycle: int | None = None
     """The cycle the change takes effect (add, remove) or the current cycle (list)."""
-    goals: list[GoalState] = []
+    goals: list[GoalState] = Field(default_factory=list)
 
 
 class ScoreRequest(_Model):
