@@ -18,6 +18,7 @@ import enum
 import operator
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from types import MappingProxyType
 
 from .activation import (
     Counter,
@@ -375,7 +376,7 @@ def select_winner(bids: Iterable[Bid]) -> tuple[str | None, Reason]:
 def _award(entries: Sequence[tuple[float, int, Rank, str] | _Row]) -> tuple[str | None, Reason]:
     """:func:`select_winner` over (activation, run start, rank, behavior, ...) entries."""
     if not entries:
-        return None, Reason.NO_REQUESTS
+        return None, _NO_REQUESTS
     best = entries[0]
     tie = False
     for e in entries[1:]:  # one pass for the common case: a strict highest
@@ -384,7 +385,7 @@ def _award(entries: Sequence[tuple[float, int, Rank, str] | _Row]) -> tuple[str 
         elif e[0] == best[0]:
             tie = True
     if not tie:
-        return best[3], Reason.HIGHEST
+        return best[3], _HIGHEST
     top = best[0]
     pool = [e for e in entries if e[0] == top]
     first = min(e[1] for e in pool)
@@ -395,6 +396,8 @@ def _award(entries: Sequence[tuple[float, int, Rank, str] | _Row]) -> tuple[str 
 
 
 _entry_rank = operator.itemgetter(2)
+_NO_REQUESTS, _HIGHEST = Reason.NO_REQUESTS, Reason.HIGHEST
+_NO_CUSTOM: Mapping[str, float] = MappingProxyType({})
 
 
 def _denial_only(r: Request, denied: int) -> dict[str, Counter]:
@@ -483,7 +486,8 @@ class MutexAuction:
                 f"mutex {self.name!r}: cycle {cycle} is not after the last committed"
                 f" cycle {self._last_cycle}"
             )
-        custom = custom or {}
+        if custom is None:
+            custom = _NO_CUSTOM
         seen: set[str] = set()
         rows: list[_Row] = []
         history = self._history

@@ -32,14 +32,11 @@ class Phase(enum.Enum):
     """Every behavior runs its functional step; owners' commands reach the actuators."""
 
 
-_NEXT: dict[Phase, Phase] = {
-    Phase.IDLE: Phase.GOALS,
-    Phase.GOALS: Phase.REQUESTS,
-    Phase.REQUESTS: Phase.MAXIMA,
-    Phase.MAXIMA: Phase.AWARD,
-    Phase.AWARD: Phase.ACT,
-    Phase.ACT: Phase.IDLE,
-}
+_ORDER: tuple[Phase, ...] = tuple(Phase)
+"""The phases in the one order (the transition table: each goes to the next, ACT back to
+IDLE). Kept as positions, not a dict of members: an Enum member's hash is a Python
+call, and the engine and every host step a machine through each cycle."""
+_GOALS, _ACT = _ORDER.index(Phase.GOALS), _ORDER.index(Phase.ACT)
 
 
 class PhaseError(DistarchError):
@@ -51,27 +48,33 @@ class CycleMachine:
 
     def __init__(self) -> None:
         self.cycle: int | None = None
-        self.phase = Phase.IDLE
+        self._i = 0  # position of the current phase in _ORDER
+
+    @property
+    def phase(self) -> Phase:
+        """The current phase."""
+        return _ORDER[self._i]
 
     def begin(self, cycle: int) -> None:
         """Start cycle ``cycle`` (must follow the previous one) in :attr:`Phase.GOALS`."""
-        if self.phase is not Phase.IDLE:
+        if self._i != 0:
             raise PhaseError(f"cycle {cycle} begun while cycle {self.cycle} is in {self.phase}")
         if self.cycle is not None and cycle <= self.cycle:
             raise PhaseError(f"cycle {cycle} begun after cycle {self.cycle}; cycles must increase")
         self.cycle = cycle
-        self.phase = Phase.GOALS
+        self._i = _GOALS
 
     def enter(self, phase: Phase) -> None:
         """Move to ``phase``, which must be the next one."""
-        if _NEXT[self.phase] is not phase or phase is Phase.GOALS:
+        i = self._i + 1
+        if i > _ACT or _ORDER[i] is not phase:
             raise PhaseError(
                 f"cycle {self.cycle}: cannot go from {self.phase.value} to {phase.value}"
             )
-        self.phase = phase
+        self._i = i
 
     def end(self) -> None:
         """Close the cycle; only after :attr:`Phase.ACT`."""
-        if self.phase is not Phase.ACT:
+        if self._i != _ACT:
             raise PhaseError(f"cycle {self.cycle} ended in phase {self.phase.value}")
-        self.phase = Phase.IDLE
+        self._i = 0

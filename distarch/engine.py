@@ -32,6 +32,10 @@ __all__ = [
 ]
 
 
+# Enum members read once: a member's lookup costs several dict lookups' worth.
+_REQUESTS, _MAXIMA, _AWARD, _ACT = Phase.REQUESTS, Phase.MAXIMA, Phase.AWARD, Phase.ACT
+
+
 class MaximaMode(enum.StrEnum):
     """Which requests a mutex's maxima are taken over."""
 
@@ -137,6 +141,8 @@ class Engine:
             raise ConfigError(
                 f"act must be one of {[m.value for m in ActMode]}, got {act!r}"
             ) from None
+        self._offered = self.act_mode is ActMode.WITH_REQUESTS
+        self._global_maxima = self.maxima_mode is MaximaMode.GLOBAL
         self.auctions = {m: MutexAuction(m) for m in names}
         self.goals = GoalSet(goals, discovery, vocabulary=vocabulary, mutexes=names)
         self._machine = CycleMachine()
@@ -168,7 +174,7 @@ class Engine:
         goals = self.goals
         phase = goals.evaluate(snap)
 
-        m.enter(Phase.REQUESTS)
+        m.enter(_REQUESTS)
         auctions = self.auctions
         requests = goals.requests(cycle)
         by_mutex: dict[str, list[Request]] = {name: [] for name in auctions}
@@ -181,13 +187,13 @@ class Engine:
             for k, v in r.distances.items():
                 if v > top.get(k, -1.0):  # -1 (cannot estimate) never counts
                     top[k] = v
-        offered = self.act_mode is ActMode.WITH_REQUESTS
+        offered = self._offered
         if offered:
             commands = goals.propose(cycle)
 
-        m.enter(Phase.MAXIMA)
+        m.enter(_MAXIMA)
         maxima: Mapping[str, Mapping[str, float]]
-        if self.maxima_mode is MaximaMode.GLOBAL:
+        if self._global_maxima:
             # The exchange's result in one pass: the maxima over every request of the
             # cycle, one map that every mutex scores with (results keep it, unchanged).
             shared = dict(sorted(top.items())) if len(top) > 1 else top
@@ -196,12 +202,13 @@ class Engine:
             local = {name: MutexAuction.local_maxima(rs) for name, rs in by_mutex.items()}
             maxima = exchange_maxima(local, self.maxima_mode)
 
-        m.enter(Phase.AWARD)
+        m.enter(_AWARD)
         results: dict[str, AuctionResult] = {}
         for name, auction in auctions.items():
             kept = by_mutex[name]
-            custom: dict[str, float] = {}
+            custom: dict[str, float] | None = None
             if any_custom:
+                custom = {}
                 kept = []
                 for r in by_mutex[name]:
                     if r.custom_activation:
@@ -214,7 +221,7 @@ class Engine:
                     kept.append(r)
             results[name] = auction.run(cycle, kept, maxima[name], custom)
 
-        m.enter(Phase.ACT)
+        m.enter(_ACT)
         awards = {name: r.winner for name, r in results.items()}
         if not offered:
             commands = goals.act(cycle, awards)

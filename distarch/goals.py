@@ -20,6 +20,7 @@ import logging
 import operator
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Any
 
 from .activation import Counter, validate_activation, validate_counters, validate_distances
@@ -201,6 +202,8 @@ class _Cycle:
 
 
 _NONE: frozenset[str] = frozenset()
+#: The counters of a request without any (most): one shared, read-only empty map.
+_NO_COUNTERS: Mapping[str, Counter] = MappingProxyType({})
 _NO_COMMANDS: tuple[tuple[str, Any], ...] = ()
 _GOAL_IS_MET = Goal.is_met
 
@@ -553,8 +556,8 @@ class GoalSet:
             own_counters, custom = hooks[b.name]
             try:
                 distances = validate_distances(b.name, b.distances(snap), vocabulary)
-                counters = b.counters(snap) if own_counters else {}
-                counters = validate_counters(b.name, counters) if counters else {}
+                counters = b.counters(snap) if own_counters else _NO_COUNTERS
+                counters = validate_counters(b.name, counters) if counters else _NO_COUNTERS
             except Exception as e:
                 run.withdrawn = True
                 self._fault(cyc, b.name, "distances/counters", e)

@@ -544,8 +544,8 @@ def request_wire(r: Request) -> Wire:
     out: Wire = {
         "behavior": r.behavior,
         "mutex": r.mutex,
-        "distances": dict(r.distances),
-        "rank": list(r.rank),
+        "distances": r.distances,  # packed as it is: a request's maps are its own
+        "rank": r.rank,
     }
     if r.counters:
         out["counters"] = {k: _counter_wire(c) for k, c in r.counters.items()}
