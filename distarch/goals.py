@@ -457,8 +457,8 @@ class GoalSet:
                         run = ug.run = Running(
                             b, g, "user", (ug.join_cycle, ug.position, b.name), _NONE
                         )
-                    else:
-                        run.blocked_by, run.withdrawn = None, False
+                    elif run.withdrawn:  # (a leaf is never blocked: no prerequisites)
+                        run.withdrawn = False
                     running[b.name] = run
                 continue
             visit(g, None, "user", (ug.join_cycle, ug.position, ""))
