@@ -208,7 +208,9 @@ def section_scaling(cfg: dict[str, Any]) -> dict[str, Any]:
 
 
 def section_pytrees(cfg: dict[str, Any]) -> dict[str, Any]:
-    doc = peers_pytrees.run(20, 3, cfg["pytrees_cycles"], min(200, cfg["pytrees_cycles"]), 2)
+    doc = peers_pytrees.run(
+        20, 3, cfg["pytrees_cycles"], min(200, cfg["pytrees_cycles"]), cfg["pytrees_rounds"]
+    )
     if doc["error"]:
         raise Unavailable(doc["error"])
     return doc
@@ -593,7 +595,10 @@ def main(argv: list[str] | None = None) -> int:
         "rounds": a.rounds or (1 if a.quick else 3),
         "scaling_cycles": min(cycles, 200) if a.quick else 600,
         "scaling_cycles_min": min(cycles, 50 if a.quick else 150),
-        "pytrees_cycles": min(10 * cycles, 2000) if a.quick else 10000,
+        "pytrees_cycles": min(10 * cycles, 2000) if a.quick else 4000,
+        # Five short rounds rather than two long ones: the median over rounds then
+        # shrugs off a burst of load on this shared machine.
+        "pytrees_rounds": 2 if a.quick else 5,
         "realtime_cycles": cycles if a.quick else 3000,
     }
     doc: dict[str, Any] = {"bench": "all", "machine": machine(), "config": cfg, "sections": {}}
