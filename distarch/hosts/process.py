@@ -271,7 +271,10 @@ def main(
         prefix = "" if text.startswith(f"host {host}:") else f"host {host}: "
         print(f"{prefix}{text}", file=sys.stderr, flush=True)
         return 1
-    except (KeyboardInterrupt, asyncio.CancelledError):  # a signal cancels the run (run_host)
-        name = "SIGTERM" if _STOP_SIGNAL[:1] == [signal.SIGTERM] else "SIGINT (Ctrl-C)"
+    except (KeyboardInterrupt, asyncio.CancelledError) as e:  # a signal cancels the run
+        if _STOP_SIGNAL:
+            name = "SIGTERM" if _STOP_SIGNAL[-1] == signal.SIGTERM else "SIGINT (Ctrl-C)"
+        else:  # before run_host took the signals over: asyncio's own Ctrl-C handling
+            name = "SIGINT (Ctrl-C)" if isinstance(e, KeyboardInterrupt) else "cancellation"
         print(f"host {host}: stopped by {name}", file=sys.stderr, flush=True)
         return 130
