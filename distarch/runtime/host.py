@@ -1040,9 +1040,10 @@ class Host:
         sender: dict[tuple[str, str], str] = {}
         for h in sorted(cyc.requests):
             for r in cyc.requests[h].requests:
-                if r.mutex in by_mutex:
-                    by_mutex[r.mutex].append(M.request_from_msg(r))
-                    sender[(r.mutex, r.behavior)] = h
+                mutex = r["mutex"]
+                if mutex in by_mutex:
+                    by_mutex[mutex].append(M.request_from_msg(r))
+                    sender[(mutex, r["behavior"])] = h
         if lay.maxima is MaximaMode.GLOBAL:
             # Every mutex host receives every behavior host's requests (each host sends
             # all of its requests, for every mutex, in one message), so each computes the
@@ -1051,7 +1052,9 @@ class Host:
             shared = dict(
                 sorted(
                     maxima_of(
-                        r.distances for h in sorted(cyc.requests) for r in cyc.requests[h].requests
+                        r["distances"]
+                        for h in sorted(cyc.requests)
+                        for r in cyc.requests[h].requests
                     ).items()
                 )
             )
@@ -1170,9 +1173,10 @@ class Host:
         select = select_offered if offered else gate
         for batch in batches:
             for c in batch:
-                if c.mutex not in guarded:
+                mutex, via = c["mutex"], c["via"]
+                if mutex not in guarded:
                     continue  # another device host's actuator
-                if offered and c.via is not None and c.via != cyc.winners.get(c.mutex):
+                if offered and via is not None and via != cyc.winners.get(mutex):
                     continue  # a loser's offer: dropped unread (select_offered would)
                 try:
                     cmd = M.command_from_msg(cyc.n, c)

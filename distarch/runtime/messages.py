@@ -14,10 +14,11 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, NotRequired
 
 import msgpack
-from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, with_config
+from typing_extensions import TypedDict  # pydantic needs this one before Python 3.12
 
 from distarch.activation import Counter, CounterSpec
 from distarch.auction import AuctionResult, Bid, Reason, Request
@@ -91,14 +92,36 @@ class SpecMsg(_Model):
     res: Annotated[float, Field(gt=0)]
 
 
-class RequestMsg(_Model):
+# The items a cycle's messages carry by the dozen (requests, offered commands) are
+# TypedDicts, not models: pydantic validates them just as strictly but builds no model
+# object per item (a requests message of 14 requests and 14 offers: 36 -> 23 us).
+_ITEM = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+@with_config(_ITEM)
+class SpecItem(TypedDict):
+    scalar: Annotated[float, Field(gt=0)]
+    res: Annotated[float, Field(gt=0)]
+
+
+@with_config(_ITEM)
+class CounterItem(TypedDict):
+    count: Annotated[int, Field(ge=0)]
+    scalar: Annotated[float, Field(gt=0)]
+    res: Annotated[float, Field(gt=0)]
+
+
+@with_config(_ITEM)
+class RequestItem(TypedDict):
+    """One request in a :class:`Requests` message (fields at their defaults left out)."""
+
     behavior: Name
     mutex: Name
     distances: dict[str, Distance]
     rank: tuple[int, int, str]
-    counters: dict[str, CounterMsg] = Field(default_factory=dict)
-    denial: SpecMsg | None = None
-    custom: bool = False
+    counters: NotRequired[dict[str, CounterItem]]
+    denial: NotRequired[SpecItem | None]
+    custom: NotRequired[bool]
 
 
 class BidMsg(_Model):
@@ -122,7 +145,10 @@ class AuctionMsg(_Model):
     reason: Reason
 
 
-class CommandMsg(_Model):
+@with_config(_ITEM)
+class CommandItem(TypedDict):
+    """One command (or offer) in a :class:`Requests` or :class:`Commands` message."""
+
     mutex: Name
     behavior: Name
     via: Name | None
@@ -199,14 +225,14 @@ class Requests(_CycleMsg):
     """A behavior host's requests of the cycle (all of them, possibly none)."""
 
     kind: Literal["requests"] = "requests"
-    requests: list[RequestMsg]
+    requests: list[RequestItem]
     events: list[EventMsg] = Field(default_factory=list)
     faults: list[FaultMsg] = Field(default_factory=list)
     unmet: Annotated[int, Field(ge=0)] = 0
     """User goals of the host not met yet (the clock stops when no host has any)."""
     goals: dict[str, str] = Field(default_factory=dict)
     """Every user goal of the host and its state (for ``distarch goal list``)."""
-    commands: list[CommandMsg] = Field(default_factory=list)
+    commands: list[CommandItem] = Field(default_factory=list)
     """``act: with_requests``: the commands offered, each for one requester's award."""
 
 
@@ -229,7 +255,7 @@ class Commands(_CycleMsg):
     """A behavior host's commands of the cycle (possibly none)."""
 
     kind: Literal["commands"] = "commands"
-    commands: list[CommandMsg]
+    commands: list[CommandItem]
     faults: list[FaultMsg] = Field(default_factory=list)
 
 
@@ -328,6 +354,28 @@ Message = Annotated[
     Field(discriminator="kind"),
 ]
 _ADAPTER: TypeAdapter[Message] = TypeAdapter(Message)
+#: Each kind's model: a message is validated by its own model straight away (its
+#: ``kind`` field names it) rather than through the union (which costs about a
+#: quarter more: measured 45 -> 35 us for a requests message of 14 requests). The
+#: union still answers for a map whose kind is missing or unknown.
+_BY_KIND: dict[str, type[_Base]] = {
+    m.model_fields["kind"].default: m
+    for m in (
+        Hello,
+        Tick,
+        Sense,
+        Requests,
+        Scoring,
+        Scores,
+        Awards,
+        Auctions,
+        Commands,
+        Done,
+        Control,
+        Reply,
+        Stop,
+    )
+}
 
 
 Wire = dict[str, Any]
@@ -347,11 +395,17 @@ def encode(msg: _Base | Wire) -> bytes:
 def validate(data: Wire) -> Message:
     """A :data:`Wire` message as its model (for a host's own messages), or
     :class:`MessageError`."""
+    kind = data.get("kind")
+    model = _BY_KIND.get(kind) if isinstance(kind, str) else None
     try:
-        return _ADAPTER.validate_python(data)
+        if model is None:
+            return _ADAPTER.validate_python(data)
+        return model.model_validate(data)  # type: ignore[return-value]
     except ValidationError as e:
         first = e.errors()[0]
         loc = ".".join(str(x) for x in first["loc"])
+        if model is not None:  # the union's locations start with the kind: keep them so
+            loc = f"{kind}.{loc}" if loc else str(kind)
         raise MessageError("schema", f"{loc}: {first['msg']}") from None
 
 
@@ -392,16 +446,9 @@ def counters_from_msg(counters: Mapping[str, CounterMsg]) -> dict[str, Counter]:
     return {k: _counter(c) for k, c in counters.items()}
 
 
-def request_to_msg(r: Request) -> RequestMsg:
-    return RequestMsg(
-        behavior=r.behavior,
-        mutex=r.mutex,
-        distances=dict(r.distances),
-        counters={k: _counter_msg(c) for k, c in r.counters.items()},
-        rank=r.rank,
-        denial=None if r.denial is None else SpecMsg(scalar=r.denial.scalar, res=r.denial.res),
-        custom=r.custom_activation,
-    )
+def request_to_msg(r: Request) -> RequestItem:
+    """A request as its :class:`RequestItem` (what :func:`request_wire` builds)."""
+    return request_wire(r)  # type: ignore[return-value]
 
 
 @functools.lru_cache(maxsize=256)
@@ -410,16 +457,21 @@ def _spec(scalar: float, res: float) -> CounterSpec:
     return CounterSpec(scalar, res)
 
 
-def request_from_msg(m: RequestMsg) -> Request:
-    # The model's maps are fresh objects of this message: no copies needed.
+def request_from_msg(m: RequestItem) -> Request:
+    """A validated request item as the core's :class:`Request`."""
+    # The validated item's maps are fresh objects of this message: no copies needed.
+    counters = m.get("counters")
+    denial = m.get("denial")
     return Request(
-        behavior=m.behavior,
-        mutex=m.mutex,
-        distances=m.distances,
-        counters={k: _counter(c) for k, c in m.counters.items()} if m.counters else {},
-        rank=m.rank,
-        denial=None if m.denial is None else _spec(m.denial.scalar, m.denial.res),
-        custom_activation=m.custom,
+        m["behavior"],
+        m["mutex"],
+        m["distances"],
+        {k: Counter(c["count"], c["scalar"], c["res"]) for k, c in counters.items()}
+        if counters
+        else {},
+        m["rank"],
+        None if denial is None else _spec(denial["scalar"], denial["res"]),
+        m.get("custom", False),
     )
 
 
@@ -471,19 +523,18 @@ def auction_from_msg(m: AuctionMsg) -> AuctionResult:
     )
 
 
-def command_to_msg(c: Command) -> CommandMsg:
-    return CommandMsg(
-        mutex=c.mutex, behavior=c.behavior, via=c.via, payload=encode_value(c.payload)
-    )
+def command_to_msg(c: Command) -> CommandItem:
+    """A command as its :class:`CommandItem` (what :func:`command_wire` builds)."""
+    return command_wire(c)  # type: ignore[return-value]
 
 
-def command_from_msg(cycle: int, m: CommandMsg) -> Command:
+def command_from_msg(cycle: int, m: CommandItem) -> Command:
     """Raises :class:`MessageError` when the payload is not a registered value."""
     try:
-        payload = decode_value(m.payload)
+        payload = decode_value(m["payload"])
     except WireDecodeError as e:
         raise MessageError("payload", str(e)) from None
-    return Command(cycle, m.mutex, m.behavior, m.via, payload)
+    return Command(cycle, m["mutex"], m["behavior"], m["via"], payload)
 
 
 def readings_to_wire(readings: dict[str, object]) -> dict[str, Any]:

@@ -161,7 +161,7 @@ def test_stale_and_wrong_version_are_refused_and_counted() -> None:
         "behavior": "forged", "mutex": "motor", "distances": {"distance_m": 0.0},
         "counters": {}, "rank": [0, 0, "forged"]}]}  # fmt: skip
     stale_cmd = M.Commands(v=M.PROTOCOL_VERSION, host="nav", cycle=3, commands=[
-        M.CommandMsg(mutex="motor", behavior="forged", via=None, payload={"$t": "Speed", "v": 9.0})
+        {"mutex": "motor", "behavior": "forged", "via": None, "payload": {"$t": "Speed", "v": 9.0}}
     ])  # fmt: skip
     old_version = {**good.model_dump(), "cycle": 7, "v": M.PROTOCOL_VERSION - 1}
     payloads = [
