@@ -239,6 +239,8 @@ class GoalSet:
         self.mutexes = None if mutexes is None else frozenset(mutexes)
         self._user: dict[str, _UserGoal] = {}
         self._user_order: tuple[str, ...] | None = None  # user_goals, until they change
+        self._states: dict[str, str] = {}  # user_goal_states(), until a state changes
+        self._states_dirty = True
         self._rules: list[tuple[int, DiscoveryRule]] = []
         self._state: dict[str, _State] = {}
         self._latched: set[str] = set()
@@ -327,7 +329,12 @@ class GoalSet:
 
     def user_goal_states(self) -> dict[str, str]:
         """Each user goal's state at its last evaluation: idle, active or met."""
-        return {n: self._state.get(n, _State.IDLE).value for n in self.user_goals}
+        # Asked every cycle (a behavior host reports them with its requests); rebuilt
+        # only after a state or the user goals changed.
+        if self._states_dirty or self._user_order is None:
+            self._states = {n: self._state.get(n, _State.IDLE).value for n in self.user_goals}
+            self._states_dirty = False
+        return dict(self._states)
 
     def unmet_user_goals(self) -> int:
         """User goals with a condition not met at their last evaluation (or not yet
@@ -396,10 +403,12 @@ class GoalSet:
                     latched.add(gname)
                 if state.get(gname) is not met_state:
                     state[gname] = met_state
+                    self._states_dirty = True
                     events.append(GoalEvent(cycle, t, gname, GoalEventKind.MET))
                 return True
             if state.get(gname) is not active_state:
                 state[gname] = active_state
+                self._states_dirty = True
                 events.append(GoalEvent(cycle, t, gname, GoalEventKind.ACTIVE))
             b = goal.behavior
             delegated = _NONE
@@ -444,10 +453,12 @@ class GoalSet:
                         latched.add(name)
                     if state.get(name) is not met_state:
                         state[name] = met_state
+                        self._states_dirty = True
                         events.append(GoalEvent(cycle, t, name, GoalEventKind.MET))
                     continue
                 if state.get(name) is not active_state:
                     state[name] = active_state
+                    self._states_dirty = True
                     events.append(GoalEvent(cycle, t, name, GoalEventKind.ACTIVE))
                 b = g.behavior
                 if b.name not in running:
@@ -467,6 +478,7 @@ class GoalSet:
         if not state.keys() <= visited.keys():
             for gname in [g for g, st in state.items() if st is active_state and g not in visited]:
                 state[gname] = _State.IDLE
+                self._states_dirty = True
 
         # Discovery: found goals are announced now and join next cycle.
         for position, rule in self._rules:

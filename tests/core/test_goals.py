@@ -238,3 +238,27 @@ def test_commands_from_a_non_owner_are_rejected_and_counted() -> None:
     assert r.owner("motor") == "near"
     assert [(x.command.behavior, x.reason) for x in r.rejected] == [("far", RejectReason.NOT_OWNER)]
     assert e.statistics().rejected_commands == 1
+
+
+def test_user_goal_states_follow_every_change() -> None:
+    """The states a behavior host reports each cycle (cached between changes) follow
+    goals becoming met, idle again, added and removed."""
+    flag = Flag()
+    goals = [Goal("visit", Scripted("go"), flag), Goal("wait", Scripted("w"))]
+    e = Engine(goals, mutexes=["motor"])
+    assert e.goals.user_goal_states() == {"visit": "idle", "wait": "idle"}
+    e.step(snap(0))
+    assert e.goals.user_goal_states() == {"visit": "active", "wait": "active"}
+    flag.value = True
+    e.step(snap(1))
+    assert e.goals.user_goal_states() == {"visit": "met", "wait": "active"}
+    flag.value = False
+    e.step(snap(2))
+    assert e.goals.user_goal_states() == {"visit": "active", "wait": "active"}
+    e.add_goal(Goal("later", Scripted("l")))
+    assert e.goals.user_goal_states() == {"visit": "active", "wait": "active", "later": "idle"}
+    e.remove_goal("wait")
+    states = e.goals.user_goal_states()
+    assert states == {"visit": "active", "later": "idle"}
+    states["visit"] = "changed by a caller"  # a copy: the goal set's own is untouched
+    assert e.goals.user_goal_states()["visit"] == "active"
