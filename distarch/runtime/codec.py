@@ -62,6 +62,13 @@ def _all_floats(seq: Any) -> bool:
 
 def encode_value(obj: Any) -> Any:
     """A registered dataclass (or a plain value) as msgpack-ready data."""
+    name = _NAMES.get(type(obj))
+    if name is not None:  # a reading or a command: the usual value, looked up first
+        out: dict[str, Any] = {"$t": name}
+        for f in _FIELDS[type(obj)]:
+            v = getattr(obj, f)
+            out[f] = v if type(v) is float else encode_value(v)
+        return out
     if obj is None or isinstance(obj, bool | int | str):
         return obj
     if isinstance(obj, float):
@@ -72,16 +79,9 @@ def encode_value(obj: Any) -> Any:
         return [encode_value(v) for v in obj]
     if isinstance(obj, dict):
         return {str(k): encode_value(v) for k, v in obj.items()}
-    name = _NAMES.get(type(obj))
-    if name is None:
-        raise TypeError(
-            f"{type(obj).__name__} cannot travel: register it with distarch.runtime.codec.register"
-        )
-    out: dict[str, Any] = {"$t": name}
-    for f in _FIELDS[type(obj)]:
-        v = getattr(obj, f)
-        out[f] = v if type(v) is float else encode_value(v)
-    return out
+    raise TypeError(
+        f"{type(obj).__name__} cannot travel: register it with distarch.runtime.codec.register"
+    )
 
 
 def decode_value(data: Any) -> Any:

@@ -13,6 +13,7 @@ live here too, so the core stays free of wire concerns.
 from __future__ import annotations
 
 import functools
+import threading
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Annotated, Any, Literal, NotRequired
 
@@ -386,10 +387,22 @@ it) costs more than the rest of a behavior host's cycle; every message is still
 validated by its pydantic model where it is received (:func:`decode`)."""
 
 
+_PACKERS = threading.local()
+
+
 def encode(msg: _Base | Wire) -> bytes:
     """The message (a model, or its :data:`Wire` form) as msgpack bytes."""
     data = msg if isinstance(msg, dict) else msg.model_dump(mode="python")
-    return msgpack.packb(data, use_bin_type=True)  # type: ignore[no-any-return]
+    # One Packer per thread, reused: msgpack.packb builds a Packer per call, and each
+    # allocates (and frees) a 1 MiB buffer; reuse halves the cost of a cycle's message.
+    packer = getattr(_PACKERS, "packer", None)
+    if packer is None:
+        packer = _PACKERS.packer = msgpack.Packer(use_bin_type=True)
+    try:
+        return packer.pack(data)  # type: ignore[no-any-return]
+    except BaseException:
+        packer.reset()  # a value it could not pack: nothing half-written stays behind
+        raise
 
 
 def validate(data: Wire) -> Message:

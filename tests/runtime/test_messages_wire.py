@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import msgpack
 import pytest
 
 from distarch import Command, Counter, CounterSpec, Request
@@ -93,3 +94,13 @@ def test_a_bad_wire_message_is_a_message_error_not_a_crash() -> None:
         M.validate(wire)
     with pytest.raises(M.MessageError, match="cycle"):
         M.decode(M.encode(wire))
+
+
+def test_encode_after_a_value_that_cannot_be_packed_is_clean() -> None:
+    """encode reuses one msgpack Packer per thread: a failed pack leaves nothing behind
+    in it, and the next message's bytes are exactly its own."""
+    good = M.requests_wire(host="nav", epoch=1, cycle=4, requests=[])
+    with pytest.raises(TypeError):
+        M.encode({**good, "goals": {"visit": object()}})
+    assert M.decode(M.encode(good)) == M.validate(good)
+    assert M.encode(good) == msgpack.packb(good, use_bin_type=True)
