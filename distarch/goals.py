@@ -381,6 +381,12 @@ class GoalSet:
         running = cyc.running
         met_state, active_state = _State.MET, _State.ACTIVE
 
+        def changed(gname: str, new: _State, kind: GoalEventKind) -> None:
+            # Called only on a change (the caller checks): the usual cycle pays nothing.
+            state[gname] = new
+            self._states_dirty = True
+            events.append(GoalEvent(cycle, t, gname, kind))
+
         def visit(goal: Goal, parent: Running | None, kind: str, rank: Rank) -> bool | None:
             """Evaluate ``goal``; True if met, False if active, None if withdrawn."""
             gname = goal.name
@@ -402,14 +408,10 @@ class GoalSet:
                 if goal.latch:
                     latched.add(gname)
                 if state.get(gname) is not met_state:
-                    state[gname] = met_state
-                    self._states_dirty = True
-                    events.append(GoalEvent(cycle, t, gname, GoalEventKind.MET))
+                    changed(gname, met_state, GoalEventKind.MET)
                 return True
             if state.get(gname) is not active_state:
-                state[gname] = active_state
-                self._states_dirty = True
-                events.append(GoalEvent(cycle, t, gname, GoalEventKind.ACTIVE))
+                changed(gname, active_state, GoalEventKind.ACTIVE)
             b = goal.behavior
             delegated = _NONE
             if kind == "prerequisite" and parent is not None:
@@ -452,14 +454,10 @@ class GoalSet:
                     if g.latch:
                         latched.add(name)
                     if state.get(name) is not met_state:
-                        state[name] = met_state
-                        self._states_dirty = True
-                        events.append(GoalEvent(cycle, t, name, GoalEventKind.MET))
+                        changed(name, met_state, GoalEventKind.MET)
                     continue
                 if state.get(name) is not active_state:
-                    state[name] = active_state
-                    self._states_dirty = True
-                    events.append(GoalEvent(cycle, t, name, GoalEventKind.ACTIVE))
+                    changed(name, active_state, GoalEventKind.ACTIVE)
                 b = g.behavior
                 if b.name not in running:
                     # Last cycle's Running of this goal, reset, when it is still its own.
