@@ -19,6 +19,7 @@ import operator
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
+from typing import ClassVar
 
 from .activation import (
     Counter,
@@ -86,7 +87,30 @@ class Request:
     custom_activation: bool = False
 
 
-class Bid:
+class _Value:
+    """A value class with derived or lazily built fields (so not a dataclass): equality
+    and repr over the public fields named in ``_FIELDS``; not hashable (maps inside)."""
+
+    __slots__ = ()
+    _FIELDS: ClassVar[tuple[str, ...]] = ()
+
+    def _key(self) -> tuple[object, ...]:
+        return tuple(getattr(self, f) for f in self._FIELDS)
+
+    def __eq__(self, other: object) -> bool:
+        if type(other) is not type(self):
+            return NotImplemented
+        assert isinstance(other, _Value)
+        return self._key() == other._key()
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        fields = ", ".join(f"{f}={getattr(self, f)!r}" for f in self._FIELDS)
+        return f"{type(self).__name__}({fields})"
+
+
+class Bid(_Value):
     """One challenger's line in an auction result: its inputs and its score (a value,
     like :class:`Request`).
 
@@ -158,33 +182,17 @@ class Bid:
         assert self._counter_terms is not None
         return self._counter_terms
 
-    def _key(self) -> tuple[object, ...]:
-        return (
-            self.behavior,
-            self.distances,
-            self.counters,
-            self.ratios,
-            self.counter_terms,
-            self.activation,
-            self.custom,
-            self.run_start,
-            self.rank,
-        )
-
-    def __eq__(self, other: object) -> bool:
-        if not isinstance(other, Bid):
-            return NotImplemented
-        return self._key() == other._key()
-
-    __hash__ = None  # type: ignore[assignment]  # a value with maps inside: not hashable
-
-    def __repr__(self) -> str:
-        return (
-            f"Bid(behavior={self.behavior!r}, distances={self.distances!r},"
-            f" counters={self.counters!r}, ratios={self.ratios!r},"
-            f" counter_terms={self.counter_terms!r}, activation={self.activation!r},"
-            f" custom={self.custom!r}, run_start={self.run_start!r}, rank={self.rank!r})"
-        )
+    _FIELDS = (
+        "behavior",
+        "distances",
+        "counters",
+        "ratios",
+        "counter_terms",
+        "activation",
+        "custom",
+        "run_start",
+        "rank",
+    )
 
 
 #: One scored request, as :meth:`MutexAuction.decide` keeps it until someone reads the
@@ -193,7 +201,7 @@ class Bid:
 _Row = tuple[float, int, Rank, str, Request, Mapping[str, Counter] | None, int]
 
 
-class AuctionResult:
+class AuctionResult(_Value):
     """The outcome of one mutex's auction in one cycle, explaining itself (a value:
     do not change one).
 
@@ -268,21 +276,7 @@ class AuctionResult:
         assert self._bids is not None
         return [(b.behavior, b.run_start) for b in self._bids]
 
-    def _key(self) -> tuple[object, ...]:
-        return (self.cycle, self.mutex, self.maxima, self.bids, self.winner, self.reason)
-
-    def __eq__(self, other: object) -> bool:
-        if not isinstance(other, AuctionResult):
-            return NotImplemented
-        return self._key() == other._key()
-
-    __hash__ = None  # type: ignore[assignment]  # a value with maps inside: not hashable
-
-    def __repr__(self) -> str:
-        return (
-            f"AuctionResult(cycle={self.cycle!r}, mutex={self.mutex!r}, maxima={self.maxima!r},"
-            f" bids={self.bids!r}, winner={self.winner!r}, reason={self.reason!r})"
-        )
+    _FIELDS = ("cycle", "mutex", "maxima", "bids", "winner", "reason")
 
     def bid(self, behavior: str) -> Bid:
         """The bid of ``behavior``; :class:`KeyError` if it did not request."""
