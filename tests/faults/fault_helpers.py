@@ -17,7 +17,7 @@ import signal
 import sys
 import tempfile
 import time
-from collections.abc import AsyncIterator, Iterable, Mapping, Sequence
+from collections.abc import AsyncIterator, Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -202,6 +202,43 @@ class TokenWatch:
                 await self._changed.wait()
         return next(t for t, h, a in reversed(self.events) if h == host and a == alive)
 
+    async def wait_up(
+        self,
+        hosts: Sequence[str],
+        *,
+        unless_ended: Sequence[asyncio.subprocess.Process],
+        log: Callable[[], str],
+        timeout: float = 60.0,
+    ) -> None:
+        """Until every one of ``hosts`` has its token up. Fails at once, with ``log()``,
+        if one of ``unless_ended`` ends first (a host that could not start, a launcher
+        that gave up): waiting out the timeout would hide why."""
+
+        async def all_up() -> None:
+            async with asyncio.timeout(timeout):
+                for h in hosts:
+                    await self.wait(h, True, timeout=timeout)
+
+        up = asyncio.ensure_future(all_up())
+        ends = {asyncio.ensure_future(p.wait()): p for p in unless_ended}
+        try:
+            done, _ = await asyncio.wait([up, *ends], return_when=asyncio.FIRST_COMPLETED)
+        finally:
+            for t in [up, *ends]:
+                t.cancel()
+        seen = sorted(h for h, a in self.alive.items() if a)
+        if up in done and not up.cancelled():
+            if up.exception() is None:
+                return
+            raise AssertionError(
+                f"not every host was up within {timeout} s (up: {seen}):\n{log()}"
+            ) from up.exception()
+        ended = next(p for t, p in ends.items() if t in done)
+        raise AssertionError(
+            f"process {ended.pid} ended (exit code {ended.returncode}) before every host was"
+            f" up (up: {seen}):\n{log()}"
+        )
+
     def close(self) -> None:
         self._sub.close()
         self._ticks.close()
@@ -305,8 +342,11 @@ async def host_processes(
                 procs[h] = await spawn_host(
                     path, h, endpoints=eps, record=record if h == clock else None, logdir=logdir
                 )
-            for h in hosts:
-                await watch.wait(h, True, timeout=60)
+            await watch.wait_up(
+                hosts,
+                unless_ended=[p.proc for p in procs.values()],
+                log=lambda: "\n".join(f"--- {p.host}\n{p.output()}" for p in procs.values()),
+            )
             yield procs, watch
     finally:
         for p in procs.values():

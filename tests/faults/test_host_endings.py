@@ -9,6 +9,7 @@ import asyncio
 import contextlib
 import os
 import signal
+import socket
 import sys
 import time
 from pathlib import Path
@@ -22,6 +23,7 @@ from distarch.testing import start_deployment
 
 from .fault_helpers import (
     ROOT,
+    TokenWatch,
     children,
     corridor,
     figure,
@@ -71,6 +73,11 @@ class Launch:
             await self.proc.wait()
             raise AssertionError(f"distarch run hung:\n{self.stderr()}") from None
 
+    async def hosts_up(self, watch: TokenWatch) -> None:
+        """Until every host's token is up; fails at once, with the launcher's stderr,
+        if the launcher ends first."""
+        await watch.wait_up(HOSTS, unless_ended=[self.proc], log=self.stderr)
+
     def stderr(self) -> str:
         return self.err.read_text(errors="replace")
 
@@ -102,8 +109,7 @@ async def test_device_step_raises_the_launcher_names_the_host(tmp_path: Path) ->
     )
     async with watcher(eps.values(), "faults") as watch:
         run = await Launch.start(path, tmp_path)
-        for h in HOSTS:
-            await watch.wait(h, True, timeout=60)
+        await run.hosts_up(watch)
         await watch.wait_cycle(2, timeout=60)  # under way: cycles 0 and 1 are recorded
         (tmp_path / "fail").touch()
         t_gone = await watch.wait("robot", False, timeout=20)
@@ -178,8 +184,7 @@ async def test_one_host_signalled_under_the_launcher(sig: int, tmp_path: Path) -
     )
     async with watcher(eps.values(), "faults") as watch:
         run = await Launch.start(path, tmp_path)
-        for h in HOSTS:
-            await watch.wait(h, True, timeout=60)
+        await run.hosts_up(watch)
         await watch.wait_cycle(2, timeout=60)  # under way: cycles 0 and 1 are recorded
         pids = children(run.proc.pid)
         assert set(pids) == set(HOSTS)
@@ -210,8 +215,7 @@ async def test_ctrl_c_stops_the_whole_run(tmp_path: Path) -> None:
     )
     async with watcher(eps.values(), "faults") as watch:
         run = await Launch.start(path, tmp_path)
-        for h in HOSTS:
-            await watch.wait(h, True, timeout=60)
+        await run.hosts_up(watch)
         pids = children(run.proc.pid)
         t_sig = time.monotonic()
         os.killpg(run.proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does
@@ -262,3 +266,20 @@ async def test_a_signalled_host_ends_promptly_and_is_declared_gone(
     figure(fault, "signal to process exit", t_exit - t_sig, "s", test)
     figure(fault, "signal to token gone", t_gone - t_sig, "s", test)
     figure(fault, "cycles until declared gone", gone.cycle - 3, "cycles", test)
+
+
+@pytest.mark.asyncio
+async def test_a_launch_that_cannot_start_fails_the_wait_at_once(tmp_path: Path) -> None:
+    """The robot's port is taken for good: the launcher gives up, and the wait for the
+    hosts' tokens says so with the launcher's stderr instead of waiting out its
+    timeout (a CI run once spent 60 s there and said only TimeoutError)."""
+    path, eps = launched(tmp_path, far=True, cycle={"max_cycles": None, "until": "never"})
+    port = int(eps["robot"].rsplit(":", 1)[1])
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as taken:
+        taken.bind(("127.0.0.1", port))
+        taken.listen()
+        async with watcher([e for h, e in eps.items() if h != "robot"], "faults") as watch:
+            run = await Launch.start(path, tmp_path)
+            with pytest.raises(AssertionError, match=r"(?s)ended \(exit code 1\).*Address"):
+                await watch.wait_up(HOSTS, unless_ended=[run.proc], log=run.stderr, timeout=120)
+    assert "robot" not in {h for h, a in watch.alive.items() if a}
