@@ -93,6 +93,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--mutexes", type=_ints, default=[1, 3])
     p.add_argument("--cycles", type=int, default=600)
     p.add_argument("--warmup", type=int, default=60)
+    p.add_argument(
+        "--act",
+        choices=["after_award", "with_requests"],
+        default="after_award",
+        help="the deployments' cycle.act (with_requests: commands offered with the requests)",
+    )
     p.add_argument("--quick", action="store_true", help="2 runs of 10 behaviors, 2 processes")
     p.add_argument("--out", type=Path)
     p.add_argument("--plot", type=Path)
@@ -108,9 +114,15 @@ def main(argv: list[str] | None = None) -> int:
         f" {'p99 us':>9} {'CPU us/cycle':>12}"
     )
     for b, procs, m, split in todo:
-        row: dict[str, Any] = {"behaviors": b, "processes": procs, "mutexes": m, "split": split}
+        row: dict[str, Any] = {
+            "behaviors": b,
+            "processes": procs,
+            "mutexes": m,
+            "split": split,
+            "act": args.act,
+        }
         try:
-            rt, _ = run_runtime(procs, m, b, args.cycles, args.warmup, split=split)
+            rt, _ = run_runtime(procs, m, b, args.cycles, args.warmup, split=split, act=args.act)
             row.update(figures_of(rt, "stages", "messages"))
             print(
                 f"{b:5d} {procs:4d} {m:5d} {split!s:>5} {rt['cycles_per_s']:9.0f}"

@@ -1088,11 +1088,12 @@ class Host:
             cyc.auctions.update({r.mutex: r for r in results})
         else:
             self._send(
-                M.Auctions(
+                {
+                    "kind": "auctions",
                     **self._head(),
-                    cycle=cyc.n,
-                    results=[M.auction_to_msg(r) for r in results],
-                )
+                    "cycle": cyc.n,
+                    "results": [M.auction_wire(r) for r in results],
+                }
             )
 
     async def _custom_scores(
@@ -1219,7 +1220,7 @@ class Host:
         if remote:
             for _, au in await self._collect(cyc, "auctions", remote, 4, M.Auctions):
                 for a in au.results:
-                    cyc.auctions[a.mutex] = M.auction_from_msg(a)
+                    cyc.auctions[a["mutex"]] = M.auction_from_item(a)
         events: list[GoalEvent] = []
         faults: list[BehaviorFault] = []
         unmet = 0

@@ -57,7 +57,7 @@ __all__ = [
 ]
 
 #: Bumped whenever a message changes shape; hosts refuse other versions.
-PROTOCOL_VERSION = 5
+PROTOCOL_VERSION = 6
 #: Larger payloads are refused before decoding (a deployment's messages are KiBs).
 MAX_MESSAGE_BYTES = 4 * 1024 * 1024
 
@@ -138,10 +138,39 @@ class BidMsg(_Model):
 
 
 class AuctionMsg(_Model):
+    """An auction with every term of every bid: what a run record keeps."""
+
     cycle: int
     mutex: Name
     maxima: dict[str, float]
     bids: list[BidMsg]
+    winner: Name | None
+    reason: Reason
+
+
+@with_config(_ITEM)
+class BidItem(TypedDict):
+    """One bid in an :class:`Auctions` message: the challenger's inputs and its level.
+    The terms of eq. (6) (ratios, counter terms) are left out: they follow from these
+    and the auction's maxima, and are derived where they are read (the record)."""
+
+    behavior: Name
+    distances: dict[str, Distance]
+    counters: dict[str, CounterItem]
+    activation: Annotated[float, Field(ge=0.0, le=1.0)]
+    custom: bool
+    run_start: int
+    rank: tuple[int, int, str]
+
+
+@with_config(_ITEM)
+class AuctionItem(TypedDict):
+    """One auction in an :class:`Auctions` message."""
+
+    cycle: int
+    mutex: Name
+    maxima: dict[str, float]
+    bids: list[BidItem]
     winner: Name | None
     reason: Reason
 
@@ -249,7 +278,7 @@ class Auctions(_CycleMsg):
     record; not sent when the mutex host is the clock."""
 
     kind: Literal["auctions"] = "auctions"
-    results: list[AuctionMsg]
+    results: list[AuctionItem]
 
 
 class Commands(_CycleMsg):
@@ -533,6 +562,57 @@ def auction_from_msg(m: AuctionMsg) -> AuctionResult:
         ),
         winner=m.winner,
         reason=Reason(m.reason),
+    )
+
+
+def auction_wire(a: AuctionResult) -> Wire:
+    """An auction as its :class:`AuctionItem` (plain data; no terms, see :class:`BidItem`)."""
+    return {
+        "cycle": a.cycle,
+        "mutex": a.mutex,
+        "maxima": dict(a.maxima),
+        "bids": [
+            {
+                "behavior": b.behavior,
+                "distances": dict(b.distances),
+                "counters": {k: _counter_wire(c) for k, c in b.counters.items()},
+                "activation": b.activation,
+                "custom": b.custom,
+                "run_start": b.run_start,
+                "rank": b.rank,
+            }
+            for b in a.bids
+        ],
+        "winner": a.winner,
+        "reason": a.reason.value,
+    }
+
+
+def auction_from_item(m: AuctionItem) -> AuctionResult:
+    """An :class:`AuctionItem` as the core's result; its bids derive their terms from
+    the auction's maxima when first read."""
+    maxima = dict(m["maxima"])
+    return AuctionResult(
+        cycle=m["cycle"],
+        mutex=m["mutex"],
+        maxima=maxima,
+        bids=tuple(
+            Bid(
+                b["behavior"],
+                b["distances"],
+                {k: Counter(c["count"], c["scalar"], c["res"]) for k, c in b["counters"].items()},
+                None,
+                None,
+                b["activation"],
+                b["custom"],
+                b["run_start"],
+                b["rank"],
+                maxima,
+            )
+            for b in m["bids"]
+        ),
+        winner=m["winner"],
+        reason=m["reason"],
     )
 
 

@@ -6,6 +6,7 @@ import msgpack
 import pytest
 
 from distarch import Command, Counter, CounterSpec, Request
+from distarch.auction import AuctionResult, MutexAuction
 from distarch.devices import VelocityCommand
 from distarch.goals import BehaviorFault, GoalEvent, GoalEventKind
 from distarch.runtime import messages as M
@@ -104,3 +105,66 @@ def test_encode_after_a_value_that_cannot_be_packed_is_clean() -> None:
         M.encode({**good, "goals": {"visit": object()}})
     assert M.decode(M.encode(good)) == M.validate(good)
     assert M.encode(good) == msgpack.packb(good, use_bin_type=True)
+
+
+def _auction() -> AuctionResult:
+    auction = MutexAuction("motor")
+    auction.run(0, [r for r in _requests() if r.mutex == "motor"], {"distance_m": 5.0})
+    reqs = [
+        Request(
+            behavior="go",
+            mutex="motor",
+            distances={"distance_m": 2.5},
+            counters={"attempts": Counter(3, 50.0, 10.0)},
+            rank=(0, 1, "go"),
+        ),
+        Request(behavior="wait", mutex="motor", distances={"distance_m": 4.0}, rank=(1, 0, "wait")),
+    ]
+    return auction.run(1, reqs, {"distance_m": 5.0, "yaw_rad": 1.0})
+
+
+def test_an_auction_crosses_the_wire_with_every_term_it_explains() -> None:
+    """The auctions message carries inputs and levels only; the clock's result derives
+    the terms of eq. (6) and equals the mutex host's, ``explain()`` and all."""
+    a = _auction()
+    wire = {
+        "kind": "auctions",
+        "v": M.PROTOCOL_VERSION,
+        "host": "nav",
+        "epoch": 1,
+        "cycle": 1,
+        "results": [M.auction_wire(a)],
+    }
+    msg = M.decode(M.encode(wire))
+    assert isinstance(msg, M.Auctions)
+    back = M.auction_from_item(msg.results[0])
+    assert back == a
+    assert [b.ratios for b in back.bids] == [b.ratios for b in a.bids]
+    assert [b.counter_terms for b in back.bids] == [b.counter_terms for b in a.bids]
+    assert back.explain() == a.explain()
+    # What a record keeps (every term) is the same from either side.
+    assert M.auction_to_msg(back) == M.auction_to_msg(a)
+    assert "ratios" not in msgpack.unpackb(M.encode(wire))["results"][0]["bids"][0]
+
+
+@pytest.mark.parametrize(
+    ("path", "value", "where"),
+    [
+        (("activation",), 1.5, "activation"),
+        (("counters", "attempts", "count"), -1, "count"),
+        (("rank",), [0, 1], "rank"),
+        (("ratios",), {"distance_m": 0.5}, "ratios"),
+    ],
+)
+def test_a_bad_bid_in_an_auctions_message_is_refused(
+    path: tuple[str, ...], value: object, where: str
+) -> None:
+    item = M.auction_wire(_auction())
+    bid = item["bids"][0]
+    target = bid
+    for k in path[:-1]:
+        target = target[k]
+    target[path[-1]] = value
+    wire = {"kind": "auctions", "v": M.PROTOCOL_VERSION, "host": "nav", "epoch": 1, "cycle": 1}
+    with pytest.raises(M.MessageError, match=where):
+        M.decode(M.encode({**wire, "results": [item]}))
