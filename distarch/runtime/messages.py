@@ -274,8 +274,9 @@ class Awards(_CycleMsg):
 
 
 class Auctions(_CycleMsg):
-    """A mutex host's whole auction results (every bid and its terms), for the clock's
-    record; not sent when the mutex host is the clock."""
+    """A mutex host's whole auction results (every bid's inputs and level; the clock
+    derives the terms), for the clock's record; not sent when the mutex host is the
+    clock. Built as plain data by :func:`auction_wire`."""
 
     kind: Literal["auctions"] = "auctions"
     results: list[AuctionItem]
@@ -574,7 +575,7 @@ def auction_wire(a: AuctionResult) -> Wire:
         "bids": [
             {
                 "behavior": b.behavior,
-                "distances": dict(b.distances),
+                "distances": b.distances,  # packed as it is, like a request's
                 "counters": {k: _counter_wire(c) for k, c in b.counters.items()},
                 "activation": b.activation,
                 "custom": b.custom,
