@@ -22,7 +22,7 @@ from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError,
 from typing_extensions import TypedDict  # pydantic needs this one before Python 3.12
 
 from distarch.activation import Counter, CounterSpec
-from distarch.auction import AuctionResult, Bid, Reason, Request
+from distarch.auction import AuctionResult, Bid, Rank, Reason, Request
 from distarch.commands import Command
 from distarch.errors import DistarchError
 from distarch.goals import BehaviorFault, GoalEvent, GoalEventKind
@@ -80,6 +80,8 @@ class _Model(BaseModel):
 
 Name = Annotated[str, Field(min_length=1, max_length=200, pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")]
 Distance = Annotated[float, Field(ge=-1.0)]
+#: An activation level (eq. (6)), in the wire's bids and the record's alike.
+Level = Annotated[float, Field(ge=0.0, le=1.0)]
 
 
 class CounterMsg(_Model):
@@ -119,22 +121,24 @@ class RequestItem(TypedDict):
     behavior: Name
     mutex: Name
     distances: dict[str, Distance]
-    rank: tuple[int, int, str]
+    rank: Rank
     counters: NotRequired[dict[str, CounterItem]]
     denial: NotRequired[SpecItem | None]
     custom: NotRequired[bool]
 
 
 class BidMsg(_Model):
+    """A bid with its terms (a record's); on the wire, :class:`BidItem` without them."""
+
     behavior: Name
     distances: dict[str, Distance]
     counters: dict[str, CounterMsg]
     ratios: dict[str, float]
     counter_terms: dict[str, float]
-    activation: Annotated[float, Field(ge=0.0, le=1.0)]
+    activation: Level
     custom: bool
     run_start: int
-    rank: tuple[int, int, str]
+    rank: Rank
 
 
 class AuctionMsg(_Model):
@@ -157,10 +161,10 @@ class BidItem(TypedDict):
     behavior: Name
     distances: dict[str, Distance]
     counters: dict[str, CounterItem]
-    activation: Annotated[float, Field(ge=0.0, le=1.0)]
+    activation: Level
     custom: bool
     run_start: int
-    rank: tuple[int, int, str]
+    rank: Rank
 
 
 @with_config(_ITEM)
