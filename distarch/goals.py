@@ -339,16 +339,34 @@ class GoalSet:
     def unmet_user_goals(self) -> int:
         """User goals with a condition not met at their last evaluation (or not yet
         evaluated). Standing goals (no condition) never count: they never end."""
-        return sum(
-            1
-            for n, ug in self._user.items()
-            if ug.goal.condition is not None or type(ug.goal).is_met is not Goal.is_met
+        return len(self.unmet_user_goal_names())
+
+    def unmet_user_goal_names(self) -> tuple[str, ...]:
+        """The names of :meth:`unmet_user_goals`, in deployment order."""
+        return tuple(
+            n
+            for n in self.user_goals
+            if (g := self._user[n].goal).condition is not None or type(g).is_met is not Goal.is_met
             if self._state.get(n) is not _State.MET
         )
 
+    def restore(self, met: Iterable[str]) -> None:
+        """Take on goals met before this goal set existed (a restarted host learns them
+        from the clock): a latched goal among them stays met, and a goal that is not
+        here (one found by discovery before) is not found again."""
+        for name in met:
+            g = self._goals.get(name)
+            if g is None:
+                self._latched.add(name)  # knows() it: discovery will not add it again
+            elif g.latch:
+                self._latched.add(name)
+                if self._state.get(name) is not _State.MET:
+                    self._state[name] = _State.MET
+                    self._states_dirty = True
+
     def knows(self, goal: str) -> bool:
         """Whether a goal of this name was ever added (discovery adds a goal once)."""
-        return goal in self._goals
+        return goal in self._goals or goal in self._latched
 
     def is_met(self, goal: str) -> bool:
         """Whether the goal was met at its last evaluation."""

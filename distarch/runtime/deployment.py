@@ -64,6 +64,7 @@ __all__ = [
     "HostSpec",
     "Plan",
     "SecuritySpec",
+    "SigningSpec",
     "UsrPwdSpec",
     "ZenohSpec",
     "load_deployment",
@@ -149,6 +150,26 @@ class SecuritySpec(_Model):
     """Certificate common names of people's sessions allowed to send goal changes."""
 
 
+class SigningSpec(_Model):
+    """Every message signed by its sender (see :mod:`distarch.runtime.signing`).
+
+    On by default whenever ``zenoh.security`` is set (each host then signs with its
+    TLS private key and is checked against its certificate); give this entry to sign
+    without TLS, or to use other keys. Paths are relative to the deployment file;
+    ``{host}`` is replaced by the host's (or operator's) name.
+    """
+
+    enabled: bool = True
+    private_key: str | None = None
+    """A host's private key (PEM, Ed25519 or EC P-256); default: the TLS private key."""
+    public_key: str | None = None
+    """Every host's and operator's public key or certificate (PEM); default: the TLS
+    certificate."""
+    operators: list[Name] = []
+    """Names of people's ``distarch goal`` sessions whose signed goal changes the clock
+    accepts (besides ``zenoh.security.operators``)."""
+
+
 class ZenohSpec(_Model):
     """A host's Zenoh session. Empty ``listen``/``connect`` under ``distarch run``:
     the launcher gives each host a free loopback port and connects them all."""
@@ -212,6 +233,8 @@ class Deployment(_Model):
     cycle: CycleSpec = CycleSpec()
     zenoh: ZenohSpec = ZenohSpec()
     """Defaults for every host's session."""
+    signing: SigningSpec | None = None
+    """Signed messages (default: on when ``zenoh.security`` is set, else off)."""
     hosts: list[HostSpec]
 
 

@@ -38,7 +38,7 @@ from collections import Counter as Tally
 from collections import deque
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
-from typing import Any, TypeVar
+from typing import Any, TypeVar, cast
 
 from distarch.activation import maxima_of
 from distarch.auction import AuctionResult, MutexAuction, Request
@@ -51,9 +51,20 @@ from distarch.goals import BehaviorFault, Goal, GoalEvent, GoalEventKind, GoalSe
 from . import keys
 from . import messages as M
 from .layout import CycleMode, DeviceSet, Layout
+from .protocol import kinds as K
+from .protocol.inbox import AGAIN, Inbox
+from .signing import SignatureError, Signer, Verifier
 from .transport import Transport
 
-__all__ = ["CycleReport", "GoalBuilder", "Host", "HostFailure", "HostParts", "HostStatistics"]
+__all__ = [
+    "CycleReport",
+    "GoalBuilder",
+    "Host",
+    "HostFailure",
+    "HostParts",
+    "HostStatistics",
+    "Refusal",
+]
 
 log = logging.getLogger("distarch.host")
 
@@ -62,6 +73,11 @@ GoalBuilder = Callable[[Mapping[str, Any]], Goal]
 
 #: Goals added while running are ranked after every goal of the file.
 ADDED_POSITION_BASE = 1_000_000
+#: Goal changes that may wait for their cycle at once (more are refused).
+MAX_PENDING_CHANGES = 1000
+#: Seconds a host waits for a message before it asks its sender for it again (then
+#: twice as long each time, up to a second).
+RESEND_AFTER = 0.1
 
 _T = TypeVar("_T", bound=M._Base)
 
@@ -78,6 +94,21 @@ class HostParts:
     goals: GoalSet | None = None
     auctions: tuple[str, ...] = ()
     devices: DeviceSet | None = None
+
+
+@dataclass(frozen=True)
+class Refusal:
+    """Messages that a host refused: how many, why, from whom (the key's host)."""
+
+    host: str
+    """The host that refused them."""
+    reason: str
+    """``sender``, ``role``, ``signature``, ``epoch``, ``future``, ``budget``, ... (see
+    :mod:`distarch.runtime.protocol.inbox`) or a decoding error (``msgpack``, ...)."""
+    sender: str
+    count: int
+    detail: str
+    """The first one's description."""
 
 
 @dataclass(frozen=True)
@@ -105,6 +136,8 @@ class CycleReport:
     """Hosts admitted at this cycle's start (restarted, or back after being gone)."""
     gone: tuple[str, ...] = ()
     """Hosts declared gone at the end of the previous cycle (token gone, or silent)."""
+    refused: tuple[Refusal, ...] = ()
+    """Messages the hosts refused, reported this cycle (each host reports its own)."""
 
     @property
     def owners(self) -> dict[str, str]:
@@ -126,14 +159,12 @@ class HostStatistics:
     faults: int
     safe_states: int = 0
     """Realtime device hosts: actuators sent to their safe state by the watchdog."""
-
-
-@dataclass
-class _Inbox:
-    """Messages of one kind, by cycle and sender; wakes waiters when one arrives."""
-
-    by_cycle: dict[int, dict[str, M.Message]] = field(default_factory=dict)
-    changed: asyncio.Event = field(default_factory=asyncio.Event)
+    repeated: int = 0
+    """Copies of messages already filed (sent again on someone's request), ignored."""
+    resent: int = 0
+    """Messages this host sent again because another host asked for them."""
+    asked: int = 0
+    """Requests this host made for messages that had not come."""
 
 
 @dataclass
@@ -175,6 +206,9 @@ class Host:
         goal_builder: GoalBuilder | None = None,
         manual: bool = False,
         keep_reports: int | None = 10_000,
+        signer: Signer | None = None,
+        verifier: Verifier | None = None,
+        operators: Iterable[str] | None = None,
     ) -> None:
         if parts.name not in layout.hosts:
             raise HostFailure(f"host {parts.name!r} is not in deployment {layout.deployment!r}")
@@ -190,7 +224,22 @@ class Host:
         """The clock's reports of the last cycles, oldest first."""
         self.goals_met: list[GoalEvent] = []
         """The clock: every goal-met event of the run (user goals and sub-goals)."""
-        self._inbox: dict[str, _Inbox] = {}
+        # What this host files and refuses (protocol.inbox), and a wake-up per kind.
+        rt = layout.cycle.mode is CycleMode.REALTIME
+        self._box = Inbox(min_cycle=layout.cycle.period / 2 if rt else 0.001)
+        self._changed: dict[str, asyncio.Event] = {}
+        self._signer = signer
+        self._verifier = verifier
+        self._operators = None if operators is None else frozenset(operators)
+        self._senders: dict[str, tuple[str, str] | None] = {}  # key -> (kind, host)
+        self._refused: dict[tuple[str, str], list[Any]] = {}  # (why, sender) -> [n, detail]
+        self._again = 0
+        self._resent = 0
+        self._asked = 0
+        # What this host sent lately, to send again when asked (a message lost on a
+        # congested or cut link, see _on_resend): (kind, cycle) -> (key, payload).
+        self._sent: dict[tuple[str, int], tuple[str, bytes]] = {}
+        self._resent_at: dict[tuple[str, int], float] = {}
         self._heard: dict[str, set[str]] = {}
         self._hello_changed: asyncio.Event | None = None
         self._stop: M.Stop | None = None
@@ -199,7 +248,6 @@ class Host:
         self._missed: Tally[str] = Tally()
         self._rejected_commands = 0
         self._cycles = 0
-        self._floor = -1  # cycles at or below this are over: their messages are stale
         self._t0 = 0.0
         # Clock only: people's goal changes waiting for their cycle, goal states.
         self._changes: list[M.GoalChange] = []
@@ -207,23 +255,33 @@ class Host:
         self._next_cycle = 0
         self._tick_sent = -1  # the last cycle whose tick went out
         self._goal_states: dict[str, M.GoalState] = {}
+        # Clock: the goal changes each behavior host has taken (to restore a restarted
+        # host), and the replies to recent control requests (a request sent again
+        # gets the same answer, not a second change).
+        self._host_changes: dict[str, list[M.GoalChange]] = {}
+        self._replies: dict[str, M.Reply] = {}
+        self._last_unmet_names: dict[str, list[str]] = {}
+        self.stop_reason: str | None = None
+        """Why the run ended (the clock's stop), once it has."""
+        self.unmet_at_end: tuple[str, ...] = ()
+        """Clock: the user goals not met when the run ended."""
         self._manual = manual
         self._permits: asyncio.Semaphore | None = asyncio.Semaphore(0) if manual else None
         self._report_waiters: dict[int, asyncio.Future[CycleReport]] = {}
-        self._subscribed = frozenset(self._kinds())
+        self._subscribed = frozenset(K.subscriptions(layout, self.name))
         self._keys: dict[str, str] = {}  # kind -> this host's key for it
         # Membership: this process's epoch, the hosts whose tokens went, the members
         # of the cycle under way (from its tick), and (clock) misses in a row.
         self.epoch = secrets.randbits(62)
+        if self.is_clock:
+            self._box.clock_epoch = self.epoch
         self._dead: set[str] = set()
         self._dead_since: dict[str, float] = {}
         self._all_gone: asyncio.Event | None = None
         self._members: dict[str, int] = {}
         self._hello_epoch: dict[str, int] = {}
         self._miss_run: Tally[str] = Tally()
-        self._last_unmet: dict[str, int] = {}
         self._hello_sent: dict[str, float] = {}
-        self._newest_tick = -1
         self._last_applied: dict[str, float] = {}
         self._safe: set[str] = set()
         self._expired = 0
@@ -245,6 +303,9 @@ class Host:
             self._rejected_commands,
             faults,
             self._expired,
+            self._again,
+            self._resent,
+            self._asked,
         )
 
     @property
@@ -285,26 +346,77 @@ class Host:
 
     # -- receiving -------------------------------------------------------------------
     def _on_message(self, key: str, payload: bytes) -> None:
-        try:
-            msg = M.decode(payload)
-        except M.MessageError as e:
-            self._reject(e.kind, f"{key}: {e}")
+        """A payload from the network: the sender is the key, then the signature,
+        then the message itself (its ``kind`` and ``host`` must be the key's)."""
+        sender = self._senders.get(key)
+        if sender is None:
+            sender = self._sender_of(key)
+            if sender is None:
+                return
+        kind, host = sender
+        if len(payload) > M.MAX_MESSAGE_BYTES:
+            self._reject("size", f"{key}: {len(payload)} bytes", host)
             return
-        self._accept(msg, key)
+        body = payload
+        if self._verifier is not None:
+            try:
+                body = self._verifier.open(host, key, payload)
+            except SignatureError as e:
+                self._reject("signature", f"{key}: {e}", host)
+                return
+        try:
+            msg = M.decode(body)
+        except M.MessageError as e:
+            self._reject(e.kind, f"{key}: {e}", host)
+            return
+        if msg.kind != kind or msg.host != host:
+            self._reject(
+                "sender", f"{key}: a {msg.kind} message naming {msg.host!r} on {host}'s key", host
+            )
+            return
+        self._accept(msg, len(payload), hash(body))
 
-    def _accept(self, msg: M.Message, key: str) -> None:
-        """File a decoded message (from the network, or from this host itself)."""
+    def _sender_of(self, key: str) -> tuple[str, str] | None:
+        """The (kind, host) a key names, if that host may publish that kind here;
+        remembered per key (the key set is small), refused and counted otherwise."""
+        try:
+            parsed = keys.parse(key)
+        except keys.InvalidKeyExprError as e:
+            self._reject("key", str(e), "?")
+            return None
+        host = parsed.host
+        ok = parsed.deployment == self.layout.deployment and K.may_publish(
+            self.layout, host, parsed.kind
+        )
+        if ok and host not in self.layout.hosts and self._operators is not None:
+            ok = host in self._operators  # a person's session: only listed operators
+        if ok and host == self.name:
+            ok = False  # this host's own messages never come back from the network
+        if not ok:
+            self._reject("role", f"{key}: {host!r} may not send {parsed.kind.value}", host)
+            return None
+        if len(self._senders) < 4096:
+            self._senders[key] = (parsed.kind.value, host)
+        return parsed.kind.value, host
+
+    def _accept(self, msg: M.Message, size: int = 0, digest: int = 0) -> None:
+        """File a message whose sender was checked (from the network, or this host's own)."""
         if isinstance(msg, M.Control):
             if self.is_clock:
                 self._on_control(msg)
             return
         if isinstance(msg, M.Reply):
             return  # for operators
-        if msg.host not in self.layout.hosts:
-            self._reject("stranger", f"{key}: message from unknown host {msg.host!r}")
-            return
+        box = self._box
         if isinstance(msg, M.Hello):
-            self._heard[msg.host] = set(msg.heard)
+            if msg.host == self.layout.clock and not self.is_clock:
+                why = box.clock_heard(msg.epoch)
+                if why is not None:
+                    detail = f"hello of the clock with another epoch {msg.epoch}"
+                    self._reject(why, detail, msg.host)
+                    return
+            hosts = self.layout.hosts
+            self._heard[msg.host] = {h for h in msg.heard if h in hosts}
             if msg.host in self._dead and msg.epoch != self._gone_epoch.get(msg.host):
                 # A hello of a live epoch is proof of life, whatever liveliness said
                 # (a token that went on a stale link may not be announced again).
@@ -316,34 +428,55 @@ class Host:
             if msg.host != self.name and self.name not in msg.heard and self._started:
                 self._answer_hello(msg.host)
             return
+        if isinstance(msg, M.Resend):
+            self._on_resend(msg)
+            return
         if isinstance(msg, M.Stop):
             if msg.host == self.layout.clock:
+                if msg.epoch != box.clock_epoch:
+                    self._reject("epoch", f"stop of epoch {msg.epoch}, not the clock's", msg.host)
+                    return
                 self._stopped(msg)
             return
-        if msg.cycle <= self._floor:
-            self._stale += 1
-            return
+        now = time.monotonic()
         if isinstance(msg, M.Scoring | M.Scores) and msg.to != self.name:
-            return
+            return  # addressed to another host
         if isinstance(msg, M.Tick):
-            if msg.host != self.layout.clock:
-                self._reject("not_clock", f"{key}: tick from {msg.host!r}")
+            why = box.check_tick(msg.epoch, msg.cycle, now)
+            if why is not None:
+                self._reject(why, f"tick of cycle {msg.cycle}, epoch {msg.epoch}", msg.host)
                 return
-            self._newest_tick = max(self._newest_tick, msg.cycle)
-        box = self._inbox.setdefault(msg.kind, _Inbox())
-        senders = box.by_cycle.setdefault(msg.cycle, {})
-        old = senders.get(msg.host)
-        if old is not None and old.epoch == msg.epoch:
-            self._reject("duplicate", f"{key}: second {msg.kind} of cycle {msg.cycle}")
-            return
-        if old is not None:
-            # Two epochs of one host for one cycle: keep the member's, drop the other.
-            if self._members.get(msg.host) == old.epoch:
-                self._reject("epoch", f"{key}: {msg.kind} of cycle {msg.cycle}, old epoch")
+        verdict = box.file(msg, size, digest, self._members.get(msg.host))
+        if verdict is not None:
+            if verdict == "stale":
+                self._stale += 1
                 return
-            self._reject("epoch", f"{key}: {old.kind} of cycle {msg.cycle}, old epoch")
-        senders[msg.host] = msg  # a restarted host's (new epoch) replaces its old one
-        box.changed.set()
+            if verdict == AGAIN:
+                self._again += 1
+                return
+            if verdict != "replaced":
+                self._reject(verdict, f"{msg.kind} of cycle {msg.cycle} from {msg.host}", msg.host)
+                return
+            # Two epochs of one host for one cycle: the newer (a restarted host's) stays.
+            self._reject("epoch", f"{msg.kind} of cycle {msg.cycle}, old epoch", msg.host)
+        if isinstance(msg, M.Tick):
+            box.tick_taken(msg.cycle, now)
+        self._wake(msg.kind)
+
+    def _wake(self, kind: str) -> None:
+        ev = self._changed.get(kind)
+        if ev is not None:
+            ev.set()
+
+    def _event(self, kind: str) -> asyncio.Event:
+        ev = self._changed.get(kind)
+        if ev is None:
+            ev = self._changed[kind] = asyncio.Event()
+        return ev
+
+    def _wake_all(self) -> None:
+        for ev in self._changed.values():
+            ev.set()
 
     def _answer_hello(self, host: str) -> None:
         """Tell a (re)joining host we are here: our hello, at most every 50 ms each."""
@@ -377,8 +510,7 @@ class Host:
             log.debug("host %s: host %s is gone (its liveliness token went)", self.name, host)
         if self._all_gone is not None and self._dead >= set(self.layout.hosts) - {self.name}:
             self._all_gone.set()
-        for box in self._inbox.values():
-            box.changed.set()  # stop waiting for it
+        self._wake_all()  # stop waiting for it
         if self._hello_changed is not None:
             self._hello_changed.set()
         if host == self.layout.clock and self.parts.devices is not None:
@@ -386,8 +518,8 @@ class Host:
 
     def _stopped(self, msg: M.Stop) -> None:
         self._stop = msg
-        for box in self._inbox.values():
-            box.changed.set()
+        self.stop_reason = msg.reason
+        self._wake_all()
         if self._permits is not None:
             self._permits.release()
         for fut in self._report_waiters.values():
@@ -398,27 +530,61 @@ class Host:
         """A reading this host cannot decode: left out of the snapshot, counted."""
         self._reject(error.kind, str(error))
 
-    def _reject(self, kind: str, detail: str) -> None:
+    def _reject(self, kind: str, detail: str, sender: str = "?") -> None:
+        """Count a refused message, log the first of each kind, and keep it for the
+        record (the clock's own; other hosts send theirs with their next message to
+        the clock)."""
         self._rejected[kind] += 1
         if self._rejected[kind] == 1:
             log.warning("host %s: rejected a message (%s): %s", self.name, kind, detail)
+        entry = self._refused.get((kind, sender))
+        if entry is not None:
+            entry[0] += 1
+        elif len(self._refused) < 64:
+            self._refused[(kind, sender)] = [1, detail[:200]]
+        else:  # a flood of distinct senders: counted under one entry
+            self._refused.setdefault((kind, "*"), [0, "(more senders)"])[0] += 1
+
+    def _take_refused(self) -> list[M.RefusalItem]:
+        """The refusals since the last message to the clock, as its ``refused`` items."""
+        if not self._refused:
+            return []
+        out: list[M.RefusalItem] = [
+            {"reason": k, "sender": snd, "count": n, "detail": d}
+            for (k, snd), (n, d) in sorted(self._refused.items())
+        ]
+        self._refused.clear()
+        return out
 
     # -- people's goal changes (clock) -----------------------------------------------
     def _reply(self, ctl: M.Control, ok: bool, detail: str, cycle: int | None = None) -> None:
         goals = sorted(self._goal_states.values(), key=lambda g: g.goal) if ctl.op == "list" else []
-        self._send(
-            M.Reply(
-                **self._head(),
-                request=ctl.request,
-                ok=ok,
-                detail=detail,
-                cycle=cycle,
-                goals=goals,
-            )
+        reply = M.Reply(
+            **self._head(),
+            request=ctl.request,
+            ok=ok,
+            detail=detail,
+            cycle=cycle,
+            goals=goals,
         )
+        if ctl.op != "list":
+            self._replies[f"{ctl.host}/{ctl.request}"] = reply
+            while len(self._replies) > 256:
+                del self._replies[next(iter(self._replies))]
+        self._send(reply)
 
     def _on_control(self, ctl: M.Control) -> None:
-        """Check a person's request and schedule it at a cycle boundary."""
+        """Check a person's request and schedule it at a cycle boundary.
+
+        An operator that heard no reply sends the same request again: it gets the same
+        reply, and the change is made once."""
+        done = self._replies.get(f"{ctl.host}/{ctl.request}")
+        if done is not None:
+            self._send(done)
+            return
+        if ctl.op != "list" and len(self._changes) >= MAX_PENDING_CHANGES:
+            self._reply(ctl, False, f"{len(self._changes)} goal changes wait already")
+            return
         if ctl.op == "list":
             self._reply(ctl, True, f"{len(self._goal_states)} goals", self._next_cycle)
             return
@@ -469,27 +635,37 @@ class Host:
         )
         self._reply(ctl, True, f"{ctl.op} {change.goal} at cycle {cycle}", cycle)
 
+    def _restore(self, tick: M.Tick) -> None:
+        """Behavior hosts, joining again: take on the goal state the clock knows."""
+        gs = self.parts.goals
+        state = tick.restore.get(self.name)
+        if gs is None or state is None:
+            return
+        for ch in state.changes:
+            has = ch.goal in gs.user_goals
+            if (ch.op == "add") != has:  # an add not taken here yet, a remove not yet done
+                self._apply_change(gs, ch, tick.cycle)
+        gs.restore(state.met)
+
     def _apply_changes(self, tick: M.Tick) -> None:
         """Behavior hosts: the changes of this cycle that are ours join now."""
         gs = self.parts.goals
         if gs is None:
             return
         for ch in tick.changes:
-            if ch.host != self.name:
-                continue
-            try:
-                if ch.op == "add":
-                    if self.goal_builder is None or ch.spec is None:
-                        raise ConfigError("this host cannot build goals from specs")
-                    gs.add_goal(
-                        self.goal_builder(ch.spec),
-                        position=ch.position,
-                        join_cycle=tick.cycle,
-                    )
-                else:
-                    gs.remove_goal(ch.goal)
-            except (DistarchError, TypeError, ValueError) as e:
-                log.warning("host %s: goal change %s %s failed: %s", self.name, ch.op, ch.goal, e)
+            if ch.host == self.name:
+                self._apply_change(gs, ch, tick.cycle)
+
+    def _apply_change(self, gs: GoalSet, ch: M.GoalChange, cycle: int) -> None:
+        try:
+            if ch.op == "add":
+                if self.goal_builder is None or ch.spec is None:
+                    raise ConfigError("this host cannot build goals from specs")
+                gs.add_goal(self.goal_builder(ch.spec), position=ch.position, join_cycle=cycle)
+            else:
+                gs.remove_goal(ch.goal)
+        except (DistarchError, TypeError, ValueError) as e:
+            log.warning("host %s: goal change %s %s failed: %s", self.name, ch.op, ch.goal, e)
 
     # -- waiting ---------------------------------------------------------------------
     async def _gather(
@@ -503,20 +679,30 @@ class Host:
         """
         members = self._members
         want = {h for h in senders if not members or h in members}
-        box = self._inbox.setdefault(kind, _Inbox())
+        event = self._event(kind)
         lockstep = self.layout.cycle.mode is CycleMode.LOCKSTEP
-        limit = time.monotonic() + self.layout.cycle.phase_timeout if lockstep else deadline
+        now = time.monotonic()
+        limit = now + self.layout.cycle.phase_timeout if lockstep else deadline
+        # A message lost on the way (a congested or cut link drops rather than blocks,
+        # a frozen host's links expired) is asked for again, not waited for in full.
+        ask_at, ask_every = now + RESEND_AFTER, RESEND_AFTER
         while True:
             self._check_clock()
-            have = self._current(box, cycle, members)
+            have = self._current(kind, cycle, members)
             if (want - self._dead) <= have.keys() or self._stop is not None:
                 break
-            box.changed.clear()
-            remaining = None if limit is None else limit - time.monotonic()
+            event.clear()
+            now = time.monotonic()
+            if now >= ask_at:
+                self._ask_again(kind, cycle, want - self._dead - have.keys())
+                ask_every = min(2 * ask_every, 1.0)
+                ask_at = now + ask_every
+            remaining = None if limit is None else limit - now
             if remaining is not None and remaining <= 0:
                 break
-            await _wait(box.changed, remaining)
-        have = self._current(box, cycle, members)
+            wait = ask_at - now if remaining is None else min(remaining, ask_at - now)
+            await _wait(event, max(wait, 0.0))
+        have = self._current(kind, cycle, members)
         missing = tuple(sorted(want - have.keys()))
         if missing and self._stop is None:
             # Lockstep: a host silent for a whole phase timeout (or whose token went)
@@ -534,9 +720,9 @@ class Host:
                 )
         return {h: m for h, m in have.items() if h in want}, missing
 
-    def _current(self, box: _Inbox, cycle: int, members: Mapping[str, int]) -> dict[str, M.Message]:
+    def _current(self, kind: str, cycle: int, members: Mapping[str, int]) -> dict[str, M.Message]:
         """The messages of ``cycle`` from members of their current epoch."""
-        have = box.by_cycle.get(cycle, {})
+        have = cast(dict[str, M.Message], self._box.of(kind, cycle))
         if not members:
             return have
         return {h: m for h, m in have.items() if members.get(h) == m.epoch}
@@ -582,8 +768,9 @@ class Host:
 
     # -- sending ---------------------------------------------------------------------
     def _send(self, msg: M.Message | M.Wire) -> None:
-        """Publish ``msg`` to the other hosts, and hand it to this host directly if it
-        takes that kind (no decode, no loop hop for its own messages).
+        """Publish ``msg`` to the other hosts (signed, if signing is on), and hand it to
+        this host directly if it takes that kind (no decode, no loop hop for its own
+        messages). Per-cycle messages are kept a few cycles, to send again if asked.
 
         ``msg`` is a model, or the plain data of one (:data:`~.messages.Wire`, what
         the hot per-cycle messages are built as); a host's own plain-data message is
@@ -593,29 +780,52 @@ class Host:
         key = self._keys.get(kind)
         if key is None:
             key = self._keys[kind] = keys.key(self.layout.deployment, kind, self.name)
-        self.transport.publish(key, M.encode(msg), local=False)
+        body = M.encode(msg)
+        payload = body if self._signer is None else self._signer.sign(key, body)
+        self.transport.publish(key, payload, local=False)
+        cycle = msg.get("cycle") if isinstance(msg, dict) else getattr(msg, "cycle", None)
+        if isinstance(cycle, int) and kind not in ("stop", "resend"):
+            self._sent[(kind, cycle)] = (key, payload)
         if kind in self._subscribed:
-            self._accept(M.validate(msg) if isinstance(msg, dict) else msg, key)
+            own = M.validate(msg) if isinstance(msg, dict) else msg
+            self._accept(own, len(payload), hash(body))
+
+    def _forget_sent(self, before: int) -> None:
+        """Keep what was sent for the last cycles only (the rest is never asked for)."""
+        for k in [k for k in self._sent if k[1] < before]:
+            del self._sent[k]
+            self._resent_at.pop(k, None)
+
+    def _on_resend(self, msg: M.Resend) -> None:
+        """Another host lacks our ``msg.want`` of ``msg.cycle``: send it again (once per
+        100 ms at most); the clock answers a tick asked for after the run with the stop."""
+        if self.name not in msg.of:
+            return
+        if msg.want == "tick" and self._stop is not None and self.is_clock:
+            self._send(self._stop)
+            return
+        k = (msg.want, msg.cycle)
+        sent = self._sent.get(k)
+        if sent is None:
+            return
+        now = time.monotonic()
+        if now - self._resent_at.get(k, -1.0) < 0.1:
+            return
+        self._resent_at[k] = now
+        self._resent += 1
+        self.transport.publish(sent[0], sent[1], local=False)
+
+    def _ask_again(self, kind: str, cycle: int, senders: Iterable[str]) -> None:
+        """Ask ``senders`` for their ``kind`` of ``cycle`` again (lost on the way)."""
+        of = sorted(senders)
+        if not of:
+            return
+        self._asked += 1
+        self._send(M.Resend(**self._head(), cycle=cycle, want=cast(Any, kind), of=of))
 
     def _head(self) -> dict[str, Any]:
         """The fields every message of this host starts with: version, sender, epoch."""
         return {"v": M.PROTOCOL_VERSION, "host": self.name, "epoch": self.epoch}
-
-    def _kinds(self) -> list[str]:
-        """The message kinds this host's roles need (it subscribes to those only)."""
-        kinds = {"hello", "stop", "tick"}
-        offered = self._offered
-        if self.parts.goals is not None:
-            kinds |= {"sense", "scoring"} if offered else {"sense", "awards", "scoring"}
-        if self.auctions:
-            kinds |= {"requests", "scores"}
-        if self.parts.devices is not None:
-            kinds |= {"awards", "requests"} if offered else {"awards", "commands"}
-        if self.is_clock:
-            kinds |= {"requests", "auctions", "done", "control"}
-            if not offered:
-                kinds.add("awards")
-        return sorted(kinds)
 
     # -- start-up and membership ----------------------------------------------------
     async def _startup(self) -> int:
@@ -667,14 +877,11 @@ class Host:
 
     def _admitted(self) -> int | None:
         """The first received tick that lists this host (this epoch) as a member."""
-        box = self._inbox.get("tick")
-        if not box:
-            return None
-        for c in sorted(box.by_cycle):
-            tick = box.by_cycle[c].get(self.layout.clock)
+        box = self._box
+        for c in box.cycles("tick"):
+            tick = box.of("tick", c).get(self.layout.clock)
             if isinstance(tick, M.Tick) and tick.members.get(self.name) == self.epoch:
-                for old in [x for x in box.by_cycle if x < c]:
-                    del box.by_cycle[old]
+                box.drop("tick", c)
                 return c
         return None
 
@@ -756,7 +963,7 @@ class Host:
         dep = self.layout.deployment
         subs = [
             self.transport.subscribe(keys.of_kind(dep, kind), self._on_message)
-            for kind in self._kinds()
+            for kind in sorted(self._subscribed)
         ]
         watch = self.transport.watch_liveliness(keys.host_tokens(dep), self._on_liveliness)
         token = self.transport.declare_token(keys.host_token(dep, self.name))
@@ -808,37 +1015,45 @@ class Host:
         Lockstep runs every cycle; realtime skips to the newest tick when this host
         fell behind (the skipped cycles are counted as missed).
         """
-        box = self._inbox.setdefault("tick", _Inbox())
+        box = self._box
+        event = self._event("tick")
         lockstep = self.layout.cycle.mode is CycleMode.LOCKSTEP
         # A manually stepped deployment may idle between cycles as long as it likes;
         # otherwise the clock may itself wait a phase timeout for a silent host.
-        limit = (
-            None
-            if self._manual_deployment
-            else time.monotonic() + 3 * self.layout.cycle.phase_timeout
-        )
+        now = time.monotonic()
+        limit = None if self._manual_deployment else now + 3 * self.layout.cycle.phase_timeout
+        ask_at, ask_every = now + RESEND_AFTER, RESEND_AFTER
         while self._stop is None:
             self._check_clock()
-            ready = [c for c in box.by_cycle if c >= n]
+            cycles = box.cycles("tick")
+            ready = [c for c in cycles if c >= n]
             if ready:
-                newest = max(ready)
+                newest = ready[-1]
                 if lockstep:
-                    return n if n in box.by_cycle else min(ready)
+                    return ready[0]
                 if newest > n:
                     self._missed["tick:behind"] += newest - n
-                    for c in [c for c in box.by_cycle if c < newest]:
-                        del box.by_cycle[c]
+                    box.drop("tick", newest)
                 return newest
-            box.changed.clear()
-            remaining = None if limit is None else limit - time.monotonic()
+            event.clear()
+            now = time.monotonic()
+            if now >= ask_at and self.layout.clock not in self._dead:
+                # The tick may have been lost (a congested link drops): ask for it.
+                self._ask_again("tick", n, [self.layout.clock])
+                ask_every = min(2 * ask_every, 1.0)
+                ask_at = now + ask_every
+            remaining = None if limit is None else limit - now
             if remaining is not None and remaining <= 0:
                 raise HostFailure(
                     f"host {self.name}: no tick from clock {self.layout.clock!r} for"
                     f" {3 * self.layout.cycle.phase_timeout} s (after cycle {n - 1})"
                 )
+            wait = ask_at - now
             if self.layout.clock in self._dead:  # wake up to see whether it is back
-                remaining = 0.25 if remaining is None else min(remaining, 0.25)
-            await _wait(box.changed, remaining)
+                wait = min(wait, 0.25)
+            if remaining is not None:
+                wait = min(wait, remaining)
+            await _wait(event, max(wait, 0.0))
         return None
 
     @property
@@ -858,10 +1073,12 @@ class Host:
         if not self.is_clock:
             members = dict(cyc.tick.members)
             if members.get(self.name) != self.epoch:
-                self._floor = n
+                self._box.close(n)
                 return True
             self._members = members
         parts = self.parts
+        if self.name in cyc.tick.joined:
+            self._restore(cyc.tick)
         self._apply_changes(cyc.tick)
         if parts.devices is not None and not self.is_clock:
             self._send(
@@ -897,17 +1114,13 @@ class Host:
             await self._drive(cyc, parts.devices)
         if self.is_clock:
             await self._close(cyc)
-        self._floor = n
         members = cyc.tick.members
-        for box in self._inbox.values():
-            for old in [c for c in box.by_cycle if c <= n]:
-                senders = box.by_cycle.pop(old)
-                if old == n and members:
-                    # Counted, never used: the cycle's messages of no member (of that
-                    # epoch): an old epoch of a restarted host, a host left out.
-                    for h, m in senders.items():
-                        if members.get(h) != m.epoch:
-                            self._reject("epoch", f"{m.kind} of cycle {n} from {h}: not a member")
+        for m in self._box.close(n):
+            if members and members.get(m.host) != m.epoch:
+                # Counted, never used: the cycle's messages of no member (of that
+                # epoch): an old epoch of a restarted host, a host left out.
+                self._reject("epoch", f"{m.kind} of cycle {n} from {m.host}: not a member", m.host)
+        self._forget_sent(n - 2)
         return False
 
     @property
@@ -967,6 +1180,21 @@ class Host:
         joined, gone = self._pending_membership
         self._pending_membership = ([], [])
         own = self.parts.devices.readings() if self.parts.devices else {}
+        # A behavior host that joins again may be a new process that knows only its
+        # file: it learns which of its goals were met and which changes it took.
+        restore = {
+            h: M.RestoreMsg(
+                met=sorted(
+                    g for g, st in self._goal_states.items() if st.host == h and st.state == "met"
+                ),
+                changes=list(self._host_changes.get(h, ())),
+            )
+            for h in joined
+            if h in lay.behavior_hosts
+        }
+        for ch in due:
+            if ch.host is not None:
+                self._host_changes.setdefault(ch.host, []).append(ch)
         self._tick_sent = n
         self._send(
             M.Tick(
@@ -978,6 +1206,7 @@ class Host:
                 members=dict(self._members),
                 joined=joined,
                 gone=gone,
+                restore=restore,
             )
         )
 
@@ -1000,9 +1229,10 @@ class Host:
                 requests=reqs,
                 events=phase.events,
                 faults=gs.faults(cyc.n),
-                unmet=gs.unmet_user_goals(),
+                unmet=gs.unmet_user_goal_names(),
                 goals=gs.user_goal_states(),
                 commands=offers,
+                refused=self._take_refused(),
             )
         )
         custom = sorted({lay.mutexes[r.mutex] for r in reqs if r.custom_activation})
@@ -1093,6 +1323,7 @@ class Host:
                     **self._head(),
                     "cycle": cyc.n,
                     "results": [M.auction_wire(r) for r in results],
+                    "refused": self._take_refused(),
                 }
             )
 
@@ -1140,7 +1371,7 @@ class Host:
         A host that fell behind (a newer tick is here: it was frozen, or cut off)
         does not act on the old cycle's awards at all.
         """
-        if self._newest_tick > cyc.n:
+        if self._box.newest_tick > cyc.n:
             self._missed["stale_awards"] += 1
             return
         cmds = gs.act(cyc.n, cyc.winners)
@@ -1157,7 +1388,7 @@ class Host:
     async def _drive(self, cyc: _Cycle, devices: DeviceSet) -> None:
         """Phase 5 (devices): gate the commands by the awards, apply, advance."""
         guarded = self.layout.device_hosts.get(self.name, ())
-        if self._newest_tick > cyc.n and not self.is_clock:
+        if self._box.newest_tick > cyc.n and not self.is_clock:
             self._all_safe(f"cycle {cyc.n} is over: no stale commands applied")
             return
         per_mutex: dict[str, list[Command]] = {}
@@ -1205,6 +1436,7 @@ class Host:
                     rejected=[
                         (r.command.mutex, r.command.behavior, r.reason.value) for r in cyc.rejected
                     ],
+                    refused=self._take_refused(),
                 )
             )
             devices.step(self._dt())
@@ -1212,29 +1444,41 @@ class Host:
     async def _close(self, cyc: _Cycle) -> None:
         """Clock: wait for the other device hosts, report, advance, maybe stop."""
         lay = self.layout
+        refused: list[Refusal] = []
+
+        def take(host: str, items: Iterable[Mapping[str, Any]]) -> None:
+            refused.extend(
+                Refusal(host, i["reason"], i["sender"], i["count"], i["detail"]) for i in items
+            )
+
         others = [h for h in lay.hosts if h in lay.device_hosts and h != self.name]
         if others:
-            for _, dm in await self._collect(cyc, "done", others, 4, M.Done):
+            for h, dm in await self._collect(cyc, "done", others, 4, M.Done):
                 cyc.applied_elsewhere.update(dm.applied)
+                take(h, dm.refused)
         remote = [h for h in self._mutex_hosts if h != self.name]
         if remote:
-            for _, au in await self._collect(cyc, "auctions", remote, 4, M.Auctions):
+            for h, au in await self._collect(cyc, "auctions", remote, 4, M.Auctions):
                 for a in au.results:
                     cyc.auctions[a["mutex"]] = M.auction_from_item(a)
+                take(h, au.refused)
+        for h, rq in sorted(cyc.requests.items()):
+            take(h, rq.refused)
+        take(self.name, self._take_refused())
         events: list[GoalEvent] = []
         faults: list[BehaviorFault] = []
-        unmet = 0
+        unmet: list[str] = []
         for h in lay.behavior_hosts:
             rm = cyc.requests.get(h)
             if rm is None:
                 # A host that missed the cycle, or is gone, keeps its goals open: a
                 # run does not end because the host holding the last goal died.
-                unmet += self._last_unmet.get(h, 1)
+                unmet.extend(self._last_unmet_names.get(h, [f"(the goals of {h})"]))
                 continue
-            self._last_unmet[h] = rm.unmet
+            self._last_unmet_names[h] = rm.unmet
             events.extend(M.event_from_msg(cyc.n, cyc.t, e) for e in rm.events)
             faults.extend(M.fault_from_msg(cyc.n, f) for f in rm.faults)
-            unmet += rm.unmet
+            unmet.extend(rm.unmet)
             for g, state in rm.goals.items():
                 known = self._goal_states.get(g)
                 if known is None or known.state != state:
@@ -1251,10 +1495,13 @@ class Host:
         settings = lay.cycle
         reason = None
         pending = any(c.op == "add" for c in self._changes)
-        if settings.until_goals_met and unmet == 0 and lay.behavior_hosts and not pending:
+        if settings.until_goals_met and not unmet and lay.behavior_hosts and not pending:
             reason = "all goals met"
         elif settings.max_cycles is not None and cyc.n + 1 >= settings.max_cycles:
             reason = f"cycle limit {settings.max_cycles} reached"
+            self.unmet_at_end = tuple(unmet)
+            if unmet:
+                reason += f" with goals unmet: {', '.join(unmet)}"
         if (
             reason is None
             and self._stop is None
@@ -1281,6 +1528,7 @@ class Host:
             members=tuple(sorted(cyc.tick.members)),
             joined=tuple(cyc.tick.joined),
             gone=tuple(cyc.tick.gone),
+            refused=tuple(refused),
         )
         self.reports.append(report)
         self.goals_met.extend(e for e in events if e.event is GoalEventKind.MET)

@@ -14,7 +14,6 @@ hello       every host, before cycle 0            every host
 tick        the clock                             every host
 sense       device hosts but the clock            behavior hosts
 requests    behavior hosts                        mutex hosts, the clock
-maxima      mutex hosts                           the other mutex hosts
 scoring     mutex hosts (custom activations)      behavior hosts
 scores      behavior hosts                        mutex hosts
 awards      mutex hosts (winners)                 behavior hosts, device hosts, the clock
@@ -22,6 +21,7 @@ auctions    mutex hosts but the clock (all bids)  the clock
 commands    behavior hosts                        device hosts
 done        device hosts but the clock            the clock
 stop        the clock                             every host
+resend      any host (a message it waits for)     the hosts named in it
 control     an operator (``distarch goal``)       the clock
 reply       the clock                             operators
 host        liveliness token of a host            anyone watching membership
@@ -104,6 +104,8 @@ class Kind(enum.StrEnum):
     """A device host applied the cycle's commands."""
     STOP = "stop"
     """The run ends."""
+    RESEND = "resend"
+    """Ask hosts to send a message of a cycle again (it was lost on the way)."""
     CONTROL = "control"
     """A person's goal change or listing, to the clock."""
     REPLY = "reply"

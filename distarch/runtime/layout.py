@@ -132,21 +132,11 @@ class Layout:
         return {m: h for h, ms in self.device_hosts.items() for m in ms}
 
     def audience(self, host: str) -> frozenset[str]:
-        """The hosts ``host`` publishes cycle messages to (who must hear it)."""
-        out: set[str] = set()
-        behavior = set(self.behavior_hosts)
-        mutex = {h for h, ms in self.mutex_hosts.items() if ms}
-        device = set(self.device_hosts)
-        if host == self.clock:
-            out |= set(self.hosts)  # tick, stop
-        if host in device and host != self.clock:
-            out |= behavior | {self.clock}  # sense, done
-        if host in behavior:
-            out |= mutex | device | {self.clock}  # requests, scores, commands
-        if host in mutex:
-            out |= behavior | device | {self.clock}  # scoring, awards, auctions
-        out.discard(host)
-        return frozenset(out)
+        """The hosts ``host`` publishes cycle messages to (who must hear it), from
+        the protocol's table of kinds (:func:`~distarch.runtime.protocol.kinds.audience`)."""
+        from .protocol.kinds import audience
+
+        return audience(self, host)
 
     def mutex_hosts_for(self, mutexes: tuple[str, ...]) -> tuple[str, ...]:
         """The hosts running the auctions of ``mutexes``."""

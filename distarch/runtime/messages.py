@@ -43,6 +43,7 @@ __all__ = [
     "MessageError",
     "Reply",
     "Requests",
+    "Resend",
     "Scores",
     "Scoring",
     "Sense",
@@ -57,7 +58,7 @@ __all__ = [
 ]
 
 #: Bumped whenever a message changes shape; hosts refuse other versions.
-PROTOCOL_VERSION = 6
+PROTOCOL_VERSION = 7
 #: Larger payloads are refused before decoding (a deployment's messages are KiBs).
 MAX_MESSAGE_BYTES = 4 * 1024 * 1024
 
@@ -189,6 +190,16 @@ class CommandItem(TypedDict):
     payload: Any
 
 
+@with_config(_ITEM)
+class RefusalItem(TypedDict):
+    """Messages a host refused since its last message to the clock (for the record)."""
+
+    reason: Annotated[str, Field(max_length=40)]
+    sender: Annotated[str, Field(max_length=200)]
+    count: Annotated[int, Field(ge=1)]
+    detail: Annotated[str, Field(max_length=200)]
+
+
 class EventMsg(_Model):
     goal: Name
     event: GoalEventKind
@@ -213,6 +224,15 @@ class GoalChange(_Model):
     spec: dict[str, Any] | None = None
     cycle: Annotated[int, Field(ge=0)] | None = None
     position: int | None = None
+
+
+class RestoreMsg(_Model):
+    """What the clock tells a behavior host that joins again (restarted, or back after
+    being declared gone): its user goals already met (latched ones stay met, goals
+    found before are not found again), and the goal changes it has taken so far."""
+
+    met: list[Name] = Field(default_factory=list)
+    changes: list[GoalChange] = Field(default_factory=list)
 
 
 class _Base(_Model):
@@ -246,6 +266,8 @@ class Tick(_CycleMsg):
     joined: list[Name] = Field(default_factory=list)
     gone: list[Name] = Field(default_factory=list)
     """Membership changes at this cycle's boundary (for the record)."""
+    restore: dict[Name, RestoreMsg] = Field(default_factory=dict)
+    """For each behavior host in ``joined``: the state of its goals it must take on."""
 
 
 class Sense(_CycleMsg):
@@ -262,12 +284,13 @@ class Requests(_CycleMsg):
     requests: list[RequestItem]
     events: list[EventMsg] = Field(default_factory=list)
     faults: list[FaultMsg] = Field(default_factory=list)
-    unmet: Annotated[int, Field(ge=0)] = 0
+    unmet: list[Name] = Field(default_factory=list)
     """User goals of the host not met yet (the clock stops when no host has any)."""
     goals: dict[str, str] = Field(default_factory=dict)
     """Every user goal of the host and its state (for ``distarch goal list``)."""
     commands: list[CommandItem] = Field(default_factory=list)
     """``act: with_requests``: the commands offered, each for one requester's award."""
+    refused: list[RefusalItem] = Field(default_factory=list)
 
 
 class Awards(_CycleMsg):
@@ -284,6 +307,7 @@ class Auctions(_CycleMsg):
 
     kind: Literal["auctions"] = "auctions"
     results: list[AuctionItem]
+    refused: list[RefusalItem] = Field(default_factory=list)
 
 
 class Commands(_CycleMsg):
@@ -300,6 +324,7 @@ class Done(_CycleMsg):
     kind: Literal["done"] = "done"
     applied: dict[str, str] = Field(default_factory=dict)
     rejected: list[tuple[str, str, str]] = Field(default_factory=list)
+    refused: list[RefusalItem] = Field(default_factory=list)
 
 
 class Control(_Base):
@@ -364,6 +389,16 @@ class Scores(_CycleMsg):
     scores: list[Score]
 
 
+class Resend(_CycleMsg):
+    """Ask the hosts ``of`` for their ``want`` message of ``cycle`` again: it has not
+    come (a congested or cut link drops messages rather than block the sender)."""
+
+    kind: Literal["resend"] = "resend"
+    want: Literal["tick", "sense", "requests", "scoring", "scores", "awards", "auctions",
+                  "commands", "done"]  # fmt: skip
+    of: Annotated[list[Name], Field(max_length=256)]
+
+
 class Stop(_Base):
     """The run ends (goals met, cycle limit, or a failure)."""
 
@@ -385,6 +420,7 @@ Message = Annotated[
     | Done
     | Control
     | Reply
+    | Resend
     | Stop,
     Field(discriminator="kind"),
 ]
@@ -408,6 +444,7 @@ _BY_KIND: dict[str, type[_Base]] = {
         Done,
         Control,
         Reply,
+        Resend,
         Stop,
     )
 }
@@ -728,9 +765,10 @@ def requests_wire(
     requests: Iterable[Request],
     events: Sequence[GoalEvent] = (),
     faults: Sequence[BehaviorFault] = (),
-    unmet: int = 0,
+    unmet: Sequence[str] = (),
     goals: Mapping[str, str] | None = None,
     commands: Sequence[Command] = (),
+    refused: Sequence[RefusalItem] = (),
 ) -> Wire:
     """A :class:`Requests` message as plain data (empty lists left out)."""
     out: Wire = {
@@ -740,7 +778,7 @@ def requests_wire(
         "epoch": epoch,
         "cycle": cycle,
         "requests": [request_wire(r) for r in requests],
-        "unmet": unmet,
+        "unmet": list(unmet),
         "goals": dict(goals or {}),
     }
     if events:
@@ -749,6 +787,8 @@ def requests_wire(
         out["faults"] = _faults_wire(faults)
     if commands:
         out["commands"] = [command_wire(c) for c in commands]
+    if refused:
+        out["refused"] = list(refused)
     return out
 
 

@@ -36,6 +36,7 @@ from typing import Any, Literal
 from . import keys
 from .keys import Kind
 from .layout import Layout
+from .protocol.kinds import published_kinds
 
 __all__ = [
     "ACL_MESSAGES",
@@ -120,17 +121,9 @@ def usrpwd_config(host: str, creds: Credentials) -> dict[str, Any] | None:
 
 
 def allowed_kinds(layout: Layout, host: str) -> tuple[Kind, ...]:
-    """The message kinds ``host`` publishes under its own name (see ``keys.py``)."""
-    kinds = {Kind.HELLO}
-    if host == layout.clock:
-        kinds |= {Kind.TICK, Kind.STOP, Kind.REPLY}
-    if host in layout.device_hosts:
-        kinds |= {Kind.SENSE, Kind.DONE}
-    if host in layout.behavior_hosts:
-        kinds |= {Kind.REQUESTS, Kind.SCORES, Kind.COMMANDS}
-    if layout.mutex_hosts.get(host):
-        kinds |= {Kind.SCORING, Kind.AWARDS, Kind.AUCTIONS}
-    return tuple(k for k in Kind if k in kinds)
+    """The message kinds ``host`` publishes under its own name: its roles' rows of the
+    protocol's table (:func:`~distarch.runtime.protocol.kinds.published_kinds`)."""
+    return published_kinds(layout, host)
 
 
 def published_keys(layout: Layout, host: str) -> tuple[str, ...]:

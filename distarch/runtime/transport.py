@@ -13,8 +13,11 @@ handler is a plain function: it must not block; to wait for something it should
 set a future or put into an ``asyncio.Queue``.
 
 Delivery contract: publications are reliable and, per publisher, delivered in
-order. A transport delivers a session's own publications to its own matching
-subscribers (as Zenoh does). A handler that raises does not stop delivery: the
+order, as long as the link has room: on a congested, stalled or cut link Zenoh
+drops rather than block the publisher (``ZenohSettings.congestion``), and the
+hosts ask again for what does not come (the ``resend`` kind). A transport
+delivers a session's own publications to its own matching subscribers (as Zenoh
+does). A handler that raises does not stop delivery: the
 error is counted in :meth:`Transport.statistics` and passed to the transport's
 ``on_handler_error`` callback (default: the loop's exception handler), so that a
 host can turn it into a failure of its task group rather than lose it.

@@ -116,6 +116,13 @@ class ZenohSettings:
     """Seconds ``start()`` waits for ``zenoh.open``."""
     close_timeout: float = 2.0
     """Seconds ``close()`` waits for ``session.close`` before giving up on it."""
+    congestion: Literal["drop", "block"] = "drop"
+    """What a publication does when a link's queue is full (a congested, stalled or
+    silently cut peer). ``drop`` (the default; rmw_zenoh's choice too) drops it for
+    that link only, after Zenoh's short ``wait_before_drop``: no publisher, and no
+    event loop, waits on a peer's link; distarch's hosts ask again for what they
+    miss (``resend``). ``block`` waits until there is room: nothing is lost, but one
+    stalled link stalls every publication of the session."""
     extra: Mapping[str, Any] = field(default_factory=dict)
     """More configuration, path -> JSON value, inserted last (TLS, access control,
     ``connect/retry`` as a whole object, ...)."""
@@ -476,11 +483,12 @@ class ZenohTransport:
         closer.join(self._settings.close_timeout)
 
     def publish(self, key: str, payload: bytes, *, local: bool = True) -> None:
-        """Put *payload* on *key*: reliable, ``CongestionControl.BLOCK``.
+        """Put *payload* on *key*: reliable, with the session's congestion control
+        (:attr:`ZenohSettings.congestion`: by default a full link's queue drops the
+        message for that link rather than block the caller).
 
-        BLOCK means nothing is dropped when Zenoh's queues are full; the call then
-        waits for room (backpressure) instead. A publisher is declared once per
-        key and reused (distarch's key set is small and fixed).
+        A publisher is declared once per key and reused (distarch's key set is
+        small and fixed).
         """
         session = self._check_open()
         pub = self._publishers.get((key, local))
@@ -490,7 +498,11 @@ class ZenohTransport:
             # inside put() and a loop wake-up per own message.
             pub = session.declare_publisher(
                 key,
-                congestion_control=zenoh.CongestionControl.BLOCK,
+                congestion_control=(
+                    zenoh.CongestionControl.BLOCK
+                    if self._settings.congestion == "block"
+                    else zenoh.CongestionControl.DROP
+                ),
                 allowed_destination=None if local else zenoh.Locality.REMOTE,
             )
             self._publishers[(key, local)] = pub

@@ -140,7 +140,7 @@ async def test_malformed_messages_are_counted_and_the_run_goes_on() -> None:
         "msgpack": 1,
         "schema": 3,
         "version": 1,
-        "stranger": 1,
+        "sender": 1,  # the payload names 'stranger', the key names nav
         "size": 1,
     }
     # Nothing of the injected requests was applied: only `go` ever bid.

@@ -45,7 +45,7 @@ def test_requests_wire_decodes_to_the_model_the_conversions_build() -> None:
         requests=reqs,
         events=events,
         faults=faults,
-        unmet=1,
+        unmet=["visit"],
         goals={"visit": "met"},
         commands=cmds,
     )
@@ -57,7 +57,7 @@ def test_requests_wire_decodes_to_the_model_the_conversions_build() -> None:
         requests=[M.request_to_msg(r) for r in reqs],
         events=[M.event_to_msg(e) for e in events],
         faults=[M.fault_to_msg(f) for f in faults],
-        unmet=1,
+        unmet=["visit"],
         goals={"visit": "met"},
         commands=[M.command_to_msg(c) for c in cmds],
     )

@@ -48,15 +48,16 @@ def _may_put(acl: dict[str, Any], subject: str, key: str) -> bool:
 
 
 def test_kinds_follow_the_roles() -> None:
+    # The clock sends no sense, done or auctions (its own readings travel in the tick,
+    # its own auctions go straight into its record), so it may not put them either.
     assert {k.value for k in S.allowed_kinds(LAYOUT, "robot")} == {
-        "hello", "tick", "stop", "reply", "sense", "done",
-        "scoring", "awards", "auctions",
+        "hello", "resend", "tick", "stop", "reply", "scoring", "awards",
     }  # fmt: skip
     assert {k.value for k in S.allowed_kinds(LAYOUT, "arm")} == {
-        "hello", "scoring", "awards", "auctions",
+        "hello", "resend", "scoring", "awards", "auctions",
     }  # fmt: skip
     assert {k.value for k in S.allowed_kinds(LAYOUT, "nav")} == {
-        "hello", "requests", "scores", "commands",
+        "hello", "resend", "requests", "scores", "commands",
     }  # fmt: skip
     assert S.published_keys(LAYOUT, "nav")[0] == "distarch/d/hello/nav"
 
@@ -68,11 +69,12 @@ def test_policy_names_every_member_by_certificate_and_denies_the_rest() -> None:
     assert all("usernames" not in s for s in acl["subjects"])
     ids = [r["id"] for r in acl["rules"]]
     assert len(ids) == len(set(ids))
-    # Only the mutex host publishes its awards, auctions, scoring.
+    # Only the mutex host publishes its awards, scoring (and, but the clock, auctions).
     for kind in ("awards", "auctions", "scoring"):
         for owner in ("robot", "arm"):
             k = keys.key("d", kind, owner)
-            assert [h for h in ("robot", "arm", "nav", "nav2") if _may_put(acl, h, k)] == [owner]
+            allowed = [] if (kind, owner) == ("auctions", "robot") else [owner]
+            assert [h for h in ("robot", "arm", "nav", "nav2") if _may_put(acl, h, k)] == allowed
     # Only the clock ticks and stops; behavior hosts publish their own requests.
     for kind in ("tick", "stop"):
         k = keys.key("d", kind, "robot")
