@@ -46,7 +46,7 @@ def _goal(args: argparse.Namespace) -> int:
     import yaml
 
     from .runtime.deployment import load_deployment
-    from .runtime.operator import OperatorError, goal_command
+    from .runtime.operator import OperatorCredentials, OperatorError, goal_command
     from .runtime.transport import TransportError
 
     plan = load_deployment(args.deployment)
@@ -67,6 +67,13 @@ def _goal(args: argparse.Namespace) -> int:
             host=getattr(args, "host", None),
             cycle=getattr(args, "at_cycle", None),
             timeout=args.timeout,
+            name=args.operator,
+            credentials=OperatorCredentials(
+                signing_key=args.signing_key,
+                certificate=args.cert,
+                private_key=args.tls_key,
+                password=args.password,
+            ),
         )
     except OperatorError as e:
         print(f"distarch goal {args.op}: {e}", file=sys.stderr)
@@ -114,6 +121,16 @@ def build_parser() -> argparse.ArgumentParser:
         g.add_argument("deployment")
         g.add_argument("--connect", action="append", help="a Zenoh endpoint of the deployment")
         g.add_argument("--timeout", type=float, default=10.0)
+        g.add_argument(
+            "--as",
+            dest="operator",
+            metavar="NAME",
+            help="the operator's name (secured deployments: one of the file's operators)",
+        )
+        g.add_argument("--signing-key", help="the operator's signing key (default: the file's)")
+        g.add_argument("--cert", help="the operator's TLS certificate (default: the file's)")
+        g.add_argument("--tls-key", help="the operator's TLS private key (default: the file's)")
+        g.add_argument("--password", help="a file with the operator's login password")
         if op == "add":
             g.add_argument(
                 "--spec",

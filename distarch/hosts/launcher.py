@@ -140,6 +140,13 @@ async def _launch_once(
     started = any(line.startswith("cycle ") for line in clock_tail)
     if failed is not None:
         host, code = failed
+        from distarch.hosts.process import EXIT_GOALS_UNMET
+
+        if host == clock and code == EXIT_GOALS_UNMET:
+            # Not a failure of a host: the run did not reach its goals in its cycles.
+            print(f"distarch run: {tails[host][-1] if tails[host] else 'goals unmet'}",
+                  file=sys.stderr)  # fmt: skip
+            return EXIT_GOALS_UNMET, False
         text = "\n  ".join(tails[host]) or "(no output)"
         if not last and "Address already in use" in text and not started:
             return 1, True

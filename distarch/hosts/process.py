@@ -29,6 +29,7 @@ if TYPE_CHECKING:
     from distarch.record.writer import RunRecorder
 
 __all__ = [
+    "EXIT_GOALS_UNMET",
     "check_record_path",
     "host_parts",
     "open_recorder",
@@ -175,7 +176,6 @@ async def run_host(
     """Run ``host`` of the deployment at ``path`` until the run stops; the exit code."""
     plan = load_deployment(path)
     layout = plan.layout()
-    parts = host_parts(plan, host)
     recorder = open_recorder(plan, record) if record and layout.clock == host else None
     transport = ZenohTransport(zenoh_settings(plan, host, endpoints), name=host)
 
@@ -184,12 +184,8 @@ async def run_host(
         if recorder is not None:  # each cycle is on disk when write() returns
             recorder.write(r)
 
-    node = Host(
-        layout,
-        parts,
-        transport,
-        on_cycle=on_cycle if layout.clock == host else None,
-        goal_builder=plan.goal_builder,
+    node = Host.from_plan(
+        plan, host, transport, on_cycle=on_cycle if layout.clock == host else None
     )
     loop = asyncio.get_running_loop()
     task = asyncio.current_task()
@@ -207,6 +203,8 @@ async def run_host(
             stats = await node.run()
         finally:
             await transport.close()
+        if recorder is not None:
+            recorder.close(node.stop_reason)  # /end says why the run ended
     if layout.clock == host and node.reports:
         last = node.reports[-1]
         users = node.user_goals
@@ -219,8 +217,20 @@ async def run_host(
                 f"  rejected messages: {dict(stats.rejected_messages)},"
                 f" rejected commands: {stats.rejected_commands}"
             )
+    if layout.clock == host and node.unmet_at_end and layout.cycle.until_goals_met:
+        print(
+            f"host {host}: the run reached its cycle limit ({layout.cycle.max_cycles}) with"
+            f" goals unmet: {', '.join(node.unmet_at_end)}",
+            file=sys.stderr,
+            flush=True,
+        )
+        return EXIT_GOALS_UNMET
     return 0
 
+
+#: The clock host's exit code (and ``distarch run``'s) when the run reached its cycle
+#: limit with user goals unmet (``until: goals_met``): it did not do what it was for.
+EXIT_GOALS_UNMET = 3
 
 _STOP_SIGNAL: list[int] = []  # the signal that stopped this process's run, if any
 

@@ -39,6 +39,7 @@ from .schema import (
     MetaRecord,
     MissedRecord,
     PoseRecord,
+    RefusedRecord,
     RejectedRecord,
 )
 
@@ -77,6 +78,8 @@ class CycleRecord:
     """Hosts admitted at this cycle (restarted, or back after being gone)."""
     gone: tuple[str, ...] = ()
     """Hosts declared gone before this cycle."""
+    refused: tuple[RefusedRecord, ...] = ()
+    """Messages the hosts refused, as reported this cycle."""
 
     def owner(self, mutex: str) -> str | None:
         """The behavior whose command the actuator behind ``mutex`` applied."""
@@ -249,6 +252,7 @@ class _Pending:
     missed: dict[str, tuple[str, ...]] = field(default_factory=dict)
     joined: tuple[str, ...] = ()
     gone: tuple[str, ...] = ()
+    refused: list[RefusedRecord] = field(default_factory=list)
 
 
 def _auction(rec: AuctionRecord) -> AuctionResult:
@@ -325,6 +329,8 @@ def read_record(path: str | Path) -> Record:
             box.rejected.append(msg)
         elif isinstance(msg, FaultRecord):
             box.faults.append(BehaviorFault(n, msg.behavior, msg.hook, msg.error))
+        elif isinstance(msg, RefusedRecord):
+            box.refused.append(msg)
         elif isinstance(msg, MissedRecord):
             box.missed[msg.phase] = tuple(msg.hosts)
         elif isinstance(msg, MembershipRecord):
@@ -345,6 +351,7 @@ def read_record(path: str | Path) -> Record:
                     missed=got.missed,
                     joined=got.joined,
                     gone=got.gone,
+                    refused=tuple(got.refused),
                     marker=msg,
                 )
             )

@@ -14,6 +14,8 @@ Channels (one message per cycle unless said otherwise):
 ``/commands`` one per applied command: mutex, behavior, ``via``, wire-form payload
 ``/rejected`` one per rejected command: mutex, behavior, reason
 ``/faults``   one per behavior fault: behavior, hook, error
+``/refused``  messages a host refused (a forgery, junk, a stale or future message):
+              the host, why, from whom (the key's host), how many, the first's detail
 ``/missed``   one per phase with parties left out (realtime mode): phase, hosts
 ``/cycle``    the cycle's last message: winners and owners per mutex (the marker that
               the cycle is complete)
@@ -47,6 +49,7 @@ __all__ = [
     "MetaRecord",
     "MissedRecord",
     "PoseRecord",
+    "RefusedRecord",
     "RejectedRecord",
 ]
 
@@ -145,6 +148,20 @@ class FaultRecord(_CycleModel):
     error: str
 
 
+class RefusedRecord(_CycleModel):
+    """Messages that one host refused, as it reported them this cycle."""
+
+    host: str
+    """The host that refused them."""
+    reason: str
+    """``sender``, ``role``, ``signature``, ``epoch``, ``future``, ``budget``,
+    ``conflict``, ``tick``, ``msgpack``, ``schema``, ``version``, ``size``, ..."""
+    sender: str
+    """The host (or operator) named by the key they came on; ``?``: none."""
+    count: Annotated[int, Field(ge=1)]
+    detail: str
+
+
 class MissedRecord(_CycleModel):
     """Realtime mode: hosts left out of one phase of the cycle."""
 
@@ -189,6 +206,7 @@ TOPICS: dict[str, type[BaseModel]] = {
     "/commands": CommandRecord,
     "/rejected": RejectedRecord,
     "/faults": FaultRecord,
+    "/refused": RefusedRecord,
     "/missed": MissedRecord,
     "/membership": MembershipRecord,
     "/cycle": CycleMarker,

@@ -49,6 +49,10 @@ class Summary:
     faults: int = 0
     rejected: int = 0
     missed: int = 0
+    refused: dict[str, int] = field(default_factory=dict)
+    """Messages the hosts refused, by reason (``signature``, ``sender``, ...)."""
+    end_reason: str | None = None
+    """Why the run ended (``/end``), if the record says."""
 
     @property
     def order(self) -> list[str]:
@@ -92,6 +96,10 @@ def summarize(record: Record) -> Summary:
         if e.event is GoalEventKind.ADDED and e.cycle > start and e.goal not in discovered:
             discovered.append(e.goal)
     met = tuple(sorted(first.values(), key=lambda m: (m.cycle, users.index(m.goal))))
+    refused: dict[str, int] = {}
+    for c in record.cycles:
+        for x in c.refused:
+            refused[x.reason] = refused.get(x.reason, 0) + x.count
     poses = record.poses
     length = (
         sum(math.hypot(q.x - p.x, q.y - p.y) for p, q in itertools.pairwise(poses))
@@ -112,6 +120,8 @@ def summarize(record: Record) -> Summary:
         faults=sum(len(c.faults) for c in record.cycles),
         rejected=sum(len(c.rejected) for c in record.cycles),
         missed=sum(len(c.missed) for c in record.cycles),
+        refused=dict(sorted(refused.items())),
+        end_reason=record.end.reason if record.end is not None else None,
     )
 
 
@@ -137,4 +147,10 @@ def format_summary(s: Summary) -> str:
     if s.completion_time is not None:
         lines.append(f"completion time: {s.completion_time:.2f} s (last goal met)")
     lines.append(f"faults: {s.faults}, rejected commands: {s.rejected}, missed phases: {s.missed}")
+    if s.refused:
+        lines.append(
+            "refused messages: " + ", ".join(f"{k} {n}" for k, n in s.refused.items())
+        )
+    if s.end_reason:
+        lines.append(f"ended: {s.end_reason}")
     return "\n".join(lines)

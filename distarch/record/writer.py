@@ -45,13 +45,14 @@ from .schema import (
     MetaRecord,
     MissedRecord,
     PoseRecord,
+    RefusedRecord,
     RejectedRecord,
 )
 
 if TYPE_CHECKING:
     from distarch.engine import CycleResult
     from distarch.runtime.deployment import Plan
-    from distarch.runtime.host import CycleReport
+    from distarch.runtime.host import CycleReport, Refusal
 
 __all__ = ["RunRecorder", "auction_record", "meta_from_plan", "pose_of"]
 
@@ -206,6 +207,7 @@ class RunRecorder:
             report.missed,
             report.tick_wall - self._wall0,
             membership=(report.members, report.joined, report.gone),
+            refused=report.refused,
         )
 
     def record_engine_cycle(self, result: CycleResult, readings: Mapping[str, object]) -> None:
@@ -238,6 +240,7 @@ class RunRecorder:
         missed: Mapping[str, tuple[str, ...]],
         wall: float | None = None,
         membership: tuple[Iterable[str], Iterable[str], Iterable[str]] | None = None,
+        refused: Iterable[Refusal] = (),
     ) -> None:
         if self._closed:
             raise ValueError(f"record {self.path} is closed")
@@ -289,6 +292,17 @@ class RunRecorder:
                 t,
                 n,
             )
+        for ref in refused:
+            refusal = RefusedRecord(
+                cycle=n,
+                t=t,
+                host=ref.host,
+                reason=ref.reason,
+                sender=ref.sender,
+                count=ref.count,
+                detail=ref.detail,
+            )
+            self._emit("/refused", refusal, t, n)
         for phase, hosts in missed.items():
             self._emit("/missed", MissedRecord(cycle=n, t=t, phase=phase, hosts=list(hosts)), t, n)
         if membership is not None:

@@ -38,7 +38,7 @@ from collections import Counter as Tally
 from collections import deque
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
-from typing import Any, TypeVar, cast
+from typing import TYPE_CHECKING, Any, TypeVar, cast
 
 from distarch.activation import maxima_of
 from distarch.auction import AuctionResult, MutexAuction, Request
@@ -55,6 +55,9 @@ from .protocol import kinds as K
 from .protocol.inbox import AGAIN, Inbox
 from .signing import SignatureError, Signer, Verifier
 from .transport import Transport
+
+if TYPE_CHECKING:
+    from .deployment import Plan
 
 __all__ = [
     "CycleReport",
@@ -290,6 +293,26 @@ class Host:
         self._started = False
         self.faults: list[tuple[int, str, str]] = []
         """(cycle, host, what): hosts declared gone or admitted (clock), and others."""
+
+    @classmethod
+    def from_plan(cls, plan: Plan, name: str, transport: Transport, **kwargs: Any) -> Host:
+        """Host ``name`` of a deployment: its parts built from the file (fresh objects),
+        its goal builder, and its signing keys and operators (:mod:`.trust`)."""
+        from .trust import host_trust
+
+        signer, verifier, operators = host_trust(plan, name)
+        spec = plan.host(name)
+        parts = HostParts(name, plan.goal_set(name), tuple(spec.mutexes), plan.device_set(name))
+        kwargs.setdefault("goal_builder", plan.goal_builder)
+        return cls(
+            plan.layout(),
+            parts,
+            transport,
+            signer=signer,
+            verifier=verifier,
+            operators=operators,
+            **kwargs,
+        )
 
     # -- statistics ------------------------------------------------------------------
     def statistics(self) -> HostStatistics:

@@ -17,22 +17,27 @@ import os
 import secrets
 import tempfile
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
 from . import keys
 from . import messages as M
+from .signing import SignatureError, Signer, Verifier
 from .transport import Transport, wait_for_tokens
 
 if TYPE_CHECKING:
     from .deployment import Plan
+    from .zenoh_transport import ZenohSettings
 
 __all__ = [
     "Operator",
+    "OperatorCredentials",
     "OperatorError",
     "endpoints_file",
     "find_endpoints",
     "goal_command",
+    "operator_settings",
     "run_goal_command",
     "write_endpoints",
 ]
@@ -53,6 +58,8 @@ class Operator:
         name: str | None = None,
         *,
         timeout: float = 10.0,
+        signer: Signer | None = None,
+        verifier: Verifier | None = None,
     ):
         self.timeout = timeout
         """Seconds to wait for the clock, and for its reply."""
@@ -60,15 +67,23 @@ class Operator:
         self.deployment = deployment
         self.clock = clock
         self.name = name or f"operator-{secrets.token_hex(4)}"
+        self._signer = signer
+        self._verifier = verifier
         self._waiting: dict[str, asyncio.Future[M.Reply]] = {}
-        self._sub = transport.subscribe(keys.of_kind(deployment, "reply"), self._on_reply)
+        self._sub = transport.subscribe(keys.key(deployment, "reply", clock), self._on_reply)
 
     def _on_reply(self, key: str, payload: bytes) -> None:
+        body = payload
+        if self._verifier is not None:
+            try:
+                body = self._verifier.open(self.clock, key, payload)
+            except SignatureError:
+                return  # not the clock's
         try:
-            msg = M.decode(payload)
+            msg = M.decode(body)
         except M.MessageError:
             return
-        if isinstance(msg, M.Reply):
+        if isinstance(msg, M.Reply) and msg.host == self.clock:
             fut = self._waiting.pop(msg.request, None)
             if fut is not None and not fut.done():
                 fut.set_result(msg)
@@ -101,9 +116,18 @@ class Operator:
         fut: asyncio.Future[M.Reply] = asyncio.get_running_loop().create_future()
         self._waiting[rid] = fut
         msg = M.Control(v=M.PROTOCOL_VERSION, host=self.name, request=rid, op=op, change=change)
-        self.transport.publish(keys.key(self.deployment, "control", self.name), M.encode(msg))
+        key = keys.key(self.deployment, "control", self.name)
+        body = M.encode(msg)
+        payload = body if self._signer is None else self._signer.sign(key, body)
         try:
-            return await asyncio.wait_for(fut, timeout)
+            async with asyncio.timeout(timeout):
+                while True:
+                    # Sent again while no reply comes (a link that drops when full may
+                    # lose it): the clock makes the change once and answers each copy.
+                    self.transport.publish(key, payload)
+                    done, _ = await asyncio.wait({fut}, timeout=1.0)
+                    if done:
+                        return fut.result()
         except TimeoutError:
             raise OperatorError(f"the clock did not answer within {timeout} s") from None
         finally:
@@ -184,15 +208,43 @@ async def run_goal_command(
     host: str | None = None,
     cycle: int | None = None,
     timeout: float = 10.0,
+    name: str | None = None,
+    credentials: OperatorCredentials | None = None,
 ) -> M.Reply:
-    """``distarch goal``: one request to the running deployment over Zenoh."""
-    from .zenoh_transport import ZenohSettings, ZenohTransport
+    """``distarch goal``: one request to the running deployment over Zenoh.
 
+    With security or signing on, the operator is ``name`` (one of the file's
+    ``operators``), with its files from ``credentials`` or else from the file's
+    templates (``{host}`` = the operator's name).
+    """
+    from .trust import operator_signer, trust_of
+    from .zenoh_transport import ZenohTransport
+
+    creds = credentials or OperatorCredentials()
+    trust = trust_of(plan)
+    sec = plan.spec.zenoh.security
+    if (trust is not None or sec is not None) and name is None:
+        listed = trust.operators if trust is not None else tuple(sec.operators if sec else ())
+        raise OperatorError(
+            "this deployment is secured: give the operator's name (--as NAME; the file's"
+            f" operators: {', '.join(listed) or 'none'})"
+        )
     endpoints = tuple(connect or find_endpoints(plan))
-    transport = ZenohTransport(ZenohSettings(mode="client", connect=endpoints), name="operator")
+    settings = operator_settings(plan, name or "operator", endpoints, creds)
+    signer = operator_signer(plan, name, creds.signing_key) if name is not None else None
+    verifier = trust.verifier((plan.clock,)) if trust is not None else None
+    transport = ZenohTransport(settings, name="operator")
     await transport.start()
     try:
-        operator = Operator(transport, plan.name, plan.clock, timeout=timeout)
+        operator = Operator(
+            transport,
+            plan.name,
+            plan.clock,
+            name,
+            timeout=timeout,
+            signer=signer,
+            verifier=verifier,
+        )
         try:
             if op == "add":
                 assert spec is not None
@@ -205,6 +257,61 @@ async def run_goal_command(
             operator.close()
     finally:
         await transport.close()
+
+
+@dataclass(frozen=True)
+class OperatorCredentials:
+    """An operator's own files, where the deployment file's templates do not name them."""
+
+    signing_key: str | None = None
+    """The private key that signs its requests (default: the file's ``signing`` or
+    TLS private key template, ``{host}`` = the operator's name)."""
+    certificate: str | None = None
+    """Its TLS certificate (common name = its name)."""
+    private_key: str | None = None
+    """Its TLS private key."""
+    password: str | None = None
+    """A file holding its user/password login's password."""
+
+
+def operator_settings(
+    plan: Plan, name: str, endpoints: tuple[str, ...], creds: OperatorCredentials
+) -> ZenohSettings:
+    """The Zenoh session of operator ``name``: a client of the given endpoints, over
+    TLS with its own certificate when the deployment is secured."""
+    from . import security
+    from .zenoh_transport import ZenohSettings
+
+    sec = plan.spec.zenoh.security
+    lease = plan.spec.zenoh.lease_ms
+    if sec is None:
+        return ZenohSettings(mode="client", connect=endpoints, lease_ms=lease)
+
+    def path(given: str | None, template: str, what: str) -> str:
+        p = Path(given) if given is not None else plan.security_path(template, name)
+        if not p.is_file():
+            raise OperatorError(f"operator {name}: {what} {p} is missing")
+        return str(p)
+
+    password = None
+    if sec.usrpwd is not None:
+        secret = Path(path(creds.password, sec.usrpwd.password, "password file"))
+        password = secret.read_text().strip()
+    c = security.Credentials(
+        root_ca=path(None, sec.root_ca, "root CA certificate"),
+        certificate=path(creds.certificate, sec.certificate, "certificate"),
+        private_key=path(creds.private_key, sec.private_key, "private key"),
+        verify_name=sec.verify_name,
+        password=password,
+    )
+    layout = plan.layout()
+    extra = security.security_extra(layout, name, c, {name: "client"}, acl=False)
+    return ZenohSettings(
+        mode="client",
+        connect=tuple(security.tls_endpoint(e) for e in endpoints),
+        lease_ms=lease,
+        extra=extra,
+    )
 
 
 def goal_command(plan: Plan, op: Literal["add", "remove", "list"], **kwargs: Any) -> M.Reply:

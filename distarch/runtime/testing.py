@@ -38,7 +38,7 @@ import yaml
 from ..errors import DistarchError
 from . import keys
 from .deployment import Plan, load_deployment
-from .host import CycleReport, Host, HostParts
+from .host import CycleReport, Host
 from .memory import MemoryBus
 from .messages import Reply
 from .operator import Operator
@@ -196,11 +196,10 @@ async def start_deployment(
                 name="operator",
             )
         hosts = {
-            h: Host(
-                layout,
-                HostParts(h, plan.goal_set(h), tuple(plan.host(h).mutexes), plan.device_set(h)),
+            h: Host.from_plan(
+                plan,
+                h,
                 t,
-                goal_builder=plan.goal_builder,
                 manual=h == layout.clock,
                 keep_reports=None,  # a test may look at any cycle
             )

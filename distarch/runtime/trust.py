@@ -32,7 +32,7 @@ from . import signing
 if TYPE_CHECKING:
     from .deployment import Plan
 
-__all__ = ["Trust", "operator_signer", "trust_of"]
+__all__ = ["Trust", "host_trust", "operator_signer", "trust_of"]
 
 
 @dataclass(frozen=True)
@@ -101,3 +101,15 @@ def operator_signer(plan: Plan, name: str, private_key: str | Path | None) -> si
             f" ({', '.join(trust.operators) or 'none'}): the clock would refuse it"
         )
     return trust.signer(name, private_key)
+
+
+def host_trust(
+    plan: Plan, host: str
+) -> tuple[signing.Signer | None, signing.Verifier | None, tuple[str, ...] | None]:
+    """What host ``host`` of ``plan`` signs with, verifies with, and which operators it
+    takes goal changes from (``None``: anyone who can reach it, security being off)."""
+    trust = trust_of(plan)
+    sec = plan.spec.zenoh.security
+    if trust is None:
+        return None, None, (tuple(sec.operators) if sec is not None else None)
+    return trust.signer(host), trust.verifier(plan.host_names), trust.operators
