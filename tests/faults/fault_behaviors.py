@@ -22,9 +22,10 @@ from pathlib import Path
 from typing import Any
 
 from distarch.behavior import Snapshot
+from distarch.devices import LaserScan
 from distarch.examples.corridor import Corridor, GoTo1D, SweepCamera
 
-__all__ = ["BrokenGoTo", "GatedGoTo", "GatedSweep", "PacedCorridor"]
+__all__ = ["BrokenGoTo", "BulkyCorridor", "GatedGoTo", "GatedSweep", "PacedCorridor"]
 
 #: A gate never holds longer than this (a test that forgot to release it).
 MAX_HOLD = 60.0
@@ -111,6 +112,20 @@ class PacedCorridor(Corridor):
         if self.pace:
             time.sleep(self.pace)  # the device's own I/O time
         super().step(dt)
+
+
+class BulkyCorridor(Corridor):
+    """The corridor stub with a large sensor: a ``laser`` of ``rays`` ranges in every
+    reading (``rays=12000``: about 110 kB a tick), as a real robot's scans or images."""
+
+    def __init__(self, rays: int = 12000) -> None:
+        super().__init__()
+        self.scan = LaserScan(0.0, 1e-4, 8.0, tuple(1.0 + (i % 97) / 97 for i in range(rays)))
+
+    def readings(self) -> dict[str, object]:
+        out = super().readings()
+        out["laser"] = self.scan
+        return out
 
 
 class BrokenGoTo(GoTo1D):

@@ -49,3 +49,44 @@ async def test_frozen_behavior_host_is_left_out_then_rejoins_as_a_new_epoch() ->
         assert all(
             r.owners.get("motor") != "go_to_blue" for r in dep.reports[gone.cycle : back.cycle]
         )
+
+
+@pytest.mark.asyncio
+async def test_a_restarted_behavior_host_learns_its_goals_state_from_the_clock() -> None:
+    """nav2's visit_blue is met (latched) and a person gave nav2 another goal; nav2 is
+    killed and restarted as a new process, which knows only the file: the clock tells
+    it what was met and what it was given, so blue is not visited twice and the added
+    goal is still there."""
+    far = {
+        "name": "visit_far",
+        "condition": {"type": "corridor_at", "params": {"x": 900.0}},
+        "latch": True,
+        "behavior": {"type": "corridor_go_to", "params": {"target": 900.0}},
+        "behavior_name": "go_to_far",
+    }
+    async with start_deployment(CORRIDOR, transport="zenoh", processes=True) as dep:
+        met = await dep.wait_for(
+            lambda r: any(e.goal == "visit_blue" and e.event == "met" for e in r.events),
+            within=100,
+        )
+        reply = await dep.add_goal(far, host="nav2")
+        assert reply.ok, reply.detail
+        added = await dep.wait_for(
+            lambda r: any(b.behavior == "go_to_far" for b in r.auctions["motor"].bids), within=5
+        )
+        assert added.cycle > met.cycle
+        dep.signal("nav2", signal.SIGKILL)
+        await dep.wait_for(lambda r: "nav2" in r.gone, within=200)
+        await dep.start_host("nav2")
+        await dep.wait_alive("nav2")
+        back = await dep.wait_for(lambda r: "nav2" in r.joined, within=5000)
+        after = [await dep.step() for _ in range(5)]
+        states = {g.goal: g.state for g in (await dep.operator.list()).goals}
+    # Not met a second time, and its go-to never bid again; the added goal bids again.
+    again = [e for r in dep.reports[back.cycle :] for e in r.events if e.goal == "visit_blue"]
+    assert not [e for e in again if e.event == "met"], again
+    for r in after:
+        bidders = {b.behavior for b in r.auctions["motor"].bids}
+        assert "go_to_blue" not in bidders
+        assert "go_to_far" in bidders
+    assert states["visit_blue"] == "met" and states["visit_far"] == "active", states

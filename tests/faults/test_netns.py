@@ -25,13 +25,19 @@ import pytest
 
 from distarch.record.reader import CycleRecord, RecordError, read_record
 
-from .fault_helpers import figure, go_to, spawn_host, write_deployment
+from .fault_helpers import BEHAVIORS, figure, go_to, spawn_host, write_deployment
 
 PACE = 0.02
 
 
 def ip(*args: str) -> None:
     subprocess.run(["ip", *args], check=True, capture_output=True, timeout=10)
+
+
+def tc(*args: str) -> None:
+    if shutil.which("tc") is None:
+        pytest.skip("tc (iproute2) is not installed")
+    subprocess.run(["tc", *args], check=True, capture_output=True, timeout=10)
 
 
 @contextlib.contextmanager
@@ -167,3 +173,93 @@ async def test_link_cut_then_restored(fault: str, tmp_path: Path) -> None:
             await robot.stop()
         final = read_record(rec)
     assert [c.cycle for c in final.cycles] == list(range(len(final.cycles)))
+
+
+PERIOD = 0.25
+
+
+def realtime_spec(addr_a: str) -> dict:  # type: ignore[type-arg]
+    """Realtime, a robot with a bulky sensor (~110 kB a tick to every host), a healthy
+    behavior host beside it (namespace A) and one across the veth (namespace B)."""
+    ep = f"tcp/{addr_a}:7447"
+    return {
+        "name": "netns-rt",
+        "cycle": {
+            "mode": "realtime",
+            "period": PERIOD,
+            "phase_timeout": 1.0,
+            "max_cycles": None,
+            "until": "never",
+        },
+        "hosts": [
+            {
+                "name": "robot",
+                "devices": {"type": f"{BEHAVIORS}:BulkyCorridor"},
+                "mutexes": ["motor"],
+                "zenoh": {"listen": [ep]},
+            },
+            {
+                "name": "nav",
+                "goals": [go_to("visit_red", "go_to_red", -1000.0)],
+                "zenoh": {"connect": [ep]},
+            },
+            {
+                "name": "nav2",
+                "goals": [go_to("visit_blue", "go_to_blue", 1000.0)],
+                "zenoh": {"connect": [ep]},
+            },
+        ],
+    }
+
+
+@pytest.mark.asyncio
+async def test_a_link_cut_longer_than_the_phase_timeout_stalls_no_healthy_host(
+    tmp_path: Path,
+) -> None:
+    """Both directions of nav2's link silently dropped (tbf) for 3 s, three phase
+    timeouts: the robot's publications to nav2 cannot leave, and must not hold up the
+    robot or nav (publishing drops on a full link instead of blocking the event loop).
+    Every cycle starts on time, nav is never late, nav2 is left out (and, cut off from
+    the clock for longer than a phase timeout, ends saying so)."""
+    test = "test_netns::test_a_link_cut_longer_than_the_phase_timeout_stalls_no_healthy_host"
+    fault = "link to a behavior host silently dropped 3 s (tbf both ways), realtime"
+    with namespaces() as (a, b, addr_a, addr_b):
+        path = write_deployment(tmp_path, realtime_spec(addr_a))
+        rec = tmp_path / "run.mcap"
+        robot = await spawn_host(path, "robot", record=rec, netns=a, logdir=tmp_path)
+        nav = await spawn_host(path, "nav", netns=a, logdir=tmp_path)
+        nav2 = await spawn_host(path, "nav2", netns=b, logdir=tmp_path)
+        tag = a[3:]
+        drop = ("qdisc", "add", "dev", "{dev}", "root", "tbf", "rate", "1kbit", "burst", "10",
+                "limit", "10")  # fmt: skip
+        try:
+            before = await until(
+                rec, lambda cs: len(cs) > 8 and not any(c.missed for c in cs[-4:]), timeout=60
+            )
+            tc("-n", a, *(x.format(dev=f"va{tag}") for x in drop))
+            tc("-n", b, *(x.format(dev=f"vb{tag}") for x in drop))
+            cut_at = len(before)
+            await asyncio.sleep(3.0)  # the fault: the link stays cut
+            during = await until(rec, lambda cs: True)
+            tc("-n", a, "qdisc", "del", "dev", f"va{tag}", "root")
+            tc("-n", b, "qdisc", "del", "dev", f"vb{tag}", "root")
+            # Cut off from the clock for longer than a phase timeout, nav2 gave up,
+            # saying why; the others went on.
+            code = await nav2.wait(10)
+            assert robot.proc.returncode is None and nav.proc.returncode is None
+        finally:
+            await nav2.stop()
+            await nav.stop()
+            await robot.stop()
+    cut = during[cut_at:]
+    assert len(cut) >= int(2.5 / PERIOD), len(cut)
+    gaps = [(q.marker.wall or 0) - (p.marker.wall or 0) for p, q in zip(cut, cut[1:], strict=False)]
+    # Every cycle opened on time: none waited on the cut link (a blocked publisher
+    # showed as a cycle of a whole lease or more).
+    assert max(gaps) < 2 * PERIOD, max(gaps)
+    assert not any("nav" in hosts for c in during for hosts in c.missed.values())
+    assert any("nav2" in c.gone for c in cut)
+    assert all(c.winner("motor") is not None for c in cut)  # nav drove on
+    figure(fault, "longest cycle while cut (period 0.25 s)", max(gaps), "s", test)
+    figure(fault, "cycles nav was late while cut", 0, "cycles", test)
+    assert code == 1 and "the clock host 'robot' is gone" in nav2.output(), nav2.output()

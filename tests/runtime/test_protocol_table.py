@@ -1,0 +1,89 @@
+"""The one table of message kinds, and what is derived from it, agree with each other:
+the keys' documentation, each host's subscriptions, the access-control policy, the
+start-up audience, and what a host accepts from whom."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from distarch.engine import ActMode
+from distarch.runtime import keys
+from distarch.runtime import security as S
+from distarch.runtime.keys import Kind
+from distarch.runtime.layout import CycleSettings, Layout
+from distarch.runtime.protocol import kinds as K
+
+
+def layout(act: ActMode = ActMode.AFTER_AWARD) -> Layout:
+    return Layout(
+        deployment="d",
+        hosts=("robot", "arm", "cam", "nav", "nav2"),
+        behavior_hosts=("nav", "nav2"),
+        mutex_hosts={"robot": ("motor",), "arm": ("gripper",)},
+        device_hosts={"robot": ("motor",), "cam": ("gripper",)},
+        clock="robot",
+        cycle=CycleSettings(act=act),
+    )
+
+
+def doc_table() -> dict[str, str]:
+    """kind -> 'published by' column of the keys module's docstring."""
+    doc = keys.__doc__ or ""
+    rows = re.findall(r"^(\w+)\s{2,}(.+?)\s{2,}(.+)$", doc, flags=re.M)
+    return {k: by for k, by, _ in rows if k in {x.value for x in Kind}}
+
+
+def test_every_kind_but_the_token_has_a_row_and_the_keys_doc_lists_them_all() -> None:
+    assert {r.kind for r in K.TABLE} | {Kind.HOST} == set(Kind)
+    assert len(K.TABLE) == len(Kind) - 1
+    assert set(doc_table()) == {k.value for k in Kind}
+
+
+@pytest.mark.parametrize("act", list(ActMode))
+def test_subscriptions_are_the_kinds_each_role_receives(act: ActMode) -> None:
+    lay = layout(act)
+    subs = {h: {k.value for k in K.subscriptions(lay, h)} for h in lay.hosts}
+    common = {"hello", "tick", "stop", "resend"}
+    offered = act is ActMode.WITH_REQUESTS
+    assert subs["nav"] == common | {"sense", "scoring"} | (set() if offered else {"awards"})
+    assert subs["arm"] == common | {"requests", "scores"}  # a mutex host only
+    assert subs["cam"] == common | ({"awards", "requests"} if offered else {"awards", "commands"})
+    clock = common | {"requests", "scores", "auctions", "done", "control", "awards"}
+    assert subs["robot"] == clock | ({"requests"} if offered else {"commands"})
+
+
+def test_the_policy_allows_exactly_the_kinds_a_host_may_publish() -> None:
+    lay = layout()
+    acl = S.access_control(lay, {h: "peer" for h in lay.hosts})
+    for h in lay.hosts:
+        (rule,) = [r for r in acl["rules"] if r["id"] == f"put:{h}"]
+        own = {k for k in rule["key_exprs"] if k.endswith(f"/{h}")}
+        assert own == {keys.key("d", k, h) for k in K.published_kinds(lay, h)}
+        for kind in Kind:
+            if kind is Kind.HOST:
+                continue
+            allowed = keys.key("d", kind, h) in own
+            assert allowed == K.may_publish(lay, h, kind), (h, kind)
+
+
+def test_only_operators_send_control_and_only_the_clock_ticks() -> None:
+    lay = layout()
+    assert K.may_publish(lay, "alice", Kind.CONTROL)
+    assert not K.may_publish(lay, "alice", Kind.CONTROL, operators=False)
+    assert not K.may_publish(lay, "alice", Kind.REQUESTS)
+    assert not K.may_publish(lay, "nav", Kind.CONTROL)
+    assert [h for h in lay.hosts if K.may_publish(lay, h, Kind.TICK)] == ["robot"]
+    assert [h for h in lay.hosts if K.may_publish(lay, h, Kind.AUCTIONS)] == ["arm"]
+    assert [h for h in lay.hosts if K.may_publish(lay, h, Kind.SENSE)] == ["cam"]
+    assert all(K.may_publish(lay, h, Kind.RESEND) for h in lay.hosts)
+
+
+def test_the_audience_is_who_receives_what_a_host_publishes() -> None:
+    lay = layout()
+    everyone = set(lay.hosts)
+    assert lay.audience("robot") == everyone - {"robot"}  # its ticks
+    assert lay.audience("nav") == {"robot", "arm", "cam"}  # not the other behavior host
+    assert lay.audience("arm") == {"robot", "cam", "nav", "nav2"}
+    assert lay.audience("cam") == {"robot", "nav", "nav2"}  # sense, done
