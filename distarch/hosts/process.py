@@ -196,6 +196,8 @@ async def run_host(
         # acted on (a host that went on cycling after SIGINT, seen in the fault tests).
         for sig in (signal.SIGTERM, signal.SIGINT):
             loop.add_signal_handler(sig, _stopped_by, sig, task)
+        # SIGUSR1: say what the host is doing (a stuck run's first question).
+        loop.add_signal_handler(signal.SIGUSR1, lambda: log.warning("%s", node.state()))
     with recorder if recorder is not None else contextlib.nullcontext():
         await transport.start()
         settle_memory()
@@ -273,7 +275,11 @@ def main(
     path: str, host: str, endpoints: Mapping[str, str] | None, record: str | None = None
 ) -> int:
     """Blocking entry point: run the host, turn errors into a message and exit code 1."""
-    logging.basicConfig(level=logging.WARNING, format=f"[{host}] %(levelname)s %(message)s")
+    level = os.environ.get("DISTARCH_LOG", "WARNING").upper()
+    logging.basicConfig(
+        level=getattr(logging, level, logging.WARNING),
+        format=f"[{host}] %(levelname)s %(message)s",
+    )
     try:
         return run_event_loop(run_host(path, host, endpoints, record=record))
     except (DistarchError, TransportError) as e:

@@ -168,6 +168,8 @@ class HostStatistics:
     """Messages this host sent again because another host asked for them."""
     asked: int = 0
     """Requests this host made for messages that had not come."""
+    relabeled: int = 0
+    """Messages that came on another key of their sender than their kind's (taken)."""
 
 
 @dataclass
@@ -234,9 +236,12 @@ class Host:
         self._signer = signer
         self._verifier = verifier
         self._operators = None if operators is None else frozenset(operators)
-        self._senders: dict[str, tuple[str, str] | None] = {}  # key -> (kind, host)
+        self._senders: dict[str, str] = {}  # key -> the host (or operator) it names
+        self._may_send: dict[str, set[str]] = {}  # host -> kinds checked it may send
         self._refused: dict[tuple[str, str], list[Any]] = {}  # (why, sender) -> [n, detail]
         self._again = 0
+        self._waiting = ""  # what the host awaits now (for state())
+        self._relabeled = 0
         self._resent = 0
         self._asked = 0
         # What this host sent lately, to send again when asked (a message lost on a
@@ -289,7 +294,7 @@ class Host:
         self._safe: set[str] = set()
         self._expired = 0
         self._gone_epoch: dict[str, int] = {}
-        self._pending_membership: tuple[list[str], list[str]] = ([], [])
+        self._pending_membership: tuple[list[str], list[str], dict[str, int]] = ([], [], {})
         self._started = False
         self.faults: list[tuple[int, str, str]] = []
         """(cycle, host, what): hosts declared gone or admitted (clock), and others."""
@@ -314,6 +319,17 @@ class Host:
             **kwargs,
         )
 
+    def state(self) -> str:
+        """What this host is doing, in one line (``distarch host`` logs it on SIGUSR1)."""
+        box = self._box
+        return (
+            f"host {self.name}: epoch {self.epoch}, started {self._started},"
+            f" waiting for {self._waiting or '-'}, newest tick {box.newest_tick},"
+            f" floor {box.floor}, members {sorted(self._members)}, dead {sorted(self._dead)},"
+            f" heard {sorted(self._heard)}, stop {self._stop is not None},"
+            f" rejected {dict(self._rejected)}, asked {self._asked}, resent {self._resent}"
+        )
+
     # -- statistics ------------------------------------------------------------------
     def statistics(self) -> HostStatistics:
         """Counts of cycles, rejected and stale messages, misses, rejected commands."""
@@ -329,6 +345,7 @@ class Host:
             self._again,
             self._resent,
             self._asked,
+            self._relabeled,
         )
 
     @property
@@ -369,14 +386,14 @@ class Host:
 
     # -- receiving -------------------------------------------------------------------
     def _on_message(self, key: str, payload: bytes) -> None:
-        """A payload from the network: the sender is the key, then the signature,
-        then the message itself (its ``kind`` and ``host`` must be the key's)."""
-        sender = self._senders.get(key)
-        if sender is None:
-            sender = self._sender_of(key)
-            if sender is None:
+        """A payload from the network: the sender is the key's host, then the
+        signature, then the message itself (its ``host`` must be the key's, and that
+        host may send its ``kind``)."""
+        host = self._senders.get(key)
+        if host is None:
+            host = self._sender_of(key)
+            if host is None:
                 return
-        kind, host = sender
         if len(payload) > M.MAX_MESSAGE_BYTES:
             self._reject("size", f"{key}: {len(payload)} bytes", host)
             return
@@ -392,35 +409,64 @@ class Host:
         except M.MessageError as e:
             self._reject(e.kind, f"{key}: {e}", host)
             return
-        if msg.kind != kind or msg.host != host:
+        if msg.host != host:
             self._reject(
                 "sender", f"{key}: a {msg.kind} message naming {msg.host!r} on {host}'s key", host
             )
             return
+        kind = msg.kind
+        if kind not in self._may_send.setdefault(host, set()):
+            if not K.may_publish(self.layout, host, kind):
+                self._reject("role", f"{key}: {host!r} may not send {kind}", host)
+                return
+            self._may_send[host].add(kind)
+        if not key.endswith(f"/{kind}/{host}"):
+            # The key's host sent it, under another kind's key: Zenoh 1.10 was seen to
+            # deliver samples with a wrong middle chunk after a link came back (a
+            # frozen host's), the kind being one this host subscribes to and the host
+            # right. The payload's kind is the message's (signed, when signing is on).
+            self._relabeled += 1
+            if self._relabeled == 1:
+                log.info("host %s: a %s message came on %s", self.name, kind, key)
+        if host in self._dead:
+            self._alive_again(host, msg.epoch, f"a {kind} message came")
         self._accept(msg, len(payload), hash(body))
 
-    def _sender_of(self, key: str) -> tuple[str, str] | None:
-        """The (kind, host) a key names, if that host may publish that kind here;
-        remembered per key (the key set is small), refused and counted otherwise."""
+    def _alive_again(self, host: str, epoch: int, why: str) -> None:
+        """A host whose token went speaks again: proof of life, whatever liveliness
+        said (after a link came back, Zenoh may not announce a token again). Not its
+        last words: not a process declared gone, nor within 100 ms of its token going
+        (what it said before it died may still be on its way)."""
+        if epoch == self._gone_epoch.get(host):
+            return
+        since = self._dead_since.get(host)
+        if since is not None and time.monotonic() - since < 0.1:
+            return
+        log.info("host %s: host %s is back (%s)", self.name, host, why)
+        self._dead.discard(host)
+        self._dead_since.pop(host, None)
+
+    def _sender_of(self, key: str) -> str | None:
+        """The host (or operator) a key names, if it may speak here; remembered per key
+        (the key set is small), refused and counted otherwise."""
         try:
             parsed = keys.parse(key)
         except keys.InvalidKeyExprError as e:
             self._reject("key", str(e), "?")
             return None
         host = parsed.host
-        ok = parsed.deployment == self.layout.deployment and K.may_publish(
-            self.layout, host, parsed.kind
-        )
-        if ok and host not in self.layout.hosts and self._operators is not None:
-            ok = host in self._operators  # a person's session: only listed operators
+        ok = parsed.deployment == self.layout.deployment
+        if ok and host not in self.layout.hosts:
+            # A person's session: anyone (security off), or only listed operators.
+            ok = self._operators is None or host in self._operators
         if ok and host == self.name:
             ok = False  # this host's own messages never come back from the network
         if not ok:
-            self._reject("role", f"{key}: {host!r} may not send {parsed.kind.value}", host)
+            self._reject("role", f"{key}: {host!r} may not send here", host)
             return None
         if len(self._senders) < 4096:
-            self._senders[key] = (parsed.kind.value, host)
-        return parsed.kind.value, host
+            self._senders[key] = host
+        return host
 
     def _accept(self, msg: M.Message, size: int = 0, digest: int = 0) -> None:
         """File a message whose sender was checked (from the network, or this host's own)."""
@@ -440,11 +486,6 @@ class Host:
                     return
             hosts = self.layout.hosts
             self._heard[msg.host] = {h for h in msg.heard if h in hosts}
-            if msg.host in self._dead and msg.epoch != self._gone_epoch.get(msg.host):
-                # A hello of a live epoch is proof of life, whatever liveliness said
-                # (a token that went on a stale link may not be announced again).
-                self._dead.discard(msg.host)
-                self._dead_since.pop(msg.host, None)
             self._hello_epoch[msg.host] = msg.epoch
             if self._hello_changed is not None:
                 self._hello_changed.set()
@@ -484,6 +525,11 @@ class Host:
             self._reject("epoch", f"{msg.kind} of cycle {msg.cycle}, old epoch", msg.host)
         if isinstance(msg, M.Tick):
             box.tick_taken(msg.cycle, now)
+            if not self._started and not self.is_clock:
+                # Starting or rejoining: nothing of the cycles before the newest tick
+                # will be needed (this host joins at that tick or a later one), and
+                # kept they would fill the clock's allowance in this inbox.
+                box.close(msg.cycle - 1)
         self._wake(msg.kind)
 
     def _wake(self, kind: str) -> None:
@@ -519,6 +565,8 @@ class Host:
         if host not in self.layout.hosts or host == self.name:
             return
         if alive:
+            if host in self._dead:
+                log.info("host %s: host %s is back (its liveliness token came)", self.name, host)
             self._dead.discard(host)
             self._dead_since.pop(host, None)
             return
@@ -709,6 +757,7 @@ class Host:
         # A message lost on the way (a congested or cut link drops rather than blocks,
         # a frozen host's links expired) is asked for again, not waited for in full.
         ask_at, ask_every = now + RESEND_AFTER, RESEND_AFTER
+        self._waiting = f"{kind} of cycle {cycle} from {sorted(want)}"
         while True:
             self._check_clock()
             have = self._current(kind, cycle, members)
@@ -866,6 +915,7 @@ class Host:
         everyone = set(self.layout.hosts)
         deadline = time.monotonic() + self.layout.cycle.startup_timeout
         delay = 0.01
+        self._waiting = "start-up (hellos)"
         while self._stop is None:
             heard = sorted(h for h in self._heard if h in everyone)
             self._send(M.Hello(**self._head(), heard=heard))
@@ -879,6 +929,10 @@ class Host:
                 first = self._admitted()
                 if first is not None:
                     return first
+                if self._told_anew():
+                    self.epoch = secrets.randbits(62)
+                    log.warning("host %s: declared gone; rejoining as a new epoch", self.name)
+                    continue
                 self._check_clock()
             if time.monotonic() > deadline:
                 silent = sorted(everyone - self._heard.keys())
@@ -897,6 +951,15 @@ class Host:
             await _wait(self._hello_changed, delay)
             delay = min(delay * 2, 0.2)
         return 0
+
+    def _told_anew(self) -> bool:
+        """Whether the newest tick tells this host (this epoch) to rejoin anew."""
+        box = self._box
+        cycles = box.cycles("tick")
+        if not cycles:
+            return False
+        tick = box.of("tick", cycles[-1]).get(self.layout.clock)
+        return isinstance(tick, M.Tick) and tick.anew.get(self.name) == self.epoch
 
     def _admitted(self) -> int | None:
         """The first received tick that lists this host (this epoch) as a member."""
@@ -939,7 +1002,7 @@ class Host:
                         "host %s: no command for %s in %.3f s: safe state", self.name, m, max_age
                     )
 
-    def _membership(self, cyc: _Cycle) -> tuple[list[str], list[str]]:
+    def _membership(self, cyc: _Cycle) -> tuple[list[str], list[str], dict[str, int]]:
         """Clock, at the end of a cycle: who is gone and who joins for the next one."""
         lay = self.layout
         limit = 1 if lay.cycle.mode is CycleMode.LOCKSTEP else lay.cycle.max_missed
@@ -957,19 +1020,23 @@ class Host:
             self.faults.append((cyc.n, h, "gone"))
             log.warning("clock: host %s declared gone at cycle %d", h, cyc.n)
         joined: list[str] = []
+        anew: dict[str, int] = {}
         for h in lay.hosts:
             epoch = self._hello_epoch.get(h)
             if h in self._members or h in self._dead or epoch is None:
                 continue
             if epoch == self._gone_epoch.get(h):
-                continue  # still the process that was declared gone: it must rejoin anew
+                # Still the process that was declared gone (it may never have seen the
+                # tick that said so): the ticks tell it to rejoin under a new epoch.
+                anew[h] = epoch
+                continue
             audience = lay.audience(h) & (set(self._members) | {h})
             if audience <= self._heard.get(h, set()):
                 self._members[h] = epoch
                 joined.append(h)
                 self.faults.append((cyc.n + 1, h, "joined"))
                 log.warning("clock: host %s joins at cycle %d", h, cyc.n + 1)
-        return joined, gone
+        return joined, gone, anew
 
     async def _see_others_off(self, timeout: float = 3.0) -> None:
         """Clock, after the stop: wait (a little) until the other hosts have left, so
@@ -1046,6 +1113,7 @@ class Host:
         now = time.monotonic()
         limit = None if self._manual_deployment else now + 3 * self.layout.cycle.phase_timeout
         ask_at, ask_every = now + RESEND_AFTER, RESEND_AFTER
+        self._waiting = f"tick {n}"
         while self._stop is None:
             self._check_clock()
             cycles = box.cycles("tick")
@@ -1200,8 +1268,8 @@ class Host:
         due = [c for c in self._changes if c.cycle == n]
         self._changes = [c for c in self._changes if c.cycle != n]
         self._next_cycle = n + 1
-        joined, gone = self._pending_membership
-        self._pending_membership = ([], [])
+        joined, gone, anew = self._pending_membership
+        self._pending_membership = ([], [], {})
         own = self.parts.devices.readings() if self.parts.devices else {}
         # A behavior host that joins again may be a new process that knows only its
         # file: it learns which of its goals were met and which changes it took.
@@ -1229,6 +1297,7 @@ class Host:
                 members=dict(self._members),
                 joined=joined,
                 gone=gone,
+                anew=anew,
                 restore=restore,
             )
         )
@@ -1511,8 +1580,7 @@ class Host:
                     self._goal_states[e.goal] = M.GoalState(
                         goal=e.goal, host=h, state="removed", cycle=cyc.n
                     )
-        joined, gone = self._membership(cyc)
-        self._pending_membership = (joined, gone)
+        self._pending_membership = self._membership(cyc)
         if self.parts.devices is not None:
             self.parts.devices.step(self._dt())
         settings = lay.cycle

@@ -266,6 +266,10 @@ class Tick(_CycleMsg):
     joined: list[Name] = Field(default_factory=list)
     gone: list[Name] = Field(default_factory=list)
     """Membership changes at this cycle's boundary (for the record)."""
+    anew: dict[Name, int] = Field(default_factory=dict)
+    """Hosts that say hello under an epoch that was declared gone (host -> that epoch):
+    they must rejoin under a new one (a host that never saw the tick that left it out
+    learns it here)."""
     restore: dict[Name, RestoreMsg] = Field(default_factory=dict)
     """For each behavior host in ``joined``: the state of its goals it must take on."""
 

@@ -11,7 +11,10 @@ Wire form: ``payload = body || signature`` where ``body`` is the msgpack message
 and ``signature`` is 64 bytes: Ed25519, or ECDSA P-256 with SHA-256 as the raw
 ``r || s`` pair (the test certificates of ``deploy/secured/make_certs.py`` carry
 P-256 keys, so a host's TLS key can sign too). The signed bytes are
-``key || 0x00 || body``: a message cannot be moved to another key.
+``deployment || 0x00 || body``; the body names its kind and its sender, and a
+receiver takes it only from the key of that sender, verified with that sender's
+public key. (Not the whole key expression: Zenoh 1.10 was seen to deliver a few
+samples under another key of the same publisher after a link came back.)
 
 What it does not do: keep a message secret (anyone on the network may read it),
 or stop a sender from repeating its own old messages (the receiver's epoch and
@@ -65,7 +68,9 @@ class SignatureError(DistarchError):
 
 
 def _signed(key: str, body: bytes) -> bytes:
-    return key.encode() + b"\x00" + body
+    # key = distarch/<deployment>/<kind>/<host>: the deployment is signed, the kind and
+    # the host travel in the body (and the key's host is the one verified).
+    return key.split("/", 2)[1].encode() + b"\x00" + body
 
 
 def _read(path: str | Path, what: str) -> bytes:

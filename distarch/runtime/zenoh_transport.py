@@ -28,6 +28,7 @@ import atexit
 import contextlib
 import json
 import logging
+import os
 import threading
 import weakref
 from collections import deque
@@ -123,6 +124,10 @@ class ZenohSettings:
     event loop, waits on a peer's link; distarch's hosts ask again for what they
     miss (``resend``). ``block`` waits until there is room: nothing is lost, but one
     stalled link stalls every publication of the session."""
+    block_close_ms: int | None = None
+    """``transport/link/tx/queue/congestion_control/block/wait_before_close``: with
+    ``congestion="block"``, a link whose queue stays full this long is closed, so a
+    publication blocks at most this long (Zenoh's default: 5000 ms). None keeps it."""
     extra: Mapping[str, Any] = field(default_factory=dict)
     """More configuration, path -> JSON value, inserted last (TLS, access control,
     ``connect/retry`` as a whole object, ...)."""
@@ -164,6 +169,15 @@ def build_config(settings: ZenohSettings) -> zenoh.Config:
         "period_max_ms": longest,
         "period_increase_factor": 2,
     }
+    close_ms = os.environ.get("DISTARCH_BLOCK_CLOSE_MS")
+    if close_ms:
+        values["transport/link/tx/queue/congestion_control/block/wait_before_close"] = (
+            int(close_ms) * 1000
+        )
+    if settings.block_close_ms is not None:
+        values["transport/link/tx/queue/congestion_control/block/wait_before_close"] = (
+            settings.block_close_ms * 1000
+        )
     if settings.gossip is not None:
         values["scouting/gossip/enabled"] = settings.gossip
     if settings.scouting_delay_ms is not None:
@@ -500,7 +514,8 @@ class ZenohTransport:
                 key,
                 congestion_control=(
                     zenoh.CongestionControl.BLOCK
-                    if self._settings.congestion == "block"
+                    if (os.environ.get("DISTARCH_CONGESTION") or self._settings.congestion)
+                    == "block"
                     else zenoh.CongestionControl.DROP
                 ),
                 allowed_destination=None if local else zenoh.Locality.REMOTE,

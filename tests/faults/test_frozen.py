@@ -141,7 +141,13 @@ async def test_frozen_clock_the_others_ride_it_out(tmp_path: Path) -> None:
         for h in hosts:
             assert procs[h].proc.returncode is None, procs[h].output()
     assert [c.cycle for c in rec.cycles] == list(range(len(rec.cycles)))
+    # What was sent while the clock's links were down was asked for again, not waited
+    # for: no cycle lasted the freeze plus a phase timeout (it used to, now and then).
+    walls = [c.marker.wall or 0.0 for c in rec.cycles]
+    longest = max(b - a for a, b in itertools.pairwise(walls))
+    assert longest < freeze + 1.5, longest
     test = "test_frozen::test_frozen_clock_the_others_ride_it_out"
     fault = "clock host SIGSTOP 1.5 s (> lease, < phase timeout)"
     figure(fault, "freeze to every host bidding again", t_back - t_stop, "s", test)
+    figure(fault, "longest cycle (phase timeout 4 s)", longest, "s", test)
     figure(fault, "hosts that failed", 0, "", test)

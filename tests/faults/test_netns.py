@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import itertools
 import os
 import shutil
 import subprocess
@@ -253,7 +254,7 @@ async def test_a_link_cut_longer_than_the_phase_timeout_stalls_no_healthy_host(
             await robot.stop()
     cut = during[cut_at:]
     assert len(cut) >= int(2.5 / PERIOD), len(cut)
-    gaps = [(q.marker.wall or 0) - (p.marker.wall or 0) for p, q in zip(cut, cut[1:], strict=False)]
+    gaps = [(q.marker.wall or 0) - (p.marker.wall or 0) for p, q in itertools.pairwise(cut)]
     # Every cycle opened on time: none waited on the cut link (a blocked publisher
     # showed as a cycle of a whole lease or more).
     assert max(gaps) < 2 * PERIOD, max(gaps)

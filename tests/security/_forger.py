@@ -148,7 +148,7 @@ def main() -> int:
                     key, congestion_control=zenoh.CongestionControl.BLOCK
                 )
             body = msgpack.packb(msg, use_bin_type=True)
-            pub.put(body if sign is None else body + sign(key.encode() + b"\x00" + body))
+            pub.put(body if sign is None else body + sign(dep.encode() + b"\x00" + body))
             sent[name] = sent.get(name, 0) + 1
 
         deadline = time.monotonic() + 60
