@@ -7,13 +7,35 @@ duplicate keys (PyYAML would silently keep the last), built into plain data, and
 validated by a pydantic model whose errors are mapped back to lines::
 
     deploy/a.yaml:12: hosts[1].goals[0].behavior: unknown key (known: type, params)
+
+Files are read by :func:`read_text_file` and parsed by :func:`load_yaml_model`,
+within fixed bounds, so that no file can take unbounded memory or time and every
+bad one is refused with one line per problem (never a traceback):
+
+* at most :data:`MAX_FILE_BYTES` (1 MiB), read in chunks of 64 KiB, and only regular
+  files (not ``/dev/zero``, a FIFO, a directory or a socket);
+* UTF-8 text (a byte-order mark is allowed);
+* nesting at most :data:`MAX_DEPTH` (64) levels deep, checked as each node is
+  composed, before anything recurses;
+* aliases (``*name``) that add at most :data:`MAX_ALIAS_NODES` (10 000) nodes in
+  all when expanded (a "billion laughs" file is refused at the alias that crosses
+  the budget), and no alias inside its own anchor;
+* dates stay strings, and a value PyYAML cannot build (an integer of more than 4300
+  digits, say) is an error with its line.
+
+This module and :mod:`distarch.plugins` are the only modules of ``distarch/*.py``
+that touch the file system; the core (activation, auctions, goals, the engine) never
+imports them.
 """
 
 from __future__ import annotations
 
+import os
+import stat
 import typing
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, TypeVar
 
 import pydantic
@@ -23,13 +45,30 @@ from pydantic import BaseModel
 from .errors import ConfigError
 
 __all__ = [
+    "MAX_ALIAS_NODES",
+    "MAX_DEPTH",
+    "MAX_FILE_BYTES",
     "ConfigIssue",
     "FileConfigError",
     "Loc",
     "format_loc",
     "line_of",
+    "load_yaml",
+    "load_yaml_model",
+    "parse_yaml",
     "parse_yaml_model",
+    "read_text_file",
 ]
+
+MAX_FILE_BYTES = 1 << 20
+"""The largest deployment, world or goal file read (1 MiB; the largest shipped is 8 KiB)."""
+MAX_DEPTH = 64
+"""The deepest nesting of lists and mappings (the deepest shipped file has 7 levels)."""
+MAX_ALIAS_NODES = 10_000
+"""The nodes that aliases may add in all, counted as if every alias were expanded."""
+MAX_ISSUES = 20
+"""Problems listed one per line; beyond, one more line says how many were left out."""
+_CHUNK = 1 << 16
 
 Loc = tuple[str | int, ...]
 M = TypeVar("M", bound=BaseModel)
@@ -68,10 +107,251 @@ class FileConfigError(ConfigError, ValueError):
 
     def _text(self) -> str:
         lines = []
-        for issue in self.issues:
+        for issue in self.issues[:MAX_ISSUES]:
             where = self.source if issue.line is None else f"{self.source}:{issue.line}"
             lines.append(f"{where}: {issue.path}: {issue.message}")
+        if len(self.issues) > MAX_ISSUES:
+            lines.append(f"{self.source}: ... and {len(self.issues) - MAX_ISSUES} more problems")
         return "\n".join(lines)
+
+
+# -- reading a file, within bounds ------------------------------------------------------
+
+
+def read_text_file(
+    path: str | Path,
+    *,
+    error: Callable[[list[ConfigIssue], str], FileConfigError] = FileConfigError,
+    limit: int = MAX_FILE_BYTES,
+    what: str = "file",
+) -> str:
+    """The UTF-8 text of the regular file at ``path``, at most ``limit`` bytes.
+
+    Opened without blocking (a FIFO with no writer does not hang the caller), checked
+    to be a regular file on the open descriptor, and read in chunks up to one byte
+    past the limit. Raises ``error`` (a :class:`FileConfigError`) with one line.
+    """
+    source = str(path)
+
+    def refuse(message: str, line: int | None = None) -> FileConfigError:
+        return error([ConfigIssue((), message, line)], source)
+
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0))
+    except FileNotFoundError:
+        raise refuse(f"no such {what}") from None
+    except IsADirectoryError:
+        raise refuse(f"is a directory, not a {what}") from None
+    except OSError as e:
+        raise refuse(f"cannot open: {e.strerror or e}") from None
+    try:
+        mode = os.fstat(fd).st_mode
+        if not stat.S_ISREG(mode):
+            kind = (
+                "a directory"
+                if stat.S_ISDIR(mode)
+                else "a FIFO"
+                if stat.S_ISFIFO(mode)
+                else "a device"
+                if stat.S_ISCHR(mode) or stat.S_ISBLK(mode)
+                else "a socket"
+                if stat.S_ISSOCK(mode)
+                else "not a regular file"
+            )
+            raise refuse(f"is {kind}, not a regular {what}")
+        chunks: list[bytes] = []
+        size = 0
+        while size <= limit:
+            chunk = os.read(fd, min(_CHUNK, limit + 1 - size))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+    except OSError as e:
+        raise refuse(f"cannot read: {e.strerror or e}") from None
+    finally:
+        os.close(fd)
+    if size > limit:
+        raise refuse(f"larger than {limit} bytes, the limit for a {what}")
+    data = b"".join(chunks)
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        line = data.count(b"\n", 0, e.start) + 1
+        raise refuse(
+            f"not UTF-8 text (byte 0x{data[e.start]:02x} at offset {e.start}): a {what}"
+            " is a YAML text file",
+            line,
+        ) from None
+
+
+def load_yaml_model(
+    path: str | Path,
+    model: type[M],
+    *,
+    error: Callable[[list[ConfigIssue], str], FileConfigError] = FileConfigError,
+    what: str = "file",
+) -> tuple[M, dict[Loc, int]]:
+    """:func:`read_text_file`, then :func:`parse_yaml_model`."""
+    text = read_text_file(path, error=error, what=what)
+    return parse_yaml_model(text, model, str(path), error=error, what=what)
+
+
+def load_yaml(
+    path: str | Path,
+    *,
+    error: Callable[[list[ConfigIssue], str], FileConfigError] = FileConfigError,
+    what: str = "file",
+) -> Any:
+    """Plain data from the YAML file at ``path`` (within the bounds of this module)."""
+    text = read_text_file(path, error=error, what=what)
+    return parse_yaml(text, str(path), error=error, what=what)
+
+
+# -- parsing, within bounds ---------------------------------------------------------------
+
+
+class _Refused(yaml.MarkedYAMLError):
+    """A bound of this module crossed while composing (a YAML error with a mark)."""
+
+    def __init__(self, problem: str, mark: Any) -> None:
+        super().__init__(None, None, problem, mark)
+
+
+class _BoundedLoader(yaml.SafeLoader):
+    """PyYAML's safe loader with a depth limit and an alias budget.
+
+    ``compose_node`` is where PyYAML recurses (one call per level); each call is
+    counted before it goes deeper. Every composed node gets its expanded size and
+    depth (as if its aliases were copies) from its children's, so an alias is
+    charged what it would expand to, and a chain of aliases cannot build deep or
+    wide data from a small file.
+    """
+
+    def __init__(self, stream: str) -> None:
+        super().__init__(stream)
+        self._depth = 0
+        self._aliased = 0
+        self._stats: dict[int, tuple[int, int]] = {}  # id(node) -> (size, depth)
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        event: Any = self.peek_event()  # type: ignore[no-untyped-call]
+        if isinstance(event, yaml.AliasEvent):
+            node = super().compose_node(parent, index)
+            stats = self._stats.get(id(node))
+            if stats is None:
+                raise _Refused(f"alias *{event.anchor} inside its own anchor", event.start_mark)
+            self._aliased += stats[0]
+            if self._aliased > MAX_ALIAS_NODES:
+                raise _Refused(
+                    f"aliases expand to more than {MAX_ALIAS_NODES} nodes",
+                    event.start_mark,
+                )
+            return node
+        self._depth += 1
+        if self._depth > MAX_DEPTH:
+            raise _Refused(f"nested more than {MAX_DEPTH} levels deep", event.start_mark)
+        try:
+            node = super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+        children: list[Any]
+        if isinstance(node, yaml.MappingNode):
+            children = [n for pair in node.value for n in pair]
+        elif isinstance(node, yaml.SequenceNode):
+            children = list(node.value)
+        else:
+            children = []
+        size, depth = 1, 1
+        for c in children:
+            cs, cd = self._stats[id(c)]
+            size += cs
+            depth = max(depth, cd + 1)
+        if depth > MAX_DEPTH:
+            raise _Refused(
+                f"nested more than {MAX_DEPTH} levels deep (aliases expanded)",
+                event.start_mark,
+            )
+        self._stats[id(node)] = (size, depth)
+        return node
+
+    def construct_object(self, node: Any, deep: bool = False) -> Any:
+        try:
+            return super().construct_object(node, deep)
+        except yaml.YAMLError:
+            raise
+        except (ValueError, TypeError, OverflowError) as e:
+            # An integer of more than 4300 digits (Python's limit), say.
+            raise yaml.constructor.ConstructorError(
+                None, None, f"cannot read this value: {e}", node.start_mark
+            ) from None
+
+
+# Dates stay strings: no file of ours has a date, and `2024-13-45` is not one.
+def _date_as_str(loader: _BoundedLoader, node: yaml.Node) -> str:
+    return str(loader.construct_scalar(node))  # type: ignore[arg-type]
+
+
+_BoundedLoader.add_constructor("tag:yaml.org,2002:timestamp", _date_as_str)
+
+
+def parse_yaml(
+    text: str,
+    source: str = "<file>",
+    *,
+    error: Callable[[list[ConfigIssue], str], FileConfigError] = FileConfigError,
+    what: str = "file",
+    lines: dict[Loc, int] | None = None,
+) -> Any:
+    """Plain data from YAML ``text``: one document, duplicate keys refused, within the
+    bounds above; ``lines`` (if given) receives the line of every key.
+
+    Raises ``error`` (a :class:`FileConfigError`) and nothing else.
+    """
+    if len(text) > MAX_FILE_BYTES:
+        raise error([ConfigIssue((), f"larger than {MAX_FILE_BYTES} characters")], source)
+    try:
+        # The reader checks the characters as it is built: inside the try, so that a
+        # control character is a clear error too.
+        loader = _BoundedLoader(text)
+    except yaml.reader.ReaderError as e:
+        line = text.count("\n", 0, e.position) + 1
+        char = e.character if isinstance(e.character, int) else ord(e.character)
+        raise error(
+            [
+                ConfigIssue(
+                    (), f"not valid YAML: control character #x{char:04x} is not allowed", line
+                )
+            ],
+            source,
+        ) from None
+    except yaml.YAMLError as e:
+        raise error([ConfigIssue((), f"not valid YAML: {_one_line(str(e))}")], source) from None
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            raise error([ConfigIssue((), f"empty {what}", 1)], source)
+        found: dict[Loc, int] = {} if lines is None else lines
+        dups: list[ConfigIssue] = []
+        _map_lines(node, (), found, dups)
+        if dups:
+            raise error(dups, source)
+        return loader.construct_document(node)
+    except yaml.MarkedYAMLError as e:
+        mark = e.problem_mark or e.context_mark
+        at = None if mark is None else mark.line + 1
+        problem = e.problem if not e.context else f"{e.context}, {e.problem}"
+        raise error(
+            [ConfigIssue((), f"not valid YAML: {_one_line(str(problem))}", at)], source
+        ) from None
+    except yaml.YAMLError as e:
+        raise error([ConfigIssue((), f"not valid YAML: {_one_line(str(e))}")], source) from None
+    finally:
+        loader.dispose()
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
 
 
 def parse_yaml_model(
@@ -86,30 +366,8 @@ def parse_yaml_model(
 
     Raises the ``error`` class (a :class:`FileConfigError`) listing every problem.
     """
-    try:
-        # The reader checks the characters as it is built: inside the try, so that a
-        # control character is a clear error too.
-        loader = yaml.SafeLoader(text)
-    except yaml.YAMLError as e:
-        raise error([ConfigIssue((), f"not valid YAML: {e}")], source) from None
-    try:
-        node = loader.get_single_node()
-        if node is None:
-            raise error([ConfigIssue((), f"empty {what}", 1)], source)
-        lines: dict[Loc, int] = {}
-        dups: list[ConfigIssue] = []
-        _map_lines(node, (), lines, dups)
-        if dups:
-            raise error(dups, source)
-        data: Any = loader.construct_document(node)
-    except yaml.MarkedYAMLError as e:
-        mark = e.problem_mark or e.context_mark
-        line = None if mark is None else mark.line + 1
-        raise error([ConfigIssue((), f"not valid YAML: {e.problem}", line)], source) from e
-    except yaml.YAMLError as e:
-        raise error([ConfigIssue((), f"not valid YAML: {e}")], source) from e
-    finally:
-        loader.dispose()
+    lines: dict[Loc, int] = {}
+    data = parse_yaml(text, source, error=error, what=what, lines=lines)
     if not isinstance(data, dict):
         raise error([ConfigIssue((), f"a {what} is a mapping of keys", 1)], source)
     try:

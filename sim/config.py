@@ -40,7 +40,14 @@ from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from distarch.yamlfile import ConfigIssue, FileConfigError, Loc, line_of, parse_yaml_model
+from distarch.yamlfile import (
+    ConfigIssue,
+    FileConfigError,
+    Loc,
+    line_of,
+    parse_yaml_model,
+    read_text_file,
+)
 from sim.geometry import (
     Point,
     Polygon,
@@ -400,11 +407,12 @@ def load_world_config(path: str | Path) -> WorldConfig:
 
     Raises:
         WorldConfigError: the file is not valid YAML, does not match the schema, or
-            fails :func:`check_world`; every problem is named with its line.
-        OSError: the file cannot be read.
+            fails :func:`check_world`, or cannot be read, is not a regular file,
+            is larger than 1 MiB or is not UTF-8 (``distarch.yamlfile``); every
+            problem is named with its line.
     """
     p = Path(path)
-    return parse_world_config(p.read_text(encoding="utf-8"), source=str(p))
+    return parse_world_config(read_text_file(p, error=WorldConfigError, what="world file"), str(p))
 
 
 def parse_world_config(text: str, source: str = "<world>") -> WorldConfig:

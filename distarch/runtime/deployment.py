@@ -53,7 +53,14 @@ from distarch.engine import ActMode, Engine, MaximaMode
 from distarch.errors import ConfigError
 from distarch.goals import DiscoveryRule, Goal, GoalSet
 from distarch.variables import Vocabulary
-from distarch.yamlfile import ConfigIssue, FileConfigError, Loc, line_of, parse_yaml_model
+from distarch.yamlfile import (
+    ConfigIssue,
+    FileConfigError,
+    Loc,
+    line_of,
+    parse_yaml_model,
+    read_text_file,
+)
 
 from .layout import CycleMode, CycleSettings, DeviceSet, Layout
 
@@ -270,10 +277,7 @@ def _resolve(kind: str, name: str) -> Callable[..., Any]:
 def load_deployment(path: str | Path) -> Plan:
     """Read, validate and check a deployment file; the :class:`Plan` every host shares."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as e:
-        raise DeploymentError([ConfigIssue((), f"cannot read: {e.strerror}")], str(p)) from None
+    text = read_text_file(p, error=DeploymentError, what="deployment file")
     return parse_deployment(text, str(p), base=p.parent)
 
 
