@@ -29,6 +29,15 @@ offending key, e.g. ``world.yaml:12: walls[3]: wall of zero length``. Type error
 unknown keys come from pydantic; the checks of the layout (walls of zero length,
 targets inside walls, a robot that starts inside a wall, things outside the arena,
 duplicate names) come from :func:`check_world`.
+
+Every number has a range (``Field(ge=..., le=...)`` below; NaN and infinities are
+refused), and the counts of things are bounded, so that a valid world takes bounded
+memory and time per step: at most 500 walls, 500 boxes, 200 targets, 200 objects,
+100 pucks; a laser of 2-4096 rays whose scan tests at most
+:data:`MAX_LASER_TESTS` ray-edge and ray-disc pairs; a physics step ``dt`` of
+0.1 ms to 1 s in 1-100 substeps of 1-100 solver iterations; sizes and ranges up to
+1000 m. (A deployment also refuses a cycle step of more than
+:data:`MAX_STEPS_PER_CYCLE` physics steps: ``sim.plugin``.)
 """
 
 from __future__ import annotations
@@ -58,6 +67,8 @@ from sim.geometry import (
 )
 
 __all__ = [
+    "MAX_LASER_TESTS",
+    "MAX_STEPS_PER_CYCLE",
     "Arena",
     "Box",
     "CameraSettings",
@@ -76,28 +87,49 @@ __all__ = [
     "WorldConfig",
     "WorldConfigError",
     "check_world",
+    "laser_tests",
     "load_world_config",
     "parse_world_config",
 ]
 
+MAX_LASER_TESTS = 1_000_000
+"""Rays x (polygon edges + discs) of one laser scan: the vectorised scan's arrays have
+this many elements (8 MB each), whatever the world."""
+MAX_STEPS_PER_CYCLE = 100
+"""Physics steps a deployment's cycle may take (cycle step / ``physics.dt``)."""
+
 Positive = Annotated[float, Field(gt=0)]
 NonNegative = Annotated[float, Field(ge=0)]
-Name = Annotated[str, Field(min_length=1)]
-Vec = tuple[float, float]
+Name = Annotated[str, Field(min_length=1, max_length=100)]
+Coordinate = Annotated[float, Field(ge=-1e4, le=1e4)]
+"""A position (m); :func:`check_world` keeps everything inside the arena."""
+Vec = tuple[Coordinate, Coordinate]
+Length = Annotated[float, Field(gt=0, le=1000)]
+"""A size or range (m)."""
+Small = Annotated[float, Field(gt=0, le=10)]
+"""A thickness, a radius, a reach (m)."""
+Angle = Annotated[float, Field(ge=-3600, le=3600)]
+"""An angle (degrees)."""
+Rate = Annotated[float, Field(gt=0, le=36000)]
+"""An angular rate or acceleration (degrees/s, degrees/s^2)."""
+Mass = Annotated[float, Field(gt=0, le=10000)]
+"""A mass (kg)."""
+Noise = Annotated[float, Field(ge=0, le=100)]
+"""A noise's standard deviation (m, or degrees)."""
 
 
 class _Model(BaseModel):
     # Unknown keys are errors (a typo must not silently fall back to a default), and
     # a config is a value: frozen, so a World can keep it without copying.
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class Arena(_Model):
     """The rectangle ``[0, width] x [0, height]`` (m), closed by four walls outside it."""
 
-    width: Positive
-    height: Positive
-    wall_thickness: Positive = 0.1
+    width: Length
+    height: Length
+    wall_thickness: Small = 0.1
 
 
 class Wall(_Model):
@@ -105,12 +137,16 @@ class Wall(_Model):
     on the line."""
 
     model_config = ConfigDict(
-        extra="forbid", frozen=True, validate_by_name=True, validate_by_alias=True
+        extra="forbid",
+        frozen=True,
+        validate_by_name=True,
+        validate_by_alias=True,
+        allow_inf_nan=False,
     )
 
     start: Vec = Field(alias="from")
     end: Vec = Field(alias="to")
-    thickness: Positive = 0.1
+    thickness: Small = 0.1
 
     def polygon(self) -> Polygon:
         """The wall's rectangle (see :func:`sim.geometry.wall_polygon`)."""
@@ -122,8 +158,8 @@ class Box(_Model):
     ``angle_deg``."""
 
     center: Vec
-    size: tuple[Positive, Positive]
-    angle_deg: float = 0.0
+    size: tuple[Length, Length]
+    angle_deg: Angle = 0.0
 
     def polygon(self) -> Polygon:
         """The box's rectangle."""
@@ -139,9 +175,9 @@ class Target(_Model):
 
     name: Name
     color: Name
-    x: float
-    y: float
-    radius: Positive = 0.5
+    x: Coordinate
+    y: Coordinate
+    radius: Small = 0.5
     visible: bool = True
 
 
@@ -151,9 +187,9 @@ class SolidObject(_Model):
 
     name: Name
     color: Name
-    x: float
-    y: float
-    radius: Positive = 0.2
+    x: Coordinate
+    y: Coordinate
+    radius: Small = 0.2
 
 
 class Puck(_Model):
@@ -163,10 +199,10 @@ class Puck(_Model):
     """
 
     name: Name
-    x: float
-    y: float
-    radius: Positive = 0.05
-    mass: Positive = 0.2
+    x: Coordinate
+    y: Coordinate
+    radius: Small = 0.05
+    mass: Mass = 0.2
     color: Name = "yellow"
 
 
@@ -175,52 +211,52 @@ class GripperSettings(_Model):
     its centre ahead of the robot's centre, at most ``reach`` (m) beyond the robot's
     front, and at most ``half_width`` (m) to either side."""
 
-    reach: Positive = 0.3
-    half_width: Positive = 0.12
+    reach: Small = 0.3
+    half_width: Small = 0.12
 
 
 class Robot(_Model):
     """A Pioneer-like differential-drive base: its start pose and its limits."""
 
-    x: float
-    y: float
-    yaw_deg: float = 0.0
-    radius: Positive = 0.225
-    mass: Positive = 20.0
-    max_speed: Positive = 0.5
-    max_turn_rate_deg: Positive = 100.0
-    max_accel: Positive = 1.0
-    max_turn_accel_deg: Positive = 300.0
+    x: Coordinate
+    y: Coordinate
+    yaw_deg: Angle = 0.0
+    radius: Small = 0.225
+    mass: Mass = 20.0
+    max_speed: Annotated[float, Field(gt=0, le=100)] = 0.5
+    max_turn_rate_deg: Rate = 100.0
+    max_accel: Annotated[float, Field(gt=0, le=1000)] = 1.0
+    max_turn_accel_deg: Rate = 300.0
     gripper: GripperSettings = GripperSettings()
 
 
 class LaserSettings(_Model):
     """A planar scanner at the robot's centre: ``rays`` rays over ``fov_deg``, centred ahead."""
 
-    rays: Annotated[int, Field(ge=2)] = 181
+    rays: Annotated[int, Field(ge=2, le=4096)] = 181
     fov_deg: Annotated[float, Field(gt=0, le=360)] = 180.0
-    range_max: Positive = 8.0
-    noise_std: NonNegative = 0.0
+    range_max: Length = 8.0
+    noise_std: Noise = 0.0
 
 
 class CameraSettings(_Model):
     """A colour camera on a pan/tilt unit at the robot's centre, and its blobfinder."""
 
     fov_deg: Annotated[float, Field(gt=0, lt=180)] = 60.0
-    blob_range: Positive = 5.0
+    blob_range: Length = 5.0
     pan_limit_deg: Annotated[float, Field(ge=0, le=180)] = 90.0
     tilt_limit_deg: Annotated[float, Field(ge=0, le=90)] = 30.0
-    pan_rate_deg: Positive = 90.0
-    tilt_rate_deg: Positive = 60.0
-    bearing_noise_std_deg: NonNegative = 0.0
-    range_noise_std: NonNegative = 0.0
+    pan_rate_deg: Rate = 90.0
+    tilt_rate_deg: Rate = 60.0
+    bearing_noise_std_deg: Noise = 0.0
+    range_noise_std: Noise = 0.0
 
 
 class OdometrySettings(_Model):
     """Noise on each odometry reading (white, not accumulated: the pose is ground truth + noise)."""
 
-    xy_noise_std: NonNegative = 0.0
-    yaw_noise_std_deg: NonNegative = 0.0
+    xy_noise_std: Noise = 0.0
+    yaw_noise_std_deg: Noise = 0.0
 
 
 class Sensors(_Model):
@@ -235,22 +271,22 @@ class Physics(_Model):
     """The fixed time step ``dt`` (s) of :meth:`sim.world.World.step`, cut into
     ``substeps`` pymunk steps (fixed, so that a run is reproducible to the bit)."""
 
-    dt: Positive = 0.05
-    substeps: Annotated[int, Field(ge=1, le=1000)] = 5
-    iterations: Annotated[int, Field(ge=1, le=1000)] = 10
+    dt: Annotated[float, Field(ge=1e-4, le=1.0)] = 0.05
+    substeps: Annotated[int, Field(ge=1, le=100)] = 5
+    iterations: Annotated[int, Field(ge=1, le=100)] = 10
 
 
 class WorldConfig(_Model):
     """A whole world file."""
 
-    name: str = ""
-    seed: Annotated[int, Field(ge=0)] = 0
+    name: Annotated[str, Field(max_length=100)] = ""
+    seed: Annotated[int, Field(ge=0, le=2**63 - 1)] = 0
     arena: Arena
-    walls: tuple[Wall, ...] = ()
-    boxes: tuple[Box, ...] = ()
-    targets: tuple[Target, ...] = ()
-    objects: tuple[SolidObject, ...] = ()
-    pucks: tuple[Puck, ...] = ()
+    walls: Annotated[tuple[Wall, ...], Field(max_length=500)] = ()
+    boxes: Annotated[tuple[Box, ...], Field(max_length=500)] = ()
+    targets: Annotated[tuple[Target, ...], Field(max_length=200)] = ()
+    objects: Annotated[tuple[SolidObject, ...], Field(max_length=200)] = ()
+    pucks: Annotated[tuple[Puck, ...], Field(max_length=100)] = ()
     robot: Robot
     sensors: Sensors = Sensors()
     physics: Physics = Physics()
@@ -307,13 +343,22 @@ def check_world(cfg: WorldConfig) -> list[ConfigIssue]:
     * a target or object whose centre is inside a wall or box;
     * a puck or the robot's start that overlaps a wall, box, object (or, for the robot,
       a puck);
-    * two targets, objects or pucks with the same name (names are blob object ids).
+    * two targets, objects or pucks with the same name (names are blob object ids);
+    * a laser scan of more than :data:`MAX_LASER_TESTS` ray tests.
     """
     return list(_issues(cfg))
 
 
 def _issues(cfg: WorldConfig) -> Iterator[ConfigIssue]:
     w, h = cfg.arena.width, cfg.arena.height
+    tests = laser_tests(cfg)
+    if tests > MAX_LASER_TESTS:
+        yield ConfigIssue(
+            ("sensors", "laser", "rays"),
+            f"{cfg.sensors.laser.rays} rays over this world's {tests // cfg.sensors.laser.rays}"
+            f" wall edges and discs make {tests} ray tests per scan, more than"
+            f" {MAX_LASER_TESTS}: fewer rays, walls or boxes",
+        )
 
     def inside(p: Point, margin: float = 0.0) -> bool:
         eps = 1e-9  # things exactly on the boundary (a wall along it) are inside
@@ -397,6 +442,12 @@ def _issues(cfg: WorldConfig) -> Iterator[ConfigIssue]:
             )
         else:
             seen[name] = f"{section}[{i}]"
+
+
+def laser_tests(cfg: WorldConfig) -> int:
+    """Ray tests of one laser scan: rays x (edges of walls, boxes and arena + discs)."""
+    edges = 4 * (len(cfg.walls) + len(cfg.boxes) + 4) + len(cfg.objects)
+    return cfg.sensors.laser.rays * edges
 
 
 # --------------------------------------------------------------------------- loading

@@ -54,7 +54,9 @@ def render_png(
 
     cfg = world.config
     points: list[Sequence[Any]] = list(world.trail) if trail is None else list(trail)
-    fig, ax = plt.subplots(figsize=(8, 8 * cfg.arena.height / cfg.arena.width + 0.5))
+    # 8 inches wide; as tall as the arena's shape asks, up to 32 inches (a 1 x 1000 m
+    # arena would otherwise ask for a figure of a million pixels' height).
+    fig, ax = plt.subplots(figsize=(8, min(8 * cfg.arena.height / cfg.arena.width, 32) + 0.5))
     try:
         ax.set_aspect("equal")
         t = cfg.arena.wall_thickness
