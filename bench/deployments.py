@@ -84,8 +84,11 @@ def stub_deployment(
         for i, m in enumerate(ms[1:]):
             bhosts[i % nb].setdefault("mutexes", []).append(m)
     dep_name = name or f"bench-{processes}p-{mutexes}m-{behaviors}b" + ("-split" if split else "")
+    # The stub classes are named module:attribute; the file lists their modules.
+    modules = sorted({t.partition(":")[0] for t in (devices, behavior) if ":" in t})
     return {
         "name": dep_name,
+        **({"plugins": modules} if modules else {}),
         "cycle": {
             "mode": "lockstep",
             "step": 0.1,

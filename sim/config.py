@@ -86,6 +86,7 @@ __all__ = [
     "Wall",
     "WorldConfig",
     "WorldConfigError",
+    "check_cycle_step",
     "check_world",
     "laser_tests",
     "load_world_config",
@@ -453,8 +454,12 @@ def laser_tests(cfg: WorldConfig) -> int:
 # --------------------------------------------------------------------------- loading
 
 
-def load_world_config(path: str | Path) -> WorldConfig:
+def load_world_config(path: str | Path, *, cycle_step: float | None = None) -> WorldConfig:
     """Read, validate and check the world file at ``path``.
+
+    ``cycle_step``: the step (s) a deployment advances the world by each cycle; it
+    must be a whole multiple of ``physics.dt``, of at most :data:`MAX_STEPS_PER_CYCLE`
+    physics steps.
 
     Raises:
         WorldConfigError: the file is not valid YAML, does not match the schema, or
@@ -463,10 +468,13 @@ def load_world_config(path: str | Path) -> WorldConfig:
             problem is named with its line.
     """
     p = Path(path)
-    return parse_world_config(read_text_file(p, error=WorldConfigError, what="world file"), str(p))
+    text = read_text_file(p, error=WorldConfigError, what="world file")
+    return parse_world_config(text, str(p), cycle_step=cycle_step)
 
 
-def parse_world_config(text: str, source: str = "<world>") -> WorldConfig:
+def parse_world_config(
+    text: str, source: str = "<world>", *, cycle_step: float | None = None
+) -> WorldConfig:
     """Validate and check the YAML ``text`` of a world file (``source`` names it in errors).
 
     Raises:
@@ -475,7 +483,33 @@ def parse_world_config(text: str, source: str = "<world>") -> WorldConfig:
     cfg, lines = parse_yaml_model(
         text, WorldConfig, source, error=WorldConfigError, what="world file"
     )
-    issues = [ConfigIssue(i.loc, i.message, line_of(i.loc, lines)) for i in check_world(cfg)]
+    found = check_world(cfg)
+    if cycle_step is not None:
+        found += check_cycle_step(cfg, cycle_step)
+    issues = [ConfigIssue(i.loc, i.message, line_of(i.loc, lines)) for i in found]
     if issues:
         raise WorldConfigError(issues, source)
     return cfg
+
+
+def check_cycle_step(cfg: WorldConfig, step: float) -> list[ConfigIssue]:
+    """Problems of advancing ``cfg`` by ``step`` seconds a cycle (empty if none)."""
+    dt = cfg.physics.dt
+    n = round(step / dt)
+    if n < 1 or abs(n * dt - step) > 1e-9 * max(1.0, step):
+        return [
+            ConfigIssue(
+                ("physics", "dt"),
+                f"the deployment's cycle step {step:g} s is not a whole multiple of the"
+                f" physics step {dt:g} s",
+            )
+        ]
+    if n > MAX_STEPS_PER_CYCLE:
+        return [
+            ConfigIssue(
+                ("physics", "dt"),
+                f"the deployment's cycle step {step:g} s is {n} physics steps of {dt:g} s,"
+                f" more than {MAX_STEPS_PER_CYCLE}: a larger dt or a shorter cycle step",
+            )
+        ]
+    return []

@@ -2,6 +2,8 @@
 # and behaviors (bench/stubs.py), no physics. Needs the repository root on
 # PYTHONPATH (bench is not installed). Arguments: {'processes': 4, 'mutexes': 3, 'behaviors': 10}
 name: bench-4p-3m-10b
+plugins:
+- bench.stubs
 cycle:
   mode: lockstep
   step: 0.1

@@ -21,8 +21,19 @@ Example (``deploy/corridor.yaml``)::
             behavior: {type: corridor_go_to, params: {target: 3.0}}
 
 Types (``behavior``, ``condition``, ``discovery``, ``devices``, ``goal``) name entries
-of the built-in registries (:func:`registry`), or any ``package.module:attribute`` that
-accepts the ``params`` as keyword arguments.
+of the registry (:mod:`distarch.plugins`): entry points of the installed packages
+(distarch's own included). A file may also list **plugins**, modules that the person
+running it chooses to import, and name their attributes as ``module:attribute``::
+
+    plugins: [mypkg.dock]            # imported when the file is loaded (also by check)
+    hosts:
+      - name: nav
+        goals:
+          - name: dock
+            behavior: {type: "mypkg.dock:GoToDock"}
+
+A ``module:attribute`` whose module is not on that list is refused (nothing is
+imported); a goal change sent over the network may name registered types only.
 
 A goal whose tree is long to spell out (a go-to with its smart-wander prerequisite,
 both toward the same target) may name a **goal factory** instead of a behavior: a
@@ -39,7 +50,7 @@ it builds.
 
 from __future__ import annotations
 
-import importlib
+import dataclasses
 import json
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
@@ -50,8 +61,9 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from distarch.behavior import Behavior
 from distarch.engine import ActMode, Engine, MaximaMode
-from distarch.errors import ConfigError
+from distarch.errors import ConfigError, DistarchError
 from distarch.goals import DiscoveryRule, Goal, GoalSet
+from distarch.plugins import KINDS, PluginError, Registry, installed
 from distarch.variables import Vocabulary
 from distarch.yamlfile import (
     ConfigIssue,
@@ -80,6 +92,17 @@ __all__ = [
 ]
 
 Name = Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")]
+ModuleName = Annotated[
+    str,
+    Field(
+        min_length=1,
+        max_length=200,
+        pattern=r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*$",
+    ),
+]
+#: A goal entry sent over the network is at most this deep and this large.
+MAX_SPEC_DEPTH = 32
+MAX_SPEC_NODES = 10_000
 
 
 class DeploymentError(FileConfigError):
@@ -216,6 +239,9 @@ class Deployment(_Model):
     maxima: MaximaMode = MaximaMode.GLOBAL
     vocabulary: list[str] = []
     """Variable types beyond the standard ones."""
+    plugins: list[ModuleName] = []
+    """Modules to import when the file is loaded (the choice of whoever runs it), whose
+    attributes the file may then name as ``module:attribute``."""
     cycle: CycleSpec = CycleSpec()
     zenoh: ZenohSpec = ZenohSpec()
     """Defaults for every host's session."""
@@ -229,46 +255,48 @@ def schema() -> dict[str, Any]:
 
 # -- registries -------------------------------------------------------------------------
 
-_KINDS = ("behavior", "condition", "discovery", "devices", "goal")
-
 
 def registry() -> dict[str, dict[str, Callable[..., Any]]]:
-    """The built-in types by kind: the corridor example's, and the paper's behaviors
-    (``distarch.behaviors``) and simulator devices where installed."""
-    from distarch.examples import corridor
+    """Every registered type by kind, loaded: the installed entry points
+    (:mod:`distarch.plugins`; a plugin that fails to load raises :class:`PluginError`)."""
+    reg = installed()
+    return {kind: reg.table(kind) for kind in KINDS}
 
-    reg: dict[str, dict[str, Callable[..., Any]]] = {
-        "behavior": {"corridor_go_to": corridor.GoTo1D, "corridor_sweep": corridor.SweepCamera},
-        "condition": {"corridor_at": corridor.at},
-        "discovery": {},
-        "devices": {"corridor": corridor.Corridor},
-        "goal": {},
-    }
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
+
+
+class ParamsError(ConfigError):
+    """A constructor or factory refused its ``params`` (whatever it raised)."""
+
+
+def _call(what: str, factory: Callable[..., Any], /, **kwargs: Any) -> Any:
+    """``factory(**kwargs)``; anything it raises becomes one :class:`ConfigError` line."""
     try:
-        lib = importlib.import_module("distarch.behaviors")
-    except ImportError:  # the paper's library is optional for stub deployments
-        lib = None
-    if lib is not None:
-        reg["behavior"].update(getattr(lib, "BEHAVIORS", {}))
-        reg["condition"].update(getattr(lib, "CONDITIONS", {}))
-        reg["discovery"].update(getattr(lib, "DISCOVERY", {}))
-        reg["goal"].update(getattr(lib, "GOALS", {}))
-    return reg
+        return factory(**kwargs)
+    except DistarchError:
+        raise
+    except Exception as e:  # a constructor refusing its params may raise anything
+        raise ParamsError(_one_line(f"bad params for {what}: {type(e).__name__}: {e}")) from None
 
 
-def _resolve(kind: str, name: str) -> Callable[..., Any]:
-    if ":" in name:
-        mod, _, attr = name.partition(":")
-        try:
-            obj: Callable[..., Any] = getattr(importlib.import_module(mod), attr)
-        except (ImportError, AttributeError) as e:
-            raise ConfigError(f"{kind} type {name!r} cannot be imported: {e}") from None
-        return obj
-    table = registry()[kind]
-    if name not in table:
-        known = ", ".join(sorted(table)) or "none"
-        raise ConfigError(f"unknown {kind} type {name!r} (known: {known}; or give module:attr)")
-    return table[name]
+def _spec_size(spec: Any) -> str | None:
+    """Why ``spec`` (plain data) is too deep or too large for a goal entry, or ``None``."""
+    stack: list[tuple[Any, int]] = [(spec, 1)]
+    nodes = 0
+    while stack:
+        item, depth = stack.pop()
+        nodes += 1
+        if depth > MAX_SPEC_DEPTH:
+            return f"nested more than {MAX_SPEC_DEPTH} levels deep"
+        if nodes > MAX_SPEC_NODES:
+            return f"more than {MAX_SPEC_NODES} values"
+        if isinstance(item, Mapping):
+            stack.extend((v, depth + 1) for v in item.values())
+        elif isinstance(item, list | tuple):
+            stack.extend((v, depth + 1) for v in item)
+    return None
 
 
 # -- loading and checking ---------------------------------------------------------------
@@ -282,11 +310,22 @@ def load_deployment(path: str | Path) -> Plan:
 
 
 def parse_deployment(text: str, source: str = "<deployment>", base: Path | None = None) -> Plan:
-    """Validate and check the YAML ``text`` of a deployment."""
+    """Validate and check the YAML ``text`` of a deployment.
+
+    Imports the modules of its ``plugins:`` list (see :mod:`distarch.plugins`).
+    """
     dep, lines = parse_yaml_model(
         text, Deployment, source, error=DeploymentError, what="deployment file"
     )
-    plan = Plan(dep, lines, source, base or Path("."))
+    reg = installed()
+    for i, module in enumerate(dep.plugins):
+        try:
+            reg = reg.with_modules([module])
+        except PluginError as e:
+            raise DeploymentError(
+                [ConfigIssue(("plugins", i), str(e), line_of(("plugins", i), lines))], source
+            ) from None
+    plan = Plan(dep, lines, source, base or Path("."), reg)
     issues = list(plan.check())
     if issues:
         raise DeploymentError(issues, source)
@@ -301,6 +340,8 @@ class Plan:
     lines: dict[Loc, int]
     source: str
     base: Path
+    registry: Registry = dataclasses.field(default_factory=installed)
+    """The types this deployment may name: entry points and its ``plugins:`` modules."""
 
     def _issue(self, loc: Loc, message: str) -> ConfigIssue:
         return ConfigIssue(loc, message, line_of(loc, self.lines))
@@ -311,16 +352,43 @@ class Plan:
         issues = list(self._static_checks())
         if issues:
             return issues
-        # Build every host's goals once: constructors reject bad params here, not later.
+        # Build every goal and rule once: constructors reject bad params here, not later
+        # (whatever they raise is one line naming the goal and its line).
         for i, h in enumerate(self.spec.hosts):
-            try:
-                self.goal_set(h.name)
-            except ConfigError as e:
-                issues.append(self._issue(("hosts", i, "goals"), str(e)))
-            except (TypeError, ValueError) as e:
-                # A constructor that refuses its params: name them, no traceback.
-                issues.append(self._issue(("hosts", i, "goals"), f"bad params: {e}"))
+            for k, g in enumerate(h.goals):
+                try:
+                    self.build_goal(g)
+                except ConfigError as e:
+                    issues.append(self._issue(("hosts", i, "goals", k), str(e)))
+            for k, r in enumerate(h.discovery):
+                try:
+                    self._rule(r)
+                except ConfigError as e:
+                    issues.append(self._issue(("hosts", i, "discovery", k), str(e)))
+        if not issues:
+            issues.extend(self._device_checks())
         return issues
+
+    def _device_checks(self) -> Iterator[ConfigIssue]:
+        """Each host's devices checked by their type's own ``check`` (the simulator
+        opens and checks its world file), without building them."""
+        for i, h in enumerate(self.spec.hosts):
+            found = self._device_factory(h)
+            if found is None:
+                continue
+            factory, params = found
+            check = getattr(factory, "check", None)
+            if check is None:
+                continue
+            loc: Loc = ("world",) if h.simulator else ("hosts", i, "devices")
+            try:
+                _call(f"devices {self._device_type(h)!r}", check, **params)
+            except FileConfigError as e:
+                # The world file's own problems, each with its own file and line.
+                for line in str(e).splitlines():
+                    yield self._issue(loc, line)
+            except ConfigError as e:
+                yield self._issue(loc, str(e))
 
     def _static_checks(self) -> Iterator[ConfigIssue]:
         d = self.spec
@@ -367,14 +435,15 @@ class Plan:
             yield from self._check_goals(("hosts", i, "goals"), h.goals, where)
             for j, r in enumerate(h.discovery):
                 try:
-                    _resolve("discovery", r.type)
+                    self.registry.resolve("discovery", r.type)
                 except ConfigError as e:
                     yield self._issue(("hosts", i, "discovery", j, "type"), str(e))
-            if h.devices is not None:
+            if h.devices is not None or h.simulator:
                 try:
-                    _resolve("devices", h.devices.type)
+                    self.registry.resolve("devices", self._device_type(h))
                 except ConfigError as e:
-                    yield self._issue(("hosts", i, "devices", "type"), str(e))
+                    loc: Loc = ("hosts", i, "devices", "type") if h.devices else ("hosts", i)
+                    yield self._issue(loc, str(e))
         yield from self._security_checks()
 
     def _check_goals(
@@ -391,7 +460,7 @@ class Plan:
                 )
                 continue
             try:
-                cls = _resolve("behavior", g.behavior.type)
+                cls = self.registry.resolve("behavior", g.behavior.type)
             except ConfigError as e:
                 yield self._issue((*gl, "behavior", "type"), str(e))
                 continue
@@ -404,7 +473,7 @@ class Plan:
                     )
             if g.condition is not None:
                 try:
-                    _resolve("condition", g.condition.type)
+                    self.registry.resolve("condition", g.condition.type)
                 except ConfigError as e:
                     yield self._issue((*gl, "condition", "type"), str(e))
             yield from self._check_goals((*gl, "prerequisites"), g.prerequisites, mutexes)
@@ -434,13 +503,12 @@ class Plan:
             )
             return
         try:
-            _resolve("goal", g.factory.type)
             goal = self.build_goal(g)
+        except ParamsError as e:
+            yield self._issue((*loc, "factory", "params"), str(e))
+            return
         except ConfigError as e:
             yield self._issue((*loc, "factory"), str(e))
-            return
-        except TypeError as e:
-            yield self._issue((*loc, "factory", "params"), f"bad params: {e}")
             return
         for sub in goal.walk():
             for m in sub.behavior.mutexes:
@@ -602,42 +670,73 @@ class Plan:
                 out[(h.name, "rule:" + r.name)] = len(out)
         return out
 
-    def build_goal(self, spec: GoalSpec) -> Goal:
-        """A goal, its behavior and sub-goals, from their spec (fresh objects)."""
+    def build_goal(self, spec: GoalSpec, *, trusted: bool = True) -> Goal:
+        """A goal, its behavior and sub-goals, from their spec (fresh objects).
+
+        ``trusted=False`` for a spec from the network: registered types only (see
+        :meth:`distarch.plugins.Registry.resolve`). Raises :class:`ConfigError` (one
+        line naming the goal) whatever a constructor raises.
+        """
+        reg = self.registry
         if spec.factory is not None:
-            made = _resolve("goal", spec.factory.type)(name=spec.name, **spec.factory.params)
+            f = spec.factory
+            made = _call(
+                f"goal {spec.name!r} (goal factory {f.type!r})",
+                reg.resolve("goal", f.type, trusted=trusted),
+                name=spec.name,
+                **f.params,
+            )
             if not isinstance(made, Goal) or made.name != spec.name:
                 raise ConfigError(
-                    f"goal factory {spec.factory.type!r} did not build a Goal named {spec.name!r}"
+                    f"goal factory {f.type!r} did not build a Goal named {spec.name!r}"
                 )
             return made
         if spec.behavior is None:
             raise ConfigError(f"goal {spec.name!r} has no behavior")
-        cls = _resolve("behavior", spec.behavior.type)
-        behavior = cls(name=spec.behavior_name or spec.name, **spec.behavior.params)
+        b = spec.behavior
+        behavior = _call(
+            f"goal {spec.name!r} (behavior {b.type!r})",
+            reg.resolve("behavior", b.type, trusted=trusted),
+            name=spec.behavior_name or spec.name,
+            **b.params,
+        )
         if not isinstance(behavior, Behavior):
-            raise ConfigError(f"behavior type {spec.behavior.type!r} did not build a Behavior")
+            raise ConfigError(f"behavior type {b.type!r} did not build a Behavior")
         condition = None
         if spec.condition is not None:
-            condition = _resolve("condition", spec.condition.type)(**spec.condition.params)
-        return Goal(
-            spec.name,
-            behavior,
-            condition,
-            prerequisites=[self.build_goal(p) for p in spec.prerequisites],
-            corequisites=[self.build_goal(c) for c in spec.corequisites],
-            latch=spec.latch,
-        )
+            c = spec.condition
+            condition = _call(
+                f"goal {spec.name!r} (condition {c.type!r})",
+                reg.resolve("condition", c.type, trusted=trusted),
+                **c.params,
+            )
+            if not callable(condition):
+                raise ConfigError(f"condition type {c.type!r} did not build a condition")
+        try:
+            return Goal(
+                spec.name,
+                behavior,
+                condition,
+                prerequisites=[self.build_goal(p, trusted=trusted) for p in spec.prerequisites],
+                corequisites=[self.build_goal(c, trusted=trusted) for c in spec.corequisites],
+                latch=spec.latch,
+            )
+        except (TypeError, ValueError) as e:
+            raise ConfigError(_one_line(f"goal {spec.name!r}: {e}")) from None
 
     def goal_builder(self, spec: Mapping[str, Any]) -> Goal:
-        """A goal from a goal entry given as data (a person's ``distarch goal add``)."""
+        """A goal from a goal entry given as data (a person's ``distarch goal add``,
+        received over the network): registered types only, nothing imported."""
+        too_big = _spec_size(spec)
+        if too_big is not None:
+            raise ConfigError(f"goal spec: {too_big}")
         try:
             parsed = GoalSpec.model_validate(dict(spec))
         except ValidationError as e:
             first = e.errors()[0]
             loc = ".".join(str(x) for x in first["loc"])
-            raise ConfigError(f"goal spec {loc}: {first['msg']}") from None
-        return self.build_goal(parsed)
+            raise ConfigError(_one_line(f"goal spec {loc}: {first['msg']}")) from None
+        return self.build_goal(parsed, trusted=False)
 
     def goal_set(self, host: str) -> GoalSet | None:
         """The goal set of ``host`` (``None`` if it runs no goals)."""
@@ -653,29 +752,53 @@ class Plan:
         for g in h.goals:
             gs.add_goal(self.build_goal(g), position=pos[(h.name, g.name)])
         for r in h.discovery:
-            rule = _resolve("discovery", r.type)(name=r.name, **r.params)
-            if not isinstance(rule, DiscoveryRule):
-                raise ConfigError(f"discovery type {r.type!r} did not build a DiscoveryRule")
-            gs.add_rule(rule, position=pos[(h.name, "rule:" + r.name)])
+            gs.add_rule(self._rule(r), position=pos[(h.name, "rule:" + r.name)])
+
+    def _rule(self, r: DiscoverySpec) -> DiscoveryRule:
+        factory = self.registry.resolve("discovery", r.type)
+        rule = _call(f"discovery rule {r.name!r} ({r.type!r})", factory, name=r.name, **r.params)
+        if not isinstance(rule, DiscoveryRule):
+            raise ConfigError(f"discovery type {r.type!r} did not build a DiscoveryRule")
+        return rule
+
+    @staticmethod
+    def _device_type(h: HostSpec) -> str:
+        return "sim" if h.simulator else (h.devices.type if h.devices is not None else "")
+
+    def _device_factory(self, h: HostSpec) -> tuple[Callable[..., Any], dict[str, Any]] | None:
+        """The device-set factory of host ``h`` and its params, or ``None``.
+
+        A ``simulator: true`` host is the registered device set ``sim`` with the
+        deployment's world (relative to the file) and the cycle's step.
+        """
+        if h.simulator:
+            assert self.spec.world is not None
+            lay = self.layout().cycle
+            step = lay.step if lay.mode is CycleMode.LOCKSTEP else lay.period
+            params: dict[str, Any] = {"world": self.base / self.spec.world, "step": step}
+            return self.registry.resolve("devices", "sim"), params
+        if h.devices is not None:
+            return self.registry.resolve("devices", h.devices.type), dict(h.devices.params)
+        return None
 
     def device_set(self, host: str) -> DeviceSet | None:
         """The devices of ``host``: the simulated world, a device type, or ``None``."""
         h = self.host(host)
-        if h.simulator:
-            return self.world_devices()
-        if h.devices is not None:
-            made: DeviceSet = _resolve("devices", h.devices.type)(**h.devices.params)
-            return made
-        return None
+        found = self._device_factory(h)
+        if found is None:
+            return None
+        factory, params = found
+        made: DeviceSet = _call(f"devices {self._device_type(h)!r}", factory, **params)
+        return made
 
     def world_devices(self) -> DeviceSet:
-        """The simulator's world as a device set."""
-        # The simulator is imported only by deployments that use it.
-        deviceset = importlib.import_module("sim.deviceset")
-        world = importlib.import_module("sim.world")
-        assert self.spec.world is not None
-        made: DeviceSet = deviceset.SimDeviceSet(world.World.from_file(self.base / self.spec.world))
-        return made
+        """The simulator's world as a device set (the registered device set ``sim``)."""
+        for h in self.spec.hosts:
+            if h.simulator:
+                made = self.device_set(h.name)
+                assert made is not None
+                return made
+        raise ConfigError(f"{self.source}: no host has simulator: true")
 
     def engine(self) -> tuple[Engine, list[DeviceSet]]:
         """The in-process reference: one engine with every host's goals, and the devices."""

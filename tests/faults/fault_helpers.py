@@ -137,6 +137,7 @@ def corridor(
     ]
     return {
         "name": name,
+        "plugins": [BEHAVIORS],  # the gated behaviors (and paced devices) of fault_behaviors
         "cycle": {"mode": "lockstep", "step": 0.5, "max_cycles": 200, **dict(cycle or {})},
         "hosts": hosts,
     }

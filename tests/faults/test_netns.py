@@ -68,6 +68,7 @@ def spec(addr_a: str) -> dict:  # type: ignore[type-arg]
     ep = f"tcp/{addr_a}:7447"
     return {
         "name": "netns",
+        "plugins": ["tests.faults.fault_behaviors"],
         "cycle": {"mode": "lockstep", "step": 0.5, "max_cycles": None, "until": "never"},
         "hosts": [
             {

@@ -40,6 +40,7 @@ def deployment(tmp_path: Path, act: str, eyes_auction: bool) -> Path:
     """``dev`` (clock) drives m0; ``eyes`` drives m1, and runs its auction or not."""
     spec = {
         "name": "two-device-hosts",
+        "plugins": ["bench.stubs", "tests.runtime.behaviors_for_tests"],
         "cycle": {"step": 0.5, "max_cycles": CYCLES, "until": "never", "act": act},
         "hosts": [
             {

@@ -102,6 +102,7 @@ async def test_custom_activation_across_hosts_matches_the_engine(tmp_path: Path,
     spec["cycle"] = dict(spec["cycle"], act=act)
     nav = spec["hosts"][1]
     nav["goals"][0]["behavior"]["type"] = "tests.runtime.behaviors_for_tests:Eager"
+    spec["plugins"] = ["tests.runtime.behaviors_for_tests"]
     path = tmp_path / "custom.yaml"
     path.write_text(yaml.safe_dump(spec))
     plan = load_deployment(path)

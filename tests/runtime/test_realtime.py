@@ -15,6 +15,7 @@ PERIOD = 0.1
 def deployment(tmp_path: Path, act: str = "after_award") -> Path:
     spec = {
         "name": "realtime",
+        "plugins": ["tests.runtime.behaviors_for_tests"],
         "cycle": {"mode": "realtime", "period": PERIOD, "deadline": 0.5, "act": act},
         "hosts": [
             {"name": "robot", "devices": {"type": "corridor"}, "mutexes": ["motor"]},

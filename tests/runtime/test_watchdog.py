@@ -20,6 +20,7 @@ PERIOD = 0.05
 async def test_stalled_cycles_send_the_motor_to_its_safe_state(tmp_path: Path) -> None:
     spec = yaml.safe_load(CORRIDOR.read_text())
     spec["cycle"] = {"mode": "realtime", "period": PERIOD}
+    spec["plugins"] = ["tests.runtime.behaviors_for_tests"]
     spec["hosts"][0]["devices"] = {"type": "tests.runtime.behaviors_for_tests:WatchedCorridor"}
     path = tmp_path / "rt.yaml"
     path.write_text(yaml.safe_dump(spec))
