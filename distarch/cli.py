@@ -1,17 +1,38 @@
-"""The ``distarch`` command line.
+"""The ``distarch`` command line: every command is defined here.
 
 Sub-commands import what they need when they run, so that ``import distarch.cli``
 stays light and the pure core never pulls in the runtime.
+
+Exit codes (every command):
+
+* 0: done (for ``replay``: no difference; for ``goal``: accepted);
+* 1: the run failed, ``replay`` found differences, a goal change was refused or the
+  deployment could not be reached;
+* 2: bad input: a deployment, world, goal or record file that cannot be used, or bad
+  arguments. One line per problem on stderr (``<file>:<line>: <key>: <message>``),
+  never a traceback;
+* 130: interrupted (Ctrl-C, SIGTERM);
+* 141: standard output was closed early (``distarch summary RUN | head -3``): the
+  command stops quietly, as a program killed by SIGPIPE would (128 + 13).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
-from pathlib import Path
+from typing import Any
 
-__all__ = ["main"]
+__all__ = ["EXIT_BAD_INPUT", "EXIT_FAILED", "EXIT_INTERRUPTED", "EXIT_PIPE", "build_parser", "main"]
+
+EXIT_FAILED = 1
+EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
+EXIT_PIPE = 141
+
+
+# -- the commands -------------------------------------------------------------------------
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -31,32 +52,43 @@ def _host(args: argparse.Namespace) -> int:
     import json
 
     from .hosts.process import main as host_main
+    from .runtime.deployment import load_deployment
 
-    endpoints = json.loads(args.endpoints) if args.endpoints else None
+    # The file and the host's name are checked here, so that a bad file is exit code 2
+    # (as for every command), before the host's process starts its session.
+    load_deployment(args.deployment).host(args.host)
+    try:
+        endpoints = json.loads(args.endpoints) if args.endpoints else None
+    except ValueError:
+        print("distarch host: --endpoints must be a JSON object", file=sys.stderr)
+        return EXIT_BAD_INPUT
     return host_main(args.deployment, args.host, endpoints, args.record)
 
 
 def _run(args: argparse.Namespace) -> int:
     from .hosts.launcher import main as launcher_main
+    from .runtime.deployment import load_deployment
 
-    return launcher_main(args.deployment, args.record)
+    load_deployment(args.deployment)  # a bad file: one line, exit code 2
+    return launcher_main(args.deployment, args.record, out=args.out, no_record=args.no_record)
 
 
 def _goal(args: argparse.Namespace) -> int:
-    import yaml
-
     from .runtime.deployment import load_deployment
     from .runtime.operator import OperatorError, goal_command
     from .runtime.transport import TransportError
+    from .yamlfile import load_yaml, parse_yaml
 
     plan = load_deployment(args.deployment)
     spec = None
     if args.op == "add":
-        text = Path(args.spec[1:]).read_text() if args.spec.startswith("@") else args.spec
-        spec = yaml.safe_load(text)
+        if args.spec.startswith("@"):
+            spec = load_yaml(args.spec[1:], what="goal file")
+        else:
+            spec = parse_yaml(args.spec, "--spec", what="goal entry")
         if not isinstance(spec, dict):
             print("distarch goal add: --spec must be a goal entry (a mapping)", file=sys.stderr)
-            return 2
+            return EXIT_BAD_INPUT
     try:
         reply = goal_command(
             plan,
@@ -70,19 +102,34 @@ def _goal(args: argparse.Namespace) -> int:
         )
     except OperatorError as e:
         print(f"distarch goal {args.op}: {e}", file=sys.stderr)
-        return 1
+        return EXIT_FAILED
     except TransportError as e:
         print(
             f"distarch goal {args.op}: deployment {plan.name!r} not reachable: {e}", file=sys.stderr
         )
-        return 1
+        return EXIT_FAILED
     if args.op == "list":
         print(f"cycle {reply.cycle}: {reply.detail}")
         for g in reply.goals:
             print(f"  {g.goal:24s} {g.state:8s} on {g.host} (since cycle {g.cycle})")
     else:
         print(("ok: " if reply.ok else "refused: ") + reply.detail)
-    return 0 if reply.ok else 1
+    return 0 if reply.ok else EXIT_FAILED
+
+
+def _record_command(name: str) -> Any:
+    """The handler ``name`` of :mod:`distarch.record.commands`, imported when it runs."""
+
+    def run(args: argparse.Namespace) -> int:
+        from .record import commands
+
+        code: int = getattr(commands, name)(args)
+        return code
+
+    return run
+
+
+# -- the parser ---------------------------------------------------------------------------
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -90,23 +137,37 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="distarch",
         description="Behavior-based robot control with mutex auctions over Zenoh.",
+        epilog="exit codes: 0 done, 1 failed/refused/differences, 2 bad input,"
+        " 130 interrupted, 141 output closed",
     )
     sub = p.add_subparsers(dest="command", required=True)
     demo = sub.add_parser("demo", help="run the in-process corridor example and print awards")
     demo.set_defaults(func=_demo)
-    check = sub.add_parser("check", help="validate a deployment file and print its plan")
+
+    check = sub.add_parser(
+        "check", help="validate a deployment file (and its world) and print its plan"
+    )
     check.add_argument("deployment")
     check.set_defaults(func=_check)
+
     run = sub.add_parser("run", help="launch every host of a deployment on this machine")
     run.add_argument("deployment")
-    run.add_argument("--record", help="write each cycle's awards to this JSON-lines file")
+    run.add_argument(
+        "--record",
+        help="write the run record (MCAP) here (default:"
+        " runs/<deployment>-<YYYYmmdd-HHMMSS>/run.mcap, or in --out)",
+    )
+    run.add_argument("--out", help="directory for the record and its figures")
+    run.add_argument("--no-record", action="store_true", help="write no record and no figures")
     run.set_defaults(func=_run)
+
     host = sub.add_parser("host", help="run one host of a deployment")
     host.add_argument("deployment")
     host.add_argument("--host", required=True, help="the host's name in the file")
     host.add_argument("--endpoints", help=argparse.SUPPRESS)  # set by `distarch run`
-    host.add_argument("--record", help="(clock host) write each cycle's awards as JSON lines")
+    host.add_argument("--record", help="(clock host) write the run record (MCAP) here")
     host.set_defaults(func=_host)
+
     goal = sub.add_parser("goal", help="add, remove or list the goals of a running deployment")
     gsub = goal.add_subparsers(dest="op", required=True)
     for op, text in (("add", "add a goal"), ("remove", "remove a goal"), ("list", "list goals")):
@@ -118,7 +179,8 @@ def build_parser() -> argparse.ArgumentParser:
             g.add_argument(
                 "--spec",
                 required=True,
-                help="the goal entry as YAML/JSON, or @FILE (as in a deployment)",
+                help="the goal entry as YAML/JSON, or @FILE (as in a deployment; registered"
+                " types only)",
             )
             g.add_argument("--host", help="the behavior host to run it (default: the first)")
         if op == "remove":
@@ -126,34 +188,70 @@ def build_parser() -> argparse.ArgumentParser:
         if op != "list":
             g.add_argument("--at-cycle", type=int, help="the cycle it takes effect (default: next)")
     goal.set_defaults(func=_goal)
-    _add_optional(sub, "distarch.record.commands")
+
+    plot = sub.add_parser("plot", help="draw a run record's path and timeline figures (PNG)")
+    plot.add_argument("record", help="a run record (.mcap)")
+    plot.add_argument("--out", help="directory for the figures (default: beside the record)")
+    plot.set_defaults(func=_record_command("plot"))
+
+    why = sub.add_parser("why", help="explain one cycle's award from a run record")
+    why.add_argument("record", help="a run record (.mcap)")
+    why.add_argument("--cycle", type=int, required=True, help="the cycle")
+    why.add_argument("--mutex", help="one mutex (default: every mutex of the cycle)")
+    why.set_defaults(func=_record_command("why"))
+
+    rep = sub.add_parser(
+        "replay", help="re-run a record's auctions through the core; exit 1 on any difference"
+    )
+    rep.add_argument("record", help="a run record (.mcap)")
+    rep.set_defaults(func=_record_command("replay"))
+
+    summ = sub.add_parser("summary", help="goals met (in order, with times), switches, path")
+    summ.add_argument("record", help="a run record (.mcap)")
+    summ.set_defaults(func=_record_command("summary"))
+
+    exp = sub.add_parser(
+        "experiments",
+        help="rerun the paper's experiments A, B, C as processes; figures and a results table",
+    )
+    exp.add_argument("--deploy", default="deploy", help="the deployments' directory")
+    exp.add_argument("--out", default="docs/results", help="where records and figures go")
+    exp.set_defaults(func=_record_command("experiments"))
     return p
 
 
-def _add_optional(sub: argparse._SubParsersAction[argparse.ArgumentParser], module: str) -> None:
-    """Let a sub-package add its own sub-commands (``add_commands(sub)``) if present."""
-    import importlib
+# -- the entry point ----------------------------------------------------------------------
 
+
+def _stdout_closed() -> int:
+    """Standard output's reader went away: send what is left to /dev/null (so that the
+    interpreter's last flush does not fail again) and end quietly."""
     try:
-        mod = importlib.import_module(module)
-    except ModuleNotFoundError as e:
-        if e.name != module and not module.startswith(str(e.name)):
-            raise
-        return
-    mod.add_commands(sub)
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):
+        pass
+    return EXIT_PIPE
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``distarch`` console script."""
-    args = build_parser().parse_args(argv)
     from .errors import DistarchError
 
     try:
-        code: int = args.func(args)
-    except DistarchError as e:  # a bad file or setting: the message says what to fix
-        print(f"distarch {args.command}: {e}", file=sys.stderr)
-        return 2
-    return code
+        args = build_parser().parse_args(argv)
+        try:
+            code: int = args.func(args)
+        except DistarchError as e:  # a bad file or setting: the message says what to fix
+            print(f"distarch {args.command}: {e}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
+        return code
+    except BrokenPipeError:
+        return _stdout_closed()
+    except KeyboardInterrupt:
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

@@ -263,7 +263,10 @@ def main(
     path: str, host: str, endpoints: Mapping[str, str] | None, record: str | None = None
 ) -> int:
     """Blocking entry point: run the host, turn errors into a message and exit code 1."""
-    logging.basicConfig(level=logging.WARNING, format=f"[{host}] %(levelname)s %(message)s")
+    # Under `distarch run` (which alone passes the endpoints) the launcher prefixes each
+    # line with the host's name; a host on its own names itself.
+    prefix = "" if endpoints is not None else f"[{host}] "
+    logging.basicConfig(level=logging.WARNING, format=f"{prefix}%(levelname)s %(message)s")
     try:
         return run_event_loop(run_host(path, host, endpoints, record=record))
     except (DistarchError, TransportError) as e:

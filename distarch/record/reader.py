@@ -53,6 +53,10 @@ _DATA_END = 0x0F
 _OPCODES = frozenset(range(0x01, 0x11))
 
 
+MAX_RECORD_BYTES = 1 << 30
+"""The largest record read (1 GiB: about a million cycles of experiment A's size)."""
+
+
 class RecordError(DistarchError):
     """A record that cannot be read (missing, empty, not MCAP, corrupt, not distarch's)."""
 
@@ -273,7 +277,11 @@ def read_record(path: str | Path) -> Record:
         raise RecordError(f"{p}: no such file")
     if p.is_dir():
         raise RecordError(f"{p}: is a directory, not a record")
+    if not p.is_file():  # /dev/zero, a FIFO, a socket: no end to read to, or none yet
+        raise RecordError(f"{p}: not a regular file, not a record")
     try:
+        if p.stat().st_size > MAX_RECORD_BYTES:
+            raise RecordError(f"{p}: larger than {MAX_RECORD_BYTES} bytes, the limit for a record")
         data = p.read_bytes()
     except OSError as e:
         raise RecordError(f"{p}: cannot read ({e.strerror})") from None
