@@ -16,7 +16,7 @@ bad one is refused with one line per problem (never a traceback):
   files (not ``/dev/zero``, a FIFO, a directory or a socket);
 * UTF-8 text (a byte-order mark is allowed);
 * nesting at most :data:`MAX_DEPTH` (64) levels deep, checked as each node is
-  composed, before anything recurses;
+  composed, before anything recurses; at most :data:`MAX_NODES` (50 000) values;
 * aliases (``*name``) that add at most :data:`MAX_ALIAS_NODES` (10 000) nodes in
   all when expanded (a "billion laughs" file is refused at the alias that crosses
   the budget), and no alias inside its own anchor;
@@ -48,6 +48,7 @@ __all__ = [
     "MAX_ALIAS_NODES",
     "MAX_DEPTH",
     "MAX_FILE_BYTES",
+    "MAX_NODES",
     "ConfigIssue",
     "FileConfigError",
     "Loc",
@@ -64,6 +65,9 @@ MAX_FILE_BYTES = 1 << 20
 """The largest deployment, world or goal file read (1 MiB; the largest shipped is 8 KiB)."""
 MAX_DEPTH = 64
 """The deepest nesting of lists and mappings (the deepest shipped file has 7 levels)."""
+MAX_NODES = 50_000
+"""The most values (scalars, lists, mappings) a file may hold (a world of 500 walls
+has about 8000)."""
 MAX_ALIAS_NODES = 10_000
 """The nodes that aliases may add in all, counted as if every alias were expanded."""
 MAX_ISSUES = 20
@@ -218,8 +222,9 @@ class _Refused(yaml.MarkedYAMLError):
         super().__init__(None, None, problem, mark)
 
 
-class _BoundedLoader(yaml.SafeLoader):
-    """PyYAML's safe loader with a depth limit and an alias budget.
+class _Bounds(yaml.composer.Composer, yaml.constructor.SafeConstructor):
+    """PyYAML's composer and safe constructor with a depth limit, a node budget and an
+    alias budget.
 
     ``compose_node`` is where PyYAML recurses (one call per level); each call is
     counted before it goes deeper. Every composed node gets its expanded size and
@@ -228,14 +233,14 @@ class _BoundedLoader(yaml.SafeLoader):
     wide data from a small file.
     """
 
-    def __init__(self, stream: str) -> None:
-        super().__init__(stream)
+    def _start_bounds(self) -> None:
         self._depth = 0
+        self._nodes = 0
         self._aliased = 0
         self._stats: dict[int, tuple[int, int]] = {}  # id(node) -> (size, depth)
 
     def compose_node(self, parent: Any, index: Any) -> Any:
-        event: Any = self.peek_event()  # type: ignore[no-untyped-call]
+        event: Any = self.peek_event()  # type: ignore[attr-defined]  # the parser's
         if isinstance(event, yaml.AliasEvent):
             node = super().compose_node(parent, index)
             stats = self._stats.get(id(node))
@@ -248,6 +253,9 @@ class _BoundedLoader(yaml.SafeLoader):
                     event.start_mark,
                 )
             return node
+        self._nodes += 1
+        if self._nodes > MAX_NODES:
+            raise _Refused(f"more than {MAX_NODES} values", event.start_mark)
         self._depth += 1
         if self._depth > MAX_DEPTH:
             raise _Refused(f"nested more than {MAX_DEPTH} levels deep", event.start_mark)
@@ -288,11 +296,46 @@ class _BoundedLoader(yaml.SafeLoader):
 
 
 # Dates stay strings: no file of ours has a date, and `2024-13-45` is not one.
-def _date_as_str(loader: _BoundedLoader, node: yaml.Node) -> str:
+def _date_as_str(loader: _Bounds, node: yaml.Node) -> str:
     return str(loader.construct_scalar(node))  # type: ignore[arg-type]
 
 
-_BoundedLoader.add_constructor("tag:yaml.org,2002:timestamp", _date_as_str)
+_Bounds.add_constructor("tag:yaml.org,2002:timestamp", _date_as_str)  # type: ignore[type-var]
+
+
+class _PureLoader(_Bounds, yaml.SafeLoader):
+    """PyYAML's own reader, scanner and parser (where PyYAML has no libyaml)."""
+
+    def __init__(self, stream: str) -> None:
+        yaml.SafeLoader.__init__(self, stream)
+        self._start_bounds()
+
+
+_CParser: Any
+try:
+    from yaml._yaml import CParser as _CParser
+except ImportError:  # pragma: no cover - PyYAML built without libyaml
+    _CParser = None
+
+_BoundedLoader: Callable[[str], _Bounds]
+if _CParser is not None:
+    _FAST = True
+
+    class _FastLoader(_Bounds, yaml.resolver.Resolver, _CParser):  # type: ignore[misc]
+        """libyaml's scanner and parser (ten times as fast as PyYAML's own) under the
+        bounded composer: ``check_event``/``peek_event``/``get_event`` are libyaml's."""
+
+        def __init__(self, stream: str) -> None:
+            _CParser.__init__(self, stream)
+            yaml.composer.Composer.__init__(self)
+            yaml.constructor.SafeConstructor.__init__(self)
+            yaml.resolver.Resolver.__init__(self)
+            self._start_bounds()
+
+    _BoundedLoader = _FastLoader
+else:  # pragma: no cover
+    _FAST = False
+    _BoundedLoader = _PureLoader
 
 
 def parse_yaml(
@@ -311,22 +354,11 @@ def parse_yaml(
     if len(text) > MAX_FILE_BYTES:
         raise error([ConfigIssue((), f"larger than {MAX_FILE_BYTES} characters")], source)
     try:
-        # The reader checks the characters as it is built: inside the try, so that a
-        # control character is a clear error too.
-        loader = _BoundedLoader(text)
-    except yaml.reader.ReaderError as e:
-        line = text.count("\n", 0, e.position) + 1
-        char = e.character if isinstance(e.character, int) else ord(e.character)
-        raise error(
-            [
-                ConfigIssue(
-                    (), f"not valid YAML: control character #x{char:04x} is not allowed", line
-                )
-            ],
-            source,
-        ) from None
+        # The reader checks the characters (as it is built, or as it reads): inside
+        # the try, so that a control character is a clear error too.
+        loader: Any = _BoundedLoader(text)
     except yaml.YAMLError as e:
-        raise error([ConfigIssue((), f"not valid YAML: {_one_line(str(e))}")], source) from None
+        raise _yaml_error(e, text, source, error) from None
     try:
         node = loader.get_single_node()
         if node is None:
@@ -337,17 +369,32 @@ def parse_yaml(
         if dups:
             raise error(dups, source)
         return loader.construct_document(node)
-    except yaml.MarkedYAMLError as e:
+    except yaml.YAMLError as e:
+        raise _yaml_error(e, text, source, error) from None
+    finally:
+        loader.dispose()
+
+
+def _yaml_error(
+    e: yaml.YAMLError,
+    text: str,
+    source: str,
+    error: Callable[[list[ConfigIssue], str], FileConfigError],
+) -> FileConfigError:
+    """PyYAML's error as one line with its line number."""
+    if isinstance(e, yaml.reader.ReaderError):
+        # Its position counts characters (PyYAML's reader) or UTF-8 bytes (libyaml's).
+        pos = e.position
+        before = text.encode("utf-8")[:pos].count(b"\n") if _FAST else text.count("\n", 0, pos)
+        char = e.character if isinstance(e.character, int) else ord(e.character)
+        message = f"not valid YAML: control character #x{char:04x} is not allowed"
+        return error([ConfigIssue((), message, before + 1)], source)
+    if isinstance(e, yaml.MarkedYAMLError):
         mark = e.problem_mark or e.context_mark
         at = None if mark is None else mark.line + 1
         problem = e.problem if not e.context else f"{e.context}, {e.problem}"
-        raise error(
-            [ConfigIssue((), f"not valid YAML: {_one_line(str(problem))}", at)], source
-        ) from None
-    except yaml.YAMLError as e:
-        raise error([ConfigIssue((), f"not valid YAML: {_one_line(str(e))}")], source) from None
-    finally:
-        loader.dispose()
+        return error([ConfigIssue((), f"not valid YAML: {_one_line(str(problem))}", at)], source)
+    return error([ConfigIssue((), f"not valid YAML: {_one_line(str(e))}")], source)
 
 
 def _one_line(text: str) -> str:
