@@ -80,3 +80,13 @@ class StubReached:
 
         x = snap.reading(device_of(self.mutex), StubReading).x
         return abs(x - self.target) <= self.tol
+
+
+class LoggingCorridor(Corridor):
+    """The corridor's devices, logging one warning when built (a host's log line)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        import logging
+
+        logging.getLogger("distarch.devices").warning("corridor devices built")
