@@ -24,6 +24,7 @@ from distarch.runtime.deployment import Plan, load_deployment
 from distarch.runtime.host import CycleReport, Host, HostParts
 from distarch.runtime.transport import TransportError
 from distarch.runtime.zenoh_transport import ZenohSettings, ZenohTransport
+from distarch.yamlfile import read_text_file
 
 if TYPE_CHECKING:
     from distarch.record.writer import RunRecorder
@@ -88,7 +89,8 @@ def zenoh_settings(plan: Plan, host: str, endpoints: Mapping[str, str] | None) -
 
     password = dictionary = None
     if sec.usrpwd is not None:
-        password = Path(path(sec.usrpwd.password, "password file")).read_text().strip()
+        pw_file = path(sec.usrpwd.password, "password file")
+        password = read_text_file(pw_file, limit=4096, what="password file").strip()
         if modes[host] != "client":
             dictionary = path(sec.usrpwd.dictionary, "user dictionary")
     creds = security.Credentials(
