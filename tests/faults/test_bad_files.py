@@ -327,8 +327,9 @@ def _cases(d: Path) -> Iterator[tuple[str, Case]]:
     }
     for name, (path, says) in records.items():
         yield f"summary: {name}", Case(("summary", str(path)), says)
+    # In process: a FIFO (only the capped `summary` case reads /dev/zero).
     for cmd in (("why", "--cycle", "1"), ("replay",), ("plot",)):
-        yield f"{cmd[0]}: /dev/zero", Case((cmd[0], "/dev/zero", *cmd[1:]), "not a regular file")
+        yield f"{cmd[0]}: FIFO", Case((cmd[0], str(fifo), *cmd[1:]), "not a regular file")
 
 
 #: The cases of issue 16's table and a few more, run as processes under the memory cap;
@@ -337,10 +338,10 @@ CAPPED = {
     "check: binary",
     "check: nested 100k deep",
     "check: billion laughs",
-    "check: factory params, ValueError",
     "run: billion laughs",
-    "host: binary",
-    "goal add: --spec @/dev/zero",
+    "check: /dev/zero",
+    "check: FIFO",
+    "check: factory params, ValueError",
     "check: world missing",
     "check: world 4096 rays over 400 walls",
     "run: world /dev/zero",
