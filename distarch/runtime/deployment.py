@@ -110,7 +110,7 @@ class DeploymentError(FileConfigError):
 
 
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class ThingSpec(_Model):
@@ -186,7 +186,7 @@ class ZenohSpec(_Model):
     mode: Literal["peer", "client", "router"] = "peer"
     listen: list[str] = []
     connect: list[str] = []
-    lease_ms: Annotated[int, Field(gt=0)] = 500
+    lease_ms: Annotated[int, Field(gt=0, le=3_600_000)] = 500
     security: SecuritySpec | None = None
     """TLS with mutual authentication, optional user/password, access control. Set it
     in the deployment's ``zenoh``; a host's own ``zenoh`` inherits it (and may give
@@ -216,12 +216,12 @@ class CycleSpec(_Model):
     """Pacing and limits (see :class:`~distarch.runtime.layout.CycleSettings`)."""
 
     mode: CycleMode = CycleMode.LOCKSTEP
-    step: Annotated[float, Field(gt=0)] = 0.1
-    period: Annotated[float, Field(gt=0)] = 0.1
+    step: Annotated[float, Field(gt=0, le=3600)] = 0.1
+    period: Annotated[float, Field(ge=1e-4, le=3600)] = 0.1
     deadline: Annotated[float, Field(gt=0, lt=1)] = 0.5
-    phase_timeout: Annotated[float, Field(gt=0)] = 5.0
-    startup_timeout: Annotated[float, Field(gt=0)] = 60.0
-    max_cycles: Annotated[int, Field(gt=0)] | None = 5000
+    phase_timeout: Annotated[float, Field(gt=0, le=86400)] = 5.0
+    startup_timeout: Annotated[float, Field(gt=0, le=86400)] = 60.0
+    max_cycles: Annotated[int, Field(gt=0, le=10**9)] | None = 5000
     until: Literal["goals_met", "never"] = "goals_met"
     act: ActMode = ActMode.AFTER_AWARD
     """``after_award`` (the paper's order) or ``with_requests`` (commands offered with
