@@ -24,6 +24,7 @@ from distarch.runtime.deployment import Plan, load_deployment
 from distarch.runtime.host import CycleReport, Host, HostParts
 from distarch.runtime.transport import TransportError
 from distarch.runtime.zenoh_transport import ZenohSettings, ZenohTransport
+from distarch.yamlfile import read_text_file
 
 if TYPE_CHECKING:
     from distarch.record.writer import RunRecorder
@@ -89,7 +90,8 @@ def zenoh_settings(plan: Plan, host: str, endpoints: Mapping[str, str] | None) -
 
     password = dictionary = None
     if sec.usrpwd is not None:
-        password = Path(path(sec.usrpwd.password, "password file")).read_text().strip()
+        pw_file = path(sec.usrpwd.password, "password file")
+        password = read_text_file(pw_file, limit=4096, what="password file").strip()
         if modes[host] != "client":
             dictionary = path(sec.usrpwd.dictionary, "user dictionary")
     creds = security.Credentials(
@@ -275,10 +277,14 @@ def main(
     path: str, host: str, endpoints: Mapping[str, str] | None, record: str | None = None
 ) -> int:
     """Blocking entry point: run the host, turn errors into a message and exit code 1."""
+    # Under `distarch run` (which alone passes the endpoints) the launcher prefixes each
+    # line with the host's name; a host on its own names itself. DISTARCH_LOG=INFO (or
+    # DEBUG) says more.
+    prefix = "" if endpoints is not None else f"[{host}] "
     level = os.environ.get("DISTARCH_LOG", "WARNING").upper()
     logging.basicConfig(
         level=getattr(logging, level, logging.WARNING),
-        format=f"[{host}] %(levelname)s %(message)s",
+        format=f"{prefix}%(levelname)s %(message)s",
     )
     try:
         return run_event_loop(run_host(path, host, endpoints, record=record))
