@@ -186,6 +186,7 @@ def realtime_spec(addr_a: str) -> dict:  # type: ignore[type-arg]
     ep = f"tcp/{addr_a}:7447"
     return {
         "name": "netns-rt",
+        "plugins": [BEHAVIORS],
         "cycle": {
             "mode": "realtime",
             "period": PERIOD,
