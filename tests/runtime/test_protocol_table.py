@@ -87,3 +87,10 @@ def test_the_audience_is_who_receives_what_a_host_publishes() -> None:
     assert lay.audience("nav") == {"robot", "arm", "cam"}  # not the other behavior host
     assert lay.audience("arm") == {"robot", "cam", "nav", "nav2"}
     assert lay.audience("cam") == {"robot", "nav", "nav2"}  # sense, done
+
+
+def test_the_protocol_doc_carries_the_table_as_the_code_renders_it() -> None:
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "protocol.md").read_text()
+    assert K.table_markdown() in doc

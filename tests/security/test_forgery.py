@@ -35,7 +35,7 @@ from distarch.record.reader import Record, read_record
 from distarch.record.summary import summarize
 from distarch.runtime.ports import free_tcp_port
 
-from ..faults.fault_helpers import BEHAVIORS, corridor, write_deployment
+from ..faults.fault_helpers import BEHAVIORS, corridor, figure, write_deployment
 
 ROOT = Path(__file__).resolve().parents[2]
 FORGER = Path(__file__).with_name("_forger.py")
@@ -130,6 +130,13 @@ def by_host(rec: Record) -> dict[tuple[str, str], int]:
     return out
 
 
+def record_figures(fault: str, refused: dict[str, int], which: str) -> None:
+    test = f"test_forgery::{which}"
+    text = ", ".join(f"{k} {n}" for k, n in sorted(refused.items()))
+    figure(fault, "refused, by reason (summed over hosts)", text, "", test)
+    figure(fault, "forged messages applied; cycles changed; hosts gone", 0, "", test)
+
+
 def forger_args(ep: str, attacks: str, marker: Path, *more: str) -> list[str]:
     return ["--connect", ep, "--dep", "forgery", "--at-cycle", "4", "--attacks", attacks,
             "--marker", str(marker), *more]  # fmt: skip
@@ -161,6 +168,7 @@ async def test_signed_run_refuses_every_forgery(tmp_path: Path) -> None:
     assert hosts[("robot", "signature")] >= 150 + 3 + 3 + 9 + 3 + 6, hosts
     assert hosts[("robot", "role")] >= 2, hosts  # control on nav's key; its own tick
     assert hosts[("nav", "signature")] >= 2, hosts  # the forged ticks
+    record_figures("forged messages, signed run (Ed25519, no TLS)", refused, "signed")
 
 
 @pytest.mark.asyncio
@@ -181,6 +189,7 @@ async def test_unsigned_run_refuses_what_needs_no_key(tmp_path: Path) -> None:
     assert hosts[("nav", "tick")] >= 1, hosts  # the tick a billion cycles ahead
     assert hosts[("robot", "future")] == 150, hosts  # the flood: refused, none kept
     assert {"sender", "epoch", "tick", "future", "role"} >= set(refused), refused
+    record_figures("forged messages, unsigned run (what needs no key)", refused, "unsigned")
 
 
 @pytest.mark.asyncio
@@ -210,3 +219,4 @@ async def test_a_member_cannot_speak_for_another_host(tmp_path: Path, certs: Pat
     # (a stop, awards) on nav's request key is refused because the key names nav.
     assert hosts[("robot", "sender")] >= 4, hosts
     assert set(refused) <= {"sender", "role", "signature"}, refused
+    record_figures("forged messages, TLS + ACL, a member's certificate and key", refused, "member")

@@ -51,6 +51,7 @@ __all__ = [
     "roles_of",
     "rule",
     "subscriptions",
+    "table_markdown",
 ]
 
 
@@ -215,3 +216,25 @@ def audience(layout: Layout, host: str) -> frozenset[str]:
     out = {h for h in layout.hosts if roles_of(layout, h) & wanted}
     out.discard(host)
     return frozenset(out)
+
+
+def table_markdown() -> str:
+    """The table as Markdown (``docs/protocol.md`` carries it; a test checks they agree)."""
+
+    def roles(rs: Iterable[Role]) -> str:
+        return ", ".join(r.value for r in Role if r in set(rs)) or "-"
+
+    lines = [
+        "| kind | published by | received by (after_award) | received by (with_requests) |"
+        " carries | what |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in TABLE:
+        after = roles(r.receivers_in(ActMode.AFTER_AWARD))
+        offered = roles(r.receivers_in(ActMode.WITH_REQUESTS))
+        per = "a cycle" if r.cycle else "-"
+        lines.append(
+            f"| `{r.kind.value}` | {roles(r.publishers)} | {after} | {offered} | {per} |"
+            f" {r.text} |"
+        )
+    return "\n".join(lines)
