@@ -1023,12 +1023,14 @@ class Host:
         anew: dict[str, int] = {}
         for h in lay.hosts:
             epoch = self._hello_epoch.get(h)
-            if h in self._members or h in self._dead or epoch is None:
+            if h in self._members or epoch is None:
                 continue
             if epoch == self._gone_epoch.get(h):
                 # Still the process that was declared gone (it may never have seen the
                 # tick that said so): the ticks tell it to rejoin under a new epoch.
                 anew[h] = epoch
+                continue
+            if h in self._dead:
                 continue
             audience = lay.audience(h) & (set(self._members) | {h})
             if audience <= self._heard.get(h, set()):
