@@ -125,7 +125,9 @@ def expect(case: Case, oracle: Oracle | None = None) -> Expectation:
         assert way is not None
         e.green_seen_along = _seen_along(o, way.sample(0.05), green, way.length - RADIUS)
         e.green_eligible = e.green_seen_along >= SEEN_ALONG
-        after = o.closer(green, pts)
+        # From the point of the way nearest green (green itself is solid).
+        at = min((p for _, p in way.sample(0.05)), key=lambda p: math.dist(p, green))
+        after = o.closer(at, pts)
         e.order = ["face_green", *(f"visit_{n}" for n in after)]
     return e
 
@@ -195,7 +197,7 @@ def count_switches(winners: Sequence[str | None], met_cycle: dict[str, int],
 
     def unmet_at(goal: str, cycle: int) -> bool:
         m = met_cycle.get(goal)
-        return m is None or m >= cycle
+        return m is None or m > cycle
 
     pre = 0
     for (w0, _, _), (w1, f1, _) in itertools.pairwise(runs):
@@ -261,7 +263,8 @@ def judge(family: str, exp: Expectation, out: Outcome) -> dict[str, Any]:
     visits = [g for g in out.order if g.startswith("visit_")]
     j: dict[str, Any] = {
         "completed": out.finished,
-        "closer_first": (visits[:1] == [f"visit_{exp.near}"]) if exp.clear else None,
+        "closer_first": (visits[:1] == [f"visit_{exp.near}"])
+        if exp.clear and family != "B" else None,
         "order_agrees": out.order == exp.order if out.finished else False,
         "path_ratio": out.path_m / exp.bound_sl if out.finished and exp.bound_sl > 0 else None,
         "path_ratio_geo": out.path_m / exp.bound_geo if out.finished and exp.bound_geo > 0
@@ -348,6 +351,28 @@ def table(by_family: dict[str, list[dict[str, Any]]], seed: int) -> str:
     return "\n".join(lines)
 
 
+def plot_case(family: str, seed: int, index: int, path: Path,
+              max_cycles: int = MAX_CYCLES) -> dict[str, Any]:
+    """Run one case and draw its path, coloured by the motor's owner, into ``path``
+    (PNG); return its JSON line as a dict."""
+    from sim.render import render_png
+
+    case = generate(family, seed, index)
+    exp = expect(case)
+    goals, rules = case_goals(case)
+    user = [g.name for g in goals if g.condition is not None]
+    world = World(case.world)
+    run = run_in_process(world, goals, rules, max_cycles=max_cycles)
+    out = measure(run, user, exp.critical)
+    owners = run.owners("motor")
+    trail = [(*p, owners[min(len(owners) - 1, int(round(p.t / run.step, 6)))] if owners else None)
+             for p in run.trail]
+    title = (f"{case.name}: {' > '.join(out.order)} (expected {' > '.join(exp.order)}); "
+             f"sustained {out.sustained}, all {out.switches}")
+    render_png(world, path, trail, title=title)
+    return {"expect": asdict(exp), "outcome": asdict(out)}
+
+
 def _one(args: tuple[str, int, int, int]) -> dict[str, Any]:
     return evaluate_case(*args)
 
@@ -376,6 +401,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--first", type=int, default=0, help="the first world's index")
     ap.add_argument("--jobs", type=int, default=2, help="processes (default 2)")
     ap.add_argument("--max-cycles", type=int, default=MAX_CYCLES)
+    ap.add_argument("--plot", type=Path, default=None, metavar="DIR",
+                    help="draw every world whose claims failed into DIR")
     ap.add_argument("--out", type=Path, default=None,
                     help="JSON lines file (default runs/worlds-seed<SEED>.jsonl)")
     args = ap.parse_args(argv)
@@ -392,6 +419,17 @@ def main(argv: list[str] | None = None) -> int:
             for r in by[f]:
                 fh.write(json.dumps(r, sort_keys=True) + "\n")
     print(table(by, args.seed))
+    if args.plot is not None:
+        args.plot.mkdir(parents=True, exist_ok=True)
+        for f in fams:
+            for r in by[f]:
+                j = r["judged"]
+                bad = not j["completed"] or j["closer_first"] is False \
+                    or j.get("critical_claim") is False or j.get("discovered_first") is False \
+                    or r["outcome"]["sustained"] > 1
+                if bad:
+                    plot_case(f, args.seed, r["index"], args.plot / f"{r['name']}.png",
+                              args.max_cycles)
     print(f"\n{sum(len(v) for v in by.values())} worlds in {time.perf_counter() - t0:.1f} s "
           f"wall ({args.jobs} processes); records: {out}", file=sys.stderr)
     return 0

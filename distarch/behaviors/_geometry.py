@@ -14,6 +14,7 @@ from ..devices import Blob, Blobs, LaserScan, Odometry, wrap_angle
 __all__ = [
     "ObjectMemory",
     "Point",
+    "ScanMemory",
     "bearing_to",
     "clamp",
     "corridor_free",
@@ -132,3 +133,55 @@ class ObjectMemory:
         if self.position is None:
             return None
         return bearing_to(pose, self.position.x, self.position.y)
+
+
+class ScanMemory:
+    """The laser returns of the last few seconds near the robot, in the odometry frame.
+
+    A 180-degree laser does not see beside and behind the robot, and a robot turning
+    in front of a wall's end soon has the end out of view: a corridor toward the
+    edge of the field of view looks free when it is not. Remembering the returns of
+    the last ``keep_s`` seconds within ``radius`` m (one per ``cell`` m square, the
+    newest) lets a behavior check its way against what it saw a moment ago too.
+    """
+
+    def __init__(self, radius: float = 2.0, keep_s: float = 6.0, cell: float = 0.05) -> None:
+        self.radius = float(radius)
+        self.keep_s = float(keep_s)
+        self.cell = float(cell)
+        self._points: dict[tuple[int, int], tuple[float, float, float]] = {}
+        self._at: float | None = None
+
+    def clear(self) -> None:
+        """Forget everything."""
+        self._points.clear()
+        self._at = None
+
+    def update(self, pose: Odometry, scan: LaserScan, t: float) -> None:
+        """Add ``scan`` taken from ``pose`` at time ``t`` (once per ``t``), and drop
+        returns that are too old or too far."""
+        if self._at == t:
+            return
+        self._at = t
+        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+        for px, py in scan_points(scan, within=self.radius):
+            wx, wy = pose.x + c * px - s * py, pose.y + s * px + c * py
+            self._points[(math.floor(wx / self.cell), math.floor(wy / self.cell))] = (wx, wy, t)
+        r2 = self.radius * self.radius
+        old = t - self.keep_s
+        for k, (wx, wy, seen) in list(self._points.items()):
+            if seen < old or (wx - pose.x) ** 2 + (wy - pose.y) ** 2 > r2:
+                del self._points[k]
+
+    def points(self, pose: Odometry, within: float = math.inf) -> list[tuple[float, float]]:
+        """The remembered returns closer than ``within`` as points in the robot's frame
+        (x ahead, y left), as :func:`scan_points` gives them."""
+        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+        w2 = within * within
+        out: list[tuple[float, float]] = []
+        for wx, wy, _ in self._points.values():
+            dx, dy = wx - pose.x, wy - pose.y
+            if dx * dx + dy * dy >= w2:
+                continue
+            out.append((c * dx + s * dy, -s * dx + c * dy))
+        return out

@@ -15,7 +15,7 @@ from ..activation import CounterSpec
 from ..behavior import Behavior, Snapshot
 from ..devices import LASER, POSITION2D, LaserScan, Odometry, VelocityCommand, wrap_angle
 from ..errors import ConfigError
-from ._geometry import bearing_to, clamp, corridor_free, scan_points
+from ._geometry import ScanMemory, bearing_to, clamp, corridor_free
 from .conditions import DEFAULT_MARGIN, ROBOT_RADIUS
 
 __all__ = ["DEFAULT_TIME_TO_START", "GoToTarget", "SmartWander", "TargetRef", "target_ref"]
@@ -26,6 +26,8 @@ __all__ = ["DEFAULT_TIME_TO_START", "GoToTarget", "SmartWander", "TargetRef", "t
 DEFAULT_TIME_TO_START = 60.0
 
 MOTOR = "motor"
+#: How a go-to reports ``yaw_rad`` (see :class:`GoToTarget`).
+YAW_MODES = ("none", "bearing")
 
 
 class TargetRef:
@@ -135,9 +137,16 @@ class GoToTarget(Behavior):
         max_turn: float = 1.5,
         turn_in_place: float = math.radians(60.0),
         arrive_radius: float = 0.0,
+        yaw: str = "none",
+        denial_scalar: float = 1000.0,
     ) -> None:
         self.target = target_ref(target, x, y)
         super().__init__(name or f"go_to_{self.target.label}")
+        if yaw not in YAW_MODES:
+            raise ConfigError(f"go-to {self.name!r}: yaw must be one of {', '.join(YAW_MODES)},"
+                              f" not {yaw!r}")
+        self.yaw_mode = yaw
+        self.denial = CounterSpec(scalar=denial_scalar, res=denial_scalar)
         self.arrive_radius = float(arrive_radius)
         self.time_to_start = float(time_to_start)
         self.speed = float(speed)
@@ -150,7 +159,7 @@ class GoToTarget(Behavior):
         dist, bearing = bearing_to(pose, self.target.x, self.target.y)
         return {
             "distance_m": max(0.0, dist - self.arrive_radius),
-            "yaw_rad": abs(bearing),
+            "yaw_rad": abs(bearing) if self.yaw_mode == "bearing" else -1.0,
             "time_to_start_s": max(0.0, self.time_to_start - snap.t),
         }
 
@@ -173,25 +182,40 @@ class SmartWander(Behavior):
     motor too and delegates), and acts in the cycles where its parent won the motor
     and the way to the target is blocked.
 
-    How it gets round a wall (a tangent-bug style boundary follower on the laser):
+    How it gets round a wall (a bug-style boundary follower on the laser):
 
     1. Every cycle it looks, over the laser's field of view in steps of ``step`` rad,
        for the directions in which the robot (radius + ``margin``) can drive
-       ``lookahead`` m (or up to the target) without touching a laser return.
+       ``lookahead`` m (or up to the target) without touching a laser return. Where
+       no direction is free with the whole margin (a gap of a metre between a wall's
+       end and the arena's wall leaves about 0.3 m to spare), it looks again with
+       half the margin, then with ``min_margin`` and a shorter lookahead: it squeezes
+       through any gap the robot fits through, and keeps the full margin elsewhere.
     2. The first time it finds the target's direction blocked, it picks a side: the
        side (left/right of the target's bearing) with the smaller turn to a free
-       direction. It remembers that side until its goal is met (the way to the
-       target is clear again) -- this memory is what keeps the wall on one side
-       and carries the robot round the wall's end instead of dithering in front of it.
+       direction. It remembers that side, and where it chose it, across the
+       stretches in which the way was clear and its go-to drove (a robot that drives
+       back into the same wall goes on round the same end, instead of dithering).
     3. It steers toward the free direction nearest the target on that side. Hugging
        the boundary of the free directions follows the wall at about ``margin`` from
        it; once past the wall's end the target's own direction is free, the goal is
        met, and the parent go-to drives straight at the target.
+    4. It revises the side: when for ``stuck_s`` seconds the robot has come no
+       closer to the target than ``progress`` m beyond its best, while staying
+       within ``roam`` m of where the side was chosen (a trap: a dead end, a gap it
+       cannot pass, a corner it turns in), it takes the other side. Once the robot
+       is more than ``roam`` m from that place the memory is dropped and the next
+       wall gets a fresh choice. :attr:`revisions` counts the revisions, a measure
+       of how often it was trapped.
 
-    With no free direction on its side it turns in place toward that side.
+    With no free direction at all it turns in place toward its side. Everything it
+    remembers comes from the snapshots (pose, laser, time), never from whether its
+    parent won the motor, so both act modes drive it the same way.
+
     Parameters: ``target`` / ``x`` / ``y`` (the parent's target), ``lookahead`` (m; give
-    it the prerequisite's ``min_range``), ``margin`` (m), ``robot_radius`` (m),
-    ``speed`` (m/s), ``turn_gain``, ``max_turn`` (rad/s), ``step`` (rad).
+    it the prerequisite's ``min_range``), ``margin`` (m), ``min_margin`` (m),
+    ``robot_radius`` (m), ``speed`` (m/s), ``turn_gain``, ``max_turn`` (rad/s),
+    ``step`` (rad), ``stuck_s`` (s), ``progress`` (m), ``roam`` (m).
     """
 
     mutexes = (MOTOR,)
@@ -206,68 +230,152 @@ class SmartWander(Behavior):
         y: float | None = None,
         lookahead: float = 1.0,
         margin: float = DEFAULT_MARGIN,
+        min_margin: float = 0.04,
         robot_radius: float = ROBOT_RADIUS,
         speed: float = 0.4,
         turn_gain: float = 2.0,
         max_turn: float = 1.5,
         step: float = math.radians(5.0),
+        stuck_s: float = 8.0,
+        progress: float = 0.3,
+        roam: float = 2.0,
     ) -> None:
         self.target = target_ref(target, x, y)
         super().__init__(name or f"smart_wander_{self.target.label}")
         self.lookahead = float(lookahead)
         self.margin = float(margin)
+        self.min_margin = min(float(min_margin), self.margin)
         self.robot_radius = float(robot_radius)
         self.speed = float(speed)
         self.turn_gain = float(turn_gain)
         self.max_turn = float(max_turn)
         self.step = float(step)
+        self.stuck_s = float(stuck_s)
+        self.progress = float(progress)
+        self.roam = float(roam)
         self.side: int = 0
         """+1: keeps the obstacle on its right (goes round it to the left); -1: the
         other way; 0: not chosen yet."""
+        self.revisions = 0
+        """How many times it took the other side because it made no progress."""
+        self._anchor: tuple[float, float] | None = None
+        self._best = math.inf
+        self._since = 0.0
+        self.memory = ScanMemory(radius=self.lookahead + self.robot_radius + self.margin + 0.5)
 
-    def initialise(self, snap: Snapshot) -> None:
-        self.side = 0
+    def _remember(self, pose: Odometry, dist: float, t: float) -> None:
+        """Keep, drop or revise the side (rule 4), from the pose and the time alone."""
+        if self._anchor is not None and \
+                math.hypot(pose.x - self._anchor[0], pose.y - self._anchor[1]) > self.roam:
+            self.side = 0
+            self._anchor = None
+        if self.side == 0:
+            return
+        if dist < self._best - self.progress:
+            self._best = dist
+            self._since = t
+        elif t - self._since >= self.stuck_s:
+            self.side = -self.side
+            self.revisions += 1
+            self._best = dist
+            self._since = t
+            self._anchor = (pose.x, pose.y)
 
-    def terminate(self, snap: Snapshot) -> None:
-        self.side = 0
-
-    def choose(self, pose: Odometry, scan: LaserScan) -> float | None:
-        """The direction (rad, relative to the heading) to drive in now, or ``None``
-        when no direction on the chosen side is free (then turn toward the side)."""
-        dist, bearing = bearing_to(pose, self.target.x, self.target.y)
-        length = min(self.lookahead, dist)
-        half = self.robot_radius + self.margin
-        points = scan_points(scan, within=length + half + 0.01)
+    def _free(self, pose: Odometry, scan: LaserScan, dist: float, bearing: float
+              ) -> list[tuple[float, float]]:
+        """The free directions (rule 1) as ``(direction, penalty)``: a direction free
+        only with half the margin costs a turn of 20 degrees more, one free only with
+        ``min_margin`` 45 degrees more, so the robot squeezes only where that saves a
+        detour."""
         lo, hi = scan.angle_min, scan.angle(len(scan.ranges) - 1)
         n = int((hi - lo) / self.step)
         candidates = [lo + k * (hi - lo) / n for k in range(n + 1)]
         if lo <= bearing <= hi:
             candidates.append(bearing)
-        free = [a for a in candidates if corridor_free(points, a, half) >= length]
+        levels = ((self.margin, self.lookahead, 0.0),
+                  (self.margin / 2, self.lookahead, math.radians(20.0)),
+                  (self.min_margin, 0.6 * self.lookahead, math.radians(45.0)))
+        out: dict[float, float] = {}
+        for margin, ahead, penalty in levels:
+            length = min(ahead, dist)
+            half = self.robot_radius + margin
+            points = self.memory.points(pose, within=length + half + 0.01)
+            for a in candidates:
+                if a not in out and corridor_free(points, a, half) >= length:
+                    out[a] = penalty
+        return list(out.items())
+
+    def _side_by_detour(self, scan: LaserScan, dist: float, bearing: float) -> int:
+        """The side whose end of the blocking obstacle makes the shorter way (rule 2).
+
+        From the ray nearest the target's bearing it walks the scan to each side
+        along the obstacle (neighbouring returns less than ``jump`` apart) to where
+        its visible boundary ends, and takes the end ``E`` that makes
+        ``|robot E| + |E target|`` smaller (the heuristic distance of Tangent Bug).
+        An end that runs out of the field of view counts ``unseen`` m more. 0 when
+        the target is outside the field of view, or the ray toward it is not blocked.
+        """
+        n = len(scan.ranges)
+        lo, inc = scan.angle_min, scan.angle_increment
+        if not lo <= bearing <= scan.angle(n - 1):
+            return 0
+        i0 = min(n - 1, max(0, round((bearing - lo) / inc)))
+        if scan.ranges[i0] >= min(dist, scan.range_max):
+            return 0
+        jump, unseen = 0.6, 3.0
+        tx, ty = dist * math.cos(bearing), dist * math.sin(bearing)
+        cost: dict[int, float] = {}
+        for side in (1, -1):
+            i = i0
+            extra = unseen
+            while 0 <= i + side < n:
+                r0, r1 = scan.ranges[i], scan.ranges[i + side]
+                if r1 >= scan.range_max or r1 - r0 > jump:
+                    extra = 0.0
+                    break
+                i += side
+            a, r = scan.angle(i), scan.ranges[i]
+            ex, ey = r * math.cos(a), r * math.sin(a)
+            cost[side] = r + math.hypot(tx - ex, ty - ey) + extra
+        return 1 if cost[1] <= cost[-1] else -1
+
+    def choose(self, pose: Odometry, scan: LaserScan, t: float = 0.0) -> float | None:
+        """The direction (rad, relative to the heading) to drive in now, or ``None``
+        when no direction is free (then turn toward the side)."""
+        dist, bearing = bearing_to(pose, self.target.x, self.target.y)
+        self._remember(pose, dist, t)
+        self.memory.update(pose, scan, t)
+        free = self._free(pose, scan, dist, bearing)
 
         def turn(a: float, side: int) -> float:
             """The turn from the target's bearing to ``a`` going round ``side``."""
             return (side * (a - bearing)) % math.tau
 
         if self.side == 0:
-            best: tuple[float, int] | None = None
-            for side in (1, -1):
-                for a in free:
-                    if best is None or turn(a, side) < best[0]:
-                        best = (turn(a, side), side)
-            if best is None:
-                return None
-            self.side = best[1]
+            side = self._side_by_detour(scan, dist, bearing)
+            if side == 0:
+                best: tuple[float, int] | None = None
+                for sd in (1, -1):
+                    for a, pen in free:
+                        if best is None or turn(a, sd) + pen < best[0]:
+                            best = (turn(a, sd) + pen, sd)
+                if best is None:
+                    return None
+                side = best[1]
+            self.side = side
+            self._anchor = (pose.x, pose.y)
+            self._best = dist
+            self._since = t
         if not free:
             return None
-        return min(free, key=lambda a: turn(a, self.side))
+        return min(free, key=lambda ap: turn(ap[0], self.side) + ap[1])[0]
 
     def act(self, snap: Snapshot, owned: frozenset[str]) -> Mapping[str, Any]:
-        if MOTOR not in owned:
-            return {}
         pose = snap.reading(POSITION2D, Odometry)
         scan = snap.reading(LASER, LaserScan)
-        direction = self.choose(pose, scan)
+        direction = self.choose(pose, scan, snap.t)
+        if MOTOR not in owned:
+            return {}
         if direction is None:
             side = self.side or 1
             return {MOTOR: VelocityCommand(0.0, side * self.max_turn)}

@@ -101,8 +101,10 @@ def test_go_to_reports_the_paper_variables() -> None:
     snap = Snapshot(0, 4.0, {"position2d": Odometry(0.0, 0.0, 0.0, 0.0, 0.0)})
     d = go.distances(snap)
     assert d["distance_m"] == pytest.approx(5.0)
-    assert d["yaw_rad"] == pytest.approx(math.atan2(4.0, 3.0))
+    assert d["yaw_rad"] == -1.0  # a position goal: the heading there is free (cannot estimate)
     assert d["time_to_start_s"] == pytest.approx(6.0)
+    bearing = GoToTarget(target={"name": "blue", "x": 3.0, "y": 4.0}, yaw="bearing")
+    assert bearing.distances(snap)["yaw_rad"] == pytest.approx(math.atan2(4.0, 3.0))
     assert go.distances(Snapshot(1, 20.0, snap.readings))["time_to_start_s"] == 0.0
     assert go.act(snap, frozenset()) == {}
 
