@@ -64,8 +64,9 @@ SUSTAINED_S = 1.0
 #: fraction of the other's.
 CLEAR_RATIO = 0.6
 #: Family C: the discovered goal is expected first when green is within the discovery
-#: range, in sight, along at least this much (m) of the shortest way to the closer
-#: target, before its visit circle.
+#: range, in sight, along at least this much (m) of every reasonable way to the closer
+#: target (:meth:`sim.oracle.Oracle.ways`: the shortest, and those round the other end
+#: of a wall no more than 15 % longer), before its visit circle.
 SEEN_ALONG = 1.0
 MAX_CYCLES = 1800
 
@@ -109,8 +110,10 @@ def expect(case: Case, oracle: Oracle | None = None) -> Expectation:
     ratio_geo = geo[near] / geo[far]
     clear = ratio_sl < CLEAR_RATIO and sl_near == near
     between = o.distance(pts[near], pts[far])
-    bound_sl = Oracle.tour_bound(s, list(pts.values()), RADIUS)
-    bound_geo = max(0.0, geo[near] - RADIUS) + max(0.0, between - 2 * RADIUS)
+    first = case.critical or near
+    second = next(n for n in pts if n != first)
+    bound_sl = Oracle.tour_bound(s, [pts[first], pts[second]], RADIUS, in_order=True)
+    bound_geo = max(0.0, geo[first] - RADIUS) + max(0.0, between - 2 * RADIUS)
     order = [f"visit_{near}", f"visit_{far}"]
     e = Expectation(near, far, ratio_sl, ratio_geo, clear, order, bound_sl, bound_geo)
     if case.family == "B":
@@ -121,9 +124,13 @@ def expect(case: Case, oracle: Oracle | None = None) -> Expectation:
     if case.family == "C":
         green = case.green
         assert green is not None
-        way = o.path(s, pts[near])
-        assert way is not None
-        e.green_seen_along = _seen_along(o, way.sample(0.05), green, way.length - RADIUS)
+        ways = o.ways(s, pts[near])
+        assert ways
+        way = ways[0]
+        reach = math.radians(case.world.sensors.camera.pan_limit_deg
+                             + case.world.sensors.camera.fov_deg / 2)
+        e.green_seen_along = min(_seen_along(o, w.sample(0.05), green, w.length - RADIUS,
+                                             reach) for w in ways)
         e.green_eligible = e.green_seen_along >= SEEN_ALONG
         # From the point of the way nearest green (green itself is solid).
         at = min((p for _, p in way.sample(0.05)), key=lambda p: math.dist(p, green))
@@ -133,15 +140,24 @@ def expect(case: Case, oracle: Oracle | None = None) -> Expectation:
 
 
 def _seen_along(o: Oracle, samples: Sequence[tuple[float, Point]], green: Point,
-                until: float) -> float:
+                until: float, reach: float = math.pi) -> float:
     """How much (m) of the way, up to ``until`` m along it, has green within the
-    discovery range and in sight."""
+    discovery range, in sight, and within ``reach`` rad of the way's direction (the
+    camera's pan limit plus half its field of view: what a camera on a robot driving
+    along the way can be turned to)."""
     total = 0.0
     last: float | None = None
+    prev: Point | None = None
     for d, p in samples:
         if d > until:
             break
+        heading = None if prev is None or p == prev else math.atan2(p[1] - prev[1],
+                                                                   p[0] - prev[0])
+        prev = p
         ok = math.dist(p, green) <= DISCOVERY_RANGE and o.sees(p, green)
+        if ok and heading is not None:
+            off = math.atan2(green[1] - p[1], green[0] - p[0]) - heading
+            ok = abs(math.remainder(off, math.tau)) <= reach
         if ok and last is not None:
             total += d - last
         last = d if ok else None

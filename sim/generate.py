@@ -16,8 +16,9 @@ Families (paper section IV):
   time-critical: its go-to's ``time_to_start`` is 3-8 s (the other's is the default
   60 s);
 * ``C``: as ``A`` (clear), plus a solid green cylinder 0.5-1.5 m beside the
-  shortest way to the closer target, 30-80 % of the way along it, and the discovery
-  rule "green seen within 3 m" that adds the goal of facing it.
+  shortest way to the closer target, 30-80 % of the way along it and beyond the
+  discovery range from the start (the robot finds it on the way, as the paper's),
+  and the discovery rule "green seen within 3 m" that adds the goal of facing it.
 
 Validity rules (:func:`check_case` checks them all; the generator draws again until
 they hold):
@@ -31,7 +32,10 @@ they hold):
   each target's centre at least 0.8 m, the green cylinder at least 1.0 m from the
   start and the targets;
 * every target is reachable: the oracle (:class:`sim.oracle.Oracle`) finds a
-  shortest way to it from the start and between the targets.
+  shortest way to it from the start and between the targets;
+* family B: the other target's visit circle stays at least 0.5 m off every
+  reasonable way to the time-critical one (:meth:`sim.oracle.Oracle.ways`), so that
+  the order is the time constraint's choice, not forced by driving over a target.
 
 Run ``python -m sim.generate --family C --seed 1 --index 7 --out DIR`` to write one
 case as a world file and a deployment file that ``distarch run`` runs.
@@ -93,6 +97,9 @@ START_CLEAR = 0.6
 TARGET_CLEAR = 0.8
 GREEN_CLEAR = 1.0
 GREEN_R = 0.2
+#: Family B: the other target's visit circle keeps this far (m) from every reasonable
+#: way to the time-critical target (a robot that drives over a target visits it).
+EN_ROUTE = 0.5
 
 
 @dataclass(frozen=True)
@@ -205,7 +212,7 @@ def _draw(rng: random.Random, family: str, seed: int, index: int, clear: bool) -
         if way is None:
             return None
         green = _beside(rng, way.points, way.length)
-        if green is None:
+        if green is None or math.dist(green, start) <= DISCOVERY_RANGE + 0.3:
             return None
         objects.append(SolidObject(name="green", color="green", x=green[0], y=green[1],
                                    radius=GREEN_R))
@@ -372,8 +379,18 @@ def _problems(case: Case) -> Iterator[str]:
             q = math.dist(start, pts[case.critical]) / math.dist(start, pts[other])
             if not 1.2 - 1e-9 <= q <= 2.0 + 1e-9:
                 yield f"family B: the critical target is {q:.2f}x farther, not 1.2-2x"
-    if case.family == "C" and case.green is None:
-        yield "family C without a green object"
+        if case.critical is not None:
+            crit = pts[case.critical]
+            other = next(p for n, p in pts.items() if n != case.critical)
+            for way in oracle.ways(start, crit):
+                if min(math.dist(q, other) for _, q in way.sample(0.05)) < RADIUS + EN_ROUTE:
+                    yield "family B: the other target lies on a way to the time-critical one"
+                    break
+    if case.family == "C":
+        if case.green is None:
+            yield "family C without a green object"
+        elif math.dist(case.green, start) <= DISCOVERY_RANGE:
+            yield "family C: green is within the discovery range at the start"
 
 
 # --------------------------------------------------------------------------- goals, files

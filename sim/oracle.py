@@ -231,6 +231,29 @@ class Oracle:
             way.append(prev[way[-1]])
         return Path(dist[goal], tuple(pts[i] for i in reversed(way)))
 
+    def ways(self, a: Point, b: Point, slack: float = 1.15) -> list[Path]:
+        """The shortest way from ``a`` to ``b`` and the ways through one corner of a
+        grown obstacle that are at most ``slack`` times as long: the ways a robot
+        that does not know the map may reasonably take (round one end of a wall or
+        the other). Empty when there is no way."""
+        best = self.path(a, b)
+        if best is None:
+            return []
+        out = [best]
+        seen = {best.points}
+        for v in self._nodes:
+            first, second = self.path(a, v), self.path(v, b)
+            if first is None or second is None:
+                continue
+            length = first.length + second.length
+            if length > slack * best.length:
+                continue
+            pts = first.points + second.points[1:]
+            if pts not in seen:
+                seen.add(pts)
+                out.append(Path(length, pts))
+        return out
+
     def distance(self, a: Point, b: Point) -> float:
         """The length of :meth:`path` (``inf`` when there is none)."""
         p = self.path(a, b)
@@ -241,13 +264,16 @@ class Oracle:
         return sorted(targets, key=lambda n: (self.distance(frm, targets[n]), n))
 
     @staticmethod
-    def tour_bound(start: Point, targets: Sequence[Point], radius: float) -> float:
+    def tour_bound(start: Point, targets: Sequence[Point], radius: float,
+                   in_order: bool = False) -> float:
         """The straight-line lower bound of a tour from ``start`` that visits every one
-        of ``targets`` (centre within ``radius``), in the best order: each leg is at
-        least the straight distance between the centres less the radii it may cut."""
+        of ``targets`` (centre within ``radius``), in the best order (or in the order
+        given, with ``in_order``): each leg is at least the straight distance between
+        the centres less the radii it may cut."""
         best = math.inf
         pts = list(targets)
-        for order in _permutations(len(pts)):
+        orders = [tuple(range(len(pts)))] if in_order else _permutations(len(pts))
+        for order in orders:
             here, total, cut = start, 0.0, radius
             for i in order:
                 total += max(0.0, math.dist(here, pts[i]) - cut)

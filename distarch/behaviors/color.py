@@ -63,7 +63,8 @@ class CenterOnColor(Behavior):
         time_to_start: float | None = 0.0,
         turn_gain: float = 2.0,
         max_turn: float = 1.2,
-        denial_scalar: float = 20.0,
+        denial_scalar: float = 1000.0,
+        lost_s: float = 2.0,
     ) -> None:
         if color is None and object_id is None:
             raise ValueError("CenterOnColor needs a color or an object_id")
@@ -74,6 +75,7 @@ class CenterOnColor(Behavior):
         self.time_to_start = None if time_to_start is None else float(time_to_start)
         self.turn_gain = float(turn_gain)
         self.max_turn = float(max_turn)
+        self.lost_s = float(lost_s)
         self.memory = ObjectMemory()
 
     def initialise(self, snap: Snapshot) -> None:
@@ -92,6 +94,14 @@ class CenterOnColor(Behavior):
     def distances(self, snap: Snapshot) -> Mapping[str, float]:
         where = self._locate(snap)
         out: dict[str, float] = {}
+        seen = self.memory.seen_at
+        if seen is not None and snap.t - seen > self.lost_s:
+            # Out of sight for a while (hidden behind a wall, say): where it is and how
+            # far the robot is from facing it cannot be estimated, nor can its start.
+            out = {"distance_m": -1.0, "yaw_rad": -1.0}
+            if self.time_to_start is not None:
+                out["time_to_start_s"] = -1.0
+            return out
         if where is None:
             out = {"distance_m": -1.0, "yaw_rad": -1.0}
         else:
