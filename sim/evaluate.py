@@ -21,8 +21,11 @@ What is measured, per world:
   preemptions between awards held at least 1 s (an award that ends with its goal met
   counts as held), what a user sees as the robot changing its mind;
 * ``path_ratio``: the path driven until the last goal was met over the straight-line
-  lower bound of the tour (:meth:`sim.oracle.Oracle.tour_bound`); ``path_ratio_geo``
-  over the shortest collision-free tour;
+  tour in the expected order (:meth:`sim.oracle.Oracle.tour`: straight at each target
+  in turn, as if there were no walls); ``path_ratio_geo`` over the same tour along
+  the shortest collision-free ways; ``path_ratio_strict`` over the strict
+  straight-line lower bound (:meth:`sim.oracle.Oracle.tour_bound`, which a robot
+  reaches only by clipping each visit circle);
 * ``wall_s``: wall-clock seconds of the run.
 """
 
@@ -88,7 +91,11 @@ class Expectation:
     order: list[str]
     """The user goals in the expected order."""
     bound_sl: float
+    """The straight-line tour in the expected order (:meth:`sim.oracle.Oracle.tour`)."""
     bound_geo: float
+    """The same along the shortest collision-free ways."""
+    bound_strict: float
+    """The strict straight-line lower bound (:meth:`sim.oracle.Oracle.tour_bound`)."""
     critical: str | None = None
     deadline: float | None = None
     green_eligible: bool = False
@@ -109,13 +116,14 @@ def expect(case: Case, oracle: Oracle | None = None) -> Expectation:
     ratio_sl = min(sl.values()) / max(sl.values())
     ratio_geo = geo[near] / geo[far]
     clear = ratio_sl < CLEAR_RATIO and sl_near == near
-    between = o.distance(pts[near], pts[far])
     first = case.critical or near
     second = next(n for n in pts if n != first)
-    bound_sl = Oracle.tour_bound(s, [pts[first], pts[second]], RADIUS, in_order=True)
-    bound_geo = max(0.0, geo[first] - RADIUS) + max(0.0, between - 2 * RADIUS)
+    legs = [pts[first], pts[second]]
+    bound_sl = o.tour(s, legs, RADIUS, geodesic=False)
+    bound_geo = o.tour(s, legs, RADIUS)
+    strict = Oracle.tour_bound(s, legs, RADIUS, in_order=True)
     order = [f"visit_{near}", f"visit_{far}"]
-    e = Expectation(near, far, ratio_sl, ratio_geo, clear, order, bound_sl, bound_geo)
+    e = Expectation(near, far, ratio_sl, ratio_geo, clear, order, bound_sl, bound_geo, strict)
     if case.family == "B":
         assert case.critical is not None
         other = next(n for n in pts if n != case.critical)
@@ -285,6 +293,8 @@ def judge(family: str, exp: Expectation, out: Outcome) -> dict[str, Any]:
         "path_ratio": out.path_m / exp.bound_sl if out.finished and exp.bound_sl > 0 else None,
         "path_ratio_geo": out.path_m / exp.bound_geo if out.finished and exp.bound_geo > 0
         else None,
+        "path_ratio_strict": out.path_m / exp.bound_strict
+        if out.finished and exp.bound_strict > 0 else None,
     }
     if family == "B":
         crit = f"visit_{exp.critical}"
@@ -317,6 +327,7 @@ def summarize(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
     outs = [r["outcome"] for r in records]
     ratios = sorted(j["path_ratio"] for j in js if j["path_ratio"] is not None)
     geo = sorted(j["path_ratio_geo"] for j in js if j["path_ratio_geo"] is not None)
+    strict = sorted(j["path_ratio_strict"] for j in js if j["path_ratio_strict"] is not None)
     sus = [o["sustained"] for o in outs]
     allsw = [o["switches"] for o in outs]
     s: dict[str, Any] = {
@@ -332,6 +343,7 @@ def summarize(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "path_median": statistics.median(ratios) if ratios else None,
         "path_p90": ratios[int(0.9 * (len(ratios) - 1))] if ratios else None,
         "path_geo_median": statistics.median(geo) if geo else None,
+        "path_strict_median": statistics.median(strict) if strict else None,
         "wall_s": sum(o["wall_s"] for o in outs),
     }
     if records and records[0]["family"] == "B":
@@ -347,9 +359,9 @@ def table(by_family: dict[str, list[dict[str, Any]]], seed: int) -> str:
     head = ("| family | worlds | completed | closer first (clear cases) | order as the oracle "
             "| B: critical first, started in time | C: discovered goal first (in range) "
             "| sustained switches: median / max / > 3 | all switches: median / max "
-            "| path / straight-line bound: median (p90) | path / shortest tour: median "
-            "| wall time |")
-    lines = [f"seed set {seed}", "", head, "|" + " --- |" * 12]
+            "| path / straight-line tour: median (p90) | path / shortest tour | path / strict "
+            "bound | wall time |")
+    lines = [f"seed set {seed}", "", head, "|" + " --- |" * 13]
     for fam, recs in by_family.items():
         s = summarize(recs)
 
@@ -363,6 +375,7 @@ def table(by_family: dict[str, list[dict[str, Any]]], seed: int) -> str:
             f"| {f(s['sustained_median'], 1)} / {s['sustained_max']} / {s['sustained_over_3']} "
             f"| {f(s['switches_median'], 1)} / {s['switches_max']} "
             f"| {f(s['path_median'])} ({f(s['path_p90'])}) | {f(s['path_geo_median'])} "
+            f"| {f(s['path_strict_median'])} "
             f"| {s['wall_s']:.1f} s |")
     return "\n".join(lines)
 

@@ -11,8 +11,11 @@ activation level, no behavior, no run. Its answers:
   shorter. Visiting it first is also the shorter tour: start -> A -> B and
   start -> B -> A share the leg A-B, so the tours differ by exactly the difference
   of the first legs;
-* :meth:`Oracle.tour_bound`: the straight-line lower bound of a tour (no robot can
-  visit the targets on a shorter path);
+* :meth:`Oracle.tour`: the length of a tour that drives at each target in turn,
+  along straight lines (as if there were no walls: the straight-line tour) or along
+  the shortest ways; :meth:`Oracle.tour_bound`: the strict straight-line lower bound
+  (no robot can visit the targets on a shorter path, even one that only clips each
+  visit circle);
 * :meth:`Oracle.sees`: whether a point sees another (no wall or box between them).
 
 Pure Python geometry on :mod:`sim.geometry`; no pymunk, no numpy.
@@ -262,6 +265,28 @@ class Oracle:
     def closer(self, frm: Point, targets: dict[str, Point]) -> list[str]:
         """The targets' names, by the length of their shortest way from ``frm``."""
         return sorted(targets, key=lambda n: (self.distance(frm, targets[n]), n))
+
+    def tour(self, start: Point, targets: Sequence[Point], radius: float,
+             geodesic: bool = True) -> float:
+        """The length of the tour that visits ``targets`` in the order given, driving
+        at each target's centre in turn until within ``radius`` of it, then on from
+        that point: along the shortest collision-free ways (``geodesic``) or in
+        straight lines (as if there were no walls). ``inf`` when a target is out of
+        reach."""
+        here, total = start, 0.0
+        for t in targets:
+            if geodesic:
+                way = self.path(here, t)
+                if way is None:
+                    return math.inf
+                length, last = way.length, way.points[-2]
+            else:
+                length, last = math.dist(here, t), here
+            total += max(0.0, length - radius)
+            d = math.dist(last, t)
+            here = t if d <= radius or d == 0.0 else \
+                (t[0] + radius * (last[0] - t[0]) / d, t[1] + radius * (last[1] - t[1]) / d)
+        return total
 
     @staticmethod
     def tour_bound(start: Point, targets: Sequence[Point], radius: float,

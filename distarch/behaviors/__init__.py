@@ -155,6 +155,8 @@ def visit_target_goal(
         time_to_start=time_to_start,
         speed=speed,
         arrive_radius=radius,
+        margin=margin,
+        robot_radius=robot_radius,
     )
     prereqs: list[Goal] = []
     if with_wander:

@@ -19,6 +19,7 @@ __all__ = [
     "clamp",
     "corridor_free",
     "find_blob",
+    "obstacle_ends",
     "scan_points",
 ]
 
@@ -81,6 +82,46 @@ def corridor_free(
         if d < free:
             free = d
     return free
+
+
+def obstacle_ends(
+    scan: LaserScan, dist: float, bearing: float, clearance: float, *, jump: float = 0.6,
+    unseen: float = 3.0,
+) -> dict[int, tuple[float, float, float]]:
+    """Where the obstacle across the way to a target ends, on each side (Tangent Bug).
+
+    The target is ``dist`` m away at ``bearing`` rad (robot frame). From the ray
+    nearest the bearing, the scan is walked to each side (+1: to the left, -1: to the
+    right) along the obstacle (neighbouring returns less than ``jump`` m apart) to the
+    last return on it; the *end* is that return pushed ``clearance`` m further to that
+    side, square to its ray. Returns ``{side: (x, y, cost)}`` in the robot's frame,
+    ``cost = |robot end| + |end target|`` (the heuristic distance of Tangent Bug),
+    ``unseen`` m more for an obstacle that runs out of the field of view; empty when
+    the target is out of the field of view or its ray meets nothing before it.
+    """
+    n = len(scan.ranges)
+    lo, inc = scan.angle_min, scan.angle_increment
+    if n == 0 or not lo <= bearing <= scan.angle(n - 1):
+        return {}
+    i0 = min(n - 1, max(0, round((bearing - lo) / inc)))
+    if scan.ranges[i0] >= min(dist, scan.range_max):
+        return {}
+    tx, ty = dist * math.cos(bearing), dist * math.sin(bearing)
+    out: dict[int, tuple[float, float, float]] = {}
+    for side in (1, -1):
+        i = i0
+        extra = unseen
+        while 0 <= i + side < n:
+            r0, r1 = scan.ranges[i], scan.ranges[i + side]
+            if r1 >= scan.range_max or r1 - r0 > jump:
+                extra = 0.0
+                break
+            i += side
+        a, r = scan.angle(i), scan.ranges[i]
+        ex = r * math.cos(a) - side * clearance * math.sin(a)
+        ey = r * math.sin(a) + side * clearance * math.cos(a)
+        out[side] = (ex, ey, math.hypot(ex, ey) + math.hypot(tx - ex, ty - ey) + extra)
+    return out
 
 
 def find_blob(

@@ -15,7 +15,7 @@ from ..activation import CounterSpec
 from ..behavior import Behavior, Snapshot
 from ..devices import LASER, POSITION2D, LaserScan, Odometry, VelocityCommand, wrap_angle
 from ..errors import ConfigError
-from ._geometry import ScanMemory, bearing_to, clamp, corridor_free
+from ._geometry import ScanMemory, bearing_to, clamp, corridor_free, obstacle_ends, scan_points
 from .conditions import DEFAULT_MARGIN, ROBOT_RADIUS
 
 __all__ = ["DEFAULT_TIME_TO_START", "GoToTarget", "SmartWander", "TargetRef", "target_ref"]
@@ -121,7 +121,7 @@ class GoToTarget(Behavior):
     """
 
     mutexes = (MOTOR,)
-    sensors = (POSITION2D,)
+    sensors = (POSITION2D, LASER)
     denial = CounterSpec()
 
     def __init__(
@@ -139,6 +139,9 @@ class GoToTarget(Behavior):
         arrive_radius: float = 0.0,
         yaw: str = "none",
         denial_scalar: float = 1000.0,
+        detour: bool = True,
+        margin: float = DEFAULT_MARGIN,
+        robot_radius: float = ROBOT_RADIUS,
     ) -> None:
         self.target = target_ref(target, x, y)
         super().__init__(name or f"go_to_{self.target.label}")
@@ -146,6 +149,10 @@ class GoToTarget(Behavior):
             raise ConfigError(f"go-to {self.name!r}: yaw must be one of {', '.join(YAW_MODES)},"
                               f" not {yaw!r}")
         self.yaw_mode = yaw
+        self.detour = bool(detour)
+        self.margin = float(margin)
+        self.robot_radius = float(robot_radius)
+        self._side = 0
         self.denial = CounterSpec(scalar=denial_scalar, res=denial_scalar)
         self.arrive_radius = float(arrive_radius)
         self.time_to_start = float(time_to_start)
@@ -163,13 +170,41 @@ class GoToTarget(Behavior):
             "time_to_start_s": max(0.0, self.time_to_start - snap.t),
         }
 
+    def heading(self, snap: Snapshot) -> float:
+        """The direction to drive in (rad, relative to the heading): the target's bearing,
+        or, while the laser shows an obstacle across the straight way (a corridor as
+        wide as the robot plus ``margin``), the nearer end of it by Tangent Bug's
+        heuristic (:func:`~distarch.behaviors._geometry.obstacle_ends`), keeping the
+        side it chose until the way is clear. Computed from the snapshot alone, whether
+        or not the behavior owns the motor."""
+        pose = snap.reading(POSITION2D, Odometry)
+        dist, bearing = bearing_to(pose, self.target.x, self.target.y)
+        scan = snap.get(LASER)
+        if not self.detour or not isinstance(scan, LaserScan):
+            return bearing
+        half = self.robot_radius + self.margin
+        length = min(dist, scan.range_max)
+        lo, hi = scan.angle_min, scan.angle(len(scan.ranges) - 1)
+        if not lo <= bearing <= hi:
+            return bearing  # behind: turn toward it first, then look
+        points = scan_points(scan, within=length + half + 0.01)
+        if corridor_free(points, bearing, half) >= length:
+            self._side = 0
+            return bearing
+        ends = obstacle_ends(scan, dist, bearing, half + 0.05)
+        if not ends:
+            return bearing
+        if self._side not in ends:
+            self._side = 1 if ends[1][2] <= ends[-1][2] else -1
+        ex, ey, _ = ends[self._side]
+        return math.atan2(ey, ex)
+
     def act(self, snap: Snapshot, owned: frozenset[str]) -> Mapping[str, Any]:
+        direction = self.heading(snap)
         if MOTOR not in owned:
             return {}
-        pose = snap.reading(POSITION2D, Odometry)
-        _, bearing = bearing_to(pose, self.target.x, self.target.y)
         return {
-            MOTOR: _steer(bearing, self.speed, self.turn_gain, self.max_turn, self.turn_in_place)
+            MOTOR: _steer(direction, self.speed, self.turn_gain, self.max_turn, self.turn_in_place)
         }
 
 
@@ -306,38 +341,13 @@ class SmartWander(Behavior):
         return list(out.items())
 
     def _side_by_detour(self, scan: LaserScan, dist: float, bearing: float) -> int:
-        """The side whose end of the blocking obstacle makes the shorter way (rule 2).
-
-        From the ray nearest the target's bearing it walks the scan to each side
-        along the obstacle (neighbouring returns less than ``jump`` apart) to where
-        its visible boundary ends, and takes the end ``E`` that makes
-        ``|robot E| + |E target|`` smaller (the heuristic distance of Tangent Bug).
-        An end that runs out of the field of view counts ``unseen`` m more. 0 when
-        the target is outside the field of view, or the ray toward it is not blocked.
-        """
-        n = len(scan.ranges)
-        lo, inc = scan.angle_min, scan.angle_increment
-        if not lo <= bearing <= scan.angle(n - 1):
+        """The side whose end of the blocking obstacle makes the shorter way (rule 2:
+        :func:`~distarch.behaviors._geometry.obstacle_ends`); 0 when that cannot be
+        told (the target out of the field of view, or its ray not blocked)."""
+        ends = obstacle_ends(scan, dist, bearing, self.robot_radius + self.margin)
+        if not ends:
             return 0
-        i0 = min(n - 1, max(0, round((bearing - lo) / inc)))
-        if scan.ranges[i0] >= min(dist, scan.range_max):
-            return 0
-        jump, unseen = 0.6, 3.0
-        tx, ty = dist * math.cos(bearing), dist * math.sin(bearing)
-        cost: dict[int, float] = {}
-        for side in (1, -1):
-            i = i0
-            extra = unseen
-            while 0 <= i + side < n:
-                r0, r1 = scan.ranges[i], scan.ranges[i + side]
-                if r1 >= scan.range_max or r1 - r0 > jump:
-                    extra = 0.0
-                    break
-                i += side
-            a, r = scan.angle(i), scan.ranges[i]
-            ex, ey = r * math.cos(a), r * math.sin(a)
-            cost[side] = r + math.hypot(tx - ex, ty - ey) + extra
-        return 1 if cost[1] <= cost[-1] else -1
+        return 1 if ends[1][2] <= ends[-1][2] else -1
 
     def choose(self, pose: Odometry, scan: LaserScan, t: float = 0.0) -> float | None:
         """The direction (rad, relative to the heading) to drive in now, or ``None``
