@@ -44,6 +44,8 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
+import yaml
+
 from sim.generate import DISCOVERY_RANGE, FAMILIES, RADIUS, Case, case_goals, generate
 from sim.geometry import Point
 from sim.loop import InProcessRun, run_in_process
@@ -264,12 +266,14 @@ def measure(run: InProcessRun, user: Iterable[str], critical: str | None = None)
                    path, crit_t, list(run.added))
 
 
-def evaluate_case(family: str, seed: int, index: int, max_cycles: int = MAX_CYCLES
+def evaluate_case(family: str, seed: int, index: int, max_cycles: int = MAX_CYCLES,
+                  visit: dict[str, Any] | None = None, center: dict[str, Any] | None = None
                   ) -> dict[str, Any]:
-    """Generate, run and judge one case; its JSON line as a dict."""
+    """Generate, run and judge one case; its JSON line as a dict (``visit``, ``center``:
+    behavior variants, see :func:`sim.generate.case_goals`)."""
     case = generate(family, seed, index)
     exp = expect(case)
-    goals, rules = case_goals(case)
+    goals, rules = case_goals(case, visit, center)
     user = [g.name for g in goals if g.condition is not None]
     run = run_in_process(World(case.world), goals, rules, max_cycles=max_cycles)
     out = measure(run, user, exp.critical)
@@ -381,14 +385,15 @@ def table(by_family: dict[str, list[dict[str, Any]]], seed: int) -> str:
 
 
 def plot_case(family: str, seed: int, index: int, path: Path,
-              max_cycles: int = MAX_CYCLES) -> dict[str, Any]:
+              max_cycles: int = MAX_CYCLES, visit: dict[str, Any] | None = None,
+              center: dict[str, Any] | None = None) -> dict[str, Any]:
     """Run one case and draw its path, coloured by the motor's owner, into ``path``
     (PNG); return its JSON line as a dict."""
     from sim.render import render_png
 
     case = generate(family, seed, index)
     exp = expect(case)
-    goals, rules = case_goals(case)
+    goals, rules = case_goals(case, visit, center)
     user = [g.name for g in goals if g.condition is not None]
     world = World(case.world)
     run = run_in_process(world, goals, rules, max_cycles=max_cycles)
@@ -402,14 +407,16 @@ def plot_case(family: str, seed: int, index: int, path: Path,
     return {"expect": asdict(exp), "outcome": asdict(out)}
 
 
-def _one(args: tuple[str, int, int, int]) -> dict[str, Any]:
+def _one(args: tuple[str, int, int, int, dict[str, Any], dict[str, Any]]) -> dict[str, Any]:
     return evaluate_case(*args)
 
 
 def run_all(families: Sequence[str], worlds: int, seed: int, jobs: int = 2,
-            max_cycles: int = MAX_CYCLES, first: int = 0) -> dict[str, list[dict[str, Any]]]:
+            max_cycles: int = MAX_CYCLES, first: int = 0, visit: dict[str, Any] | None = None,
+            center: dict[str, Any] | None = None) -> dict[str, list[dict[str, Any]]]:
     """Evaluate ``worlds`` cases of each family (indices ``first`` on)."""
-    tasks = [(f, seed, i, max_cycles) for f in families for i in range(first, first + worlds)]
+    tasks = [(f, seed, i, max_cycles, visit or {}, center or {})
+             for f in families for i in range(first, first + worlds)]
     if jobs > 1:
         with get_context("spawn").Pool(jobs) as pool:
             recs = pool.map(_one, tasks, chunksize=4)
@@ -418,6 +425,16 @@ def run_all(families: Sequence[str], worlds: int, seed: int, jobs: int = 2,
     out: dict[str, list[dict[str, Any]]] = {f: [] for f in families}
     for r in recs:
         out[r["family"]].append(r)
+    return out
+
+
+def _pairs(ap: argparse.ArgumentParser, items: Sequence[str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            ap.error(f"expected KEY=VALUE, got {item!r}")
+        out[key] = yaml.safe_load(value)
     return out
 
 
@@ -430,6 +447,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--first", type=int, default=0, help="the first world's index")
     ap.add_argument("--jobs", type=int, default=2, help="processes (default 2)")
     ap.add_argument("--max-cycles", type=int, default=MAX_CYCLES)
+    ap.add_argument("--visit", action="append", default=[], metavar="KEY=VALUE",
+                    help="a parameter for every visit_target goal (a variant, e.g. "
+                         "yaw=bearing); repeatable")
+    ap.add_argument("--center", action="append", default=[], metavar="KEY=VALUE",
+                    help="a parameter for the discovered centre-on-colour behavior; repeatable")
     ap.add_argument("--plot", type=Path, default=None, metavar="DIR",
                     help="draw every world whose claims failed into DIR")
     ap.add_argument("--out", type=Path, default=None,
@@ -439,8 +461,10 @@ def main(argv: list[str] | None = None) -> int:
     for f in fams:
         if f not in FAMILIES:
             ap.error(f"unknown family {f!r}")
+    visit, center = _pairs(ap, args.visit), _pairs(ap, args.center)
     t0 = time.perf_counter()
-    by = run_all(fams, args.worlds, args.seed, args.jobs, args.max_cycles, args.first)
+    by = run_all(fams, args.worlds, args.seed, args.jobs, args.max_cycles, args.first,
+                 visit, center)
     out = args.out or Path("runs") / f"worlds-seed{args.seed}.jsonl"
     out.parent.mkdir(parents=True, exist_ok=True)
     with out.open("w", encoding="utf-8") as fh:
@@ -458,7 +482,7 @@ def main(argv: list[str] | None = None) -> int:
                     or r["outcome"]["sustained"] > 1
                 if bad:
                     plot_case(f, args.seed, r["index"], args.plot / f"{r['name']}.png",
-                              args.max_cycles)
+                              args.max_cycles, visit, center)
     print(f"\n{sum(len(v) for v in by.values())} worlds in {time.perf_counter() - t0:.1f} s "
           f"wall ({args.jobs} processes); records: {out}", file=sys.stderr)
     return 0

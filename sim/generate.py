@@ -396,13 +396,26 @@ def _problems(case: Case) -> Iterator[str]:
 # --------------------------------------------------------------------------- goals, files
 
 
-def case_goals(case: Case) -> tuple[list[Any], list[Any]]:
+def case_goals(case: Case, visit: dict[str, Any] | None = None,
+               center: dict[str, Any] | None = None) -> tuple[list[Any], list[Any]]:
     """The case's goal trees and discovery rules, built by the registries exactly as a
-    deployment file's ``factory:`` and ``discovery:`` entries build them."""
+    deployment file's ``factory:`` and ``discovery:`` entries build them.
+
+    ``visit`` adds parameters to every ``visit_target`` factory (e.g. ``{"yaw":
+    "bearing"}``), ``center`` to the behavior a ``color_seen`` rule builds: variants of
+    the behaviors for comparisons (``python -m sim.evaluate --visit ... --center ...``).
+    """
     from distarch.behaviors import DISCOVERY, GOALS
 
-    goals = [GOALS[g.factory](name=g.name, **g.params) for g in case.goals]
-    rules = [DISCOVERY[r["type"]](name=r["name"], **r["params"]) for r in case.discovery]
+    goals = [GOALS[g.factory](name=g.name, **{**g.params, **(visit or {})})
+             if g.factory == "visit_target" else GOALS[g.factory](name=g.name, **g.params)
+             for g in case.goals]
+    rules = []
+    for r in case.discovery:
+        params = dict(r["params"])
+        if center:
+            params["behavior"] = {**params.get("behavior", {}), **center}
+        rules.append(DISCOVERY[r["type"]](name=r["name"], **params))
     return goals, rules
 
 

@@ -135,12 +135,16 @@ def visit_target_goal(
     speed: float = 0.45,
     wander_speed: float = 0.4,
     goal_name: str | None = None,
+    yaw: str = "none",
+    denial_scalar: float = 1000.0,
+    detour: bool = True,
 ) -> Goal:
     """The goal "visit target ``name`` at ``(x, y)``", as the paper's experiments use it.
 
     * goal ``visit_<name>`` (or ``goal_name``; latched :class:`TargetVisited` with
       ``radius``), served by :class:`GoToTarget` ``go_to_<name>`` with
-      ``time_to_start``, ``speed`` and ``arrive_radius = radius``;
+      ``time_to_start``, ``speed``, ``arrive_radius = radius``, ``yaw``,
+      ``denial_scalar`` and ``detour`` (see :class:`GoToTarget`);
     * with ``with_wander``, its prerequisite ``clear_<name>``: :class:`ClearOfObstacles`
       toward the same target (``min_range``, ``margin``), served by
       :class:`SmartWander` ``smart_wander_<name>`` with ``lookahead = min_range``. The
@@ -157,6 +161,9 @@ def visit_target_goal(
         arrive_radius=radius,
         margin=margin,
         robot_radius=robot_radius,
+        yaw=yaw,
+        denial_scalar=denial_scalar,
+        detour=detour,
     )
     prereqs: list[Goal] = []
     if with_wander:
