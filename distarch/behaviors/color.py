@@ -36,17 +36,26 @@ class CenterOnColor(Behavior):
       would usually outbid it; with it the discovered goal wins the motor, as the
       paper's experiment C needs. Give ``time_to_start=None`` to leave the term out.
 
-    All distances are ``-1`` (cannot estimate) until the object has been seen.
+    All distances are ``-1`` (cannot estimate) until the object has been seen, and
+    again, ``time_to_start_s`` included, once it has been out of sight for more than
+    ``lost_s`` seconds (hidden behind a wall, say): where it is, how far the robot is
+    from facing it and whether to start now can no longer be told, so the behavior
+    says so (paper III-D.1) and, with nothing but its denial counter left, stops
+    outbidding the go-tos; they drive on, and when the camera sees the object again
+    its distances come back and it takes the motor. (Turning to a remembered object
+    it cannot see would never meet its goal, which needs the blobfinder to see it.)
 
     Counters: the motor mutex's denial counter, scaled by ``denial_scalar`` (count /
-    scalar, saturating at 1.0 from ``denial_scalar`` denials on). The default, 20,
-    makes each denial worth five times the paper's 0.01: a discovered object is a
-    passing observation, and a go-to that is driving at a near target (small
-    distance, no turn) would otherwise hold the motor against it for dozens of
-    cycles -- in experiment C until blue is reached, so blue would be met before
-    green is faced. With 20 the discovered goal takes the motor within a few
-    cycles; once it turns toward the object its yaw term keeps it.
+    scalar, saturating at 1.0 from ``denial_scalar`` denials on). The default, 1000,
+    is the go-tos' (see :class:`~distarch.behaviors.GoToTarget`). With go-tos that
+    leave out ``yaw_rad``, the discovered goal's own terms win the motor at once (its
+    time to start is 0 against the go-tos' equal ones) and keep it while it turns in
+    place (the go-tos' distances do not change); a larger counter term would only
+    let a lost object win the motor on denials alone. (Before issue 12 the default
+    was 20, to beat a go-to's yaw term; that made one-cycle blips.)
     Act: while owning the motor, turn in place toward the object.
+    Parameters: ``color`` / ``object_id``, ``time_to_start``, ``turn_gain``,
+    ``max_turn`` (rad/s), ``denial_scalar``, ``lost_s`` (s).
     Its goal's condition is :class:`~distarch.behaviors.FacingColor`.
     """
 

@@ -84,40 +84,57 @@ def _steer(
 class GoToTarget(Behavior):
     """Drive to a target point; competes for the ``motor`` mutex (paper Table I).
 
-    State distances (``sensors``: ``position2d``):
+    State distances (``sensors``: ``position2d``; ``laser`` for the detour):
 
     * ``distance_m``: Euclidean distance from the robot's centre to the target, less
       ``arrive_radius`` (at least 0): the distance still to travel to the goal state.
       :func:`~distarch.behaviors.visit_target_goal` sets it to the visit radius, so the
-      distance is 0 exactly when the goal is met. Why it matters: in experiment A the
+      distance is 0 exactly when the goal is met. Why it matters (with
+      ``yaw="bearing"``, as before issue 12): in experiment A the
       robot starts facing between the targets, nearer blue in distance but nearer red
       in heading; with the bare centre distances (4.47 m vs 7.76 m) red's smaller yaw
       outbids blue's smaller distance in cycle 0 (0.110 vs 0.106), the winner turns
       toward its target and its yaw term then holds the motor -- red first, against
       the paper. Measured to the visit circle (3.97 m vs 7.26 m) blue's distance term
       wins cycle 0 (0.113) and the run settles on blue;
-    * ``yaw_rad``: ``|heading error|``, the turn needed to face the target. With two
-      go-tos the better-aligned one has a yaw ratio of 0 and so a yaw term of 1, as
-      much as a whole distance term: a robot whose heading sweeps across a rival
-      target's bearing (turning back from something it faced) may hand that rival the
-      motor. This is the equation as the paper gives it; experiment C's world places
-      its green object so that the paper's story holds (see
-      ``deploy/worlds/goal-discovery.yaml``);
+    * ``yaw_rad``: ``-1`` ("cannot estimate", paper III-D.1) by default (``yaw="none"``).
+      The goal state of a go-to is a position, reached with any heading, so no yaw
+      distance to it exists; the turn toward the target (``yaw="bearing"``:
+      ``|heading error|``) is a cost of the way, not a distance to the goal state. As
+      a state distance it weighs as much as the whole distance (the better-aligned
+      go-to's ratio is 0, its term 1), so a heading that sweeps across the farther
+      target's bearing hands it the motor: on 100 generated worlds of family A, the
+      closer target came first in 58 % of the clear cases with it and in all of them
+      without it (``docs/worlds.md``). Centre-on-colour, whose goal state *is* a
+      heading, keeps its yaw;
     * ``time_to_start_s``: ``max(0, time_to_start - t)``; ``time_to_start`` is the
       time (s, from the start of the run) by which the goal should start. The default
       :data:`DEFAULT_TIME_TO_START` is the same for every go-to, so that distance
       decides unless a deployment sets a smaller one on some goal.
 
-    Counters: the motor mutex's denial counter (:class:`CounterSpec` ``()``).
+    Counters: the motor mutex's denial counter, scaled by ``denial_scalar`` (default
+    1000: each denial adds 0.001 before the division by ``Np + Nc``). The paper lets
+    the scalar be "estimated by the different outputs" of the distance ratios: an
+    owner approaching completion gains on its rival by about ``v dt / d_max`` a
+    cycle (0.45 m/s x 0.1 s over up to 14 m: 0.003), less when the rival's target
+    lies the same way; with the paper's 100 (0.01 a cycle) a denied go-to outgrows
+    that and wins one cycle every few seconds (its counter then resets and it loses
+    again: a one-cycle blip). At 1000 the counter still breaks near ties and lets a
+    long-denied goal in, but a goal on its way to completion keeps its mutex, as the
+    paper says it should ("as one of the conflicting goals approaches completion,
+    the activation level increases").
 
-    Act: while it owns the motor, turn toward the target (in place when the error
-    exceeds ``turn_in_place`` rad) and drive at up to ``speed`` m/s. It does not
-    avoid obstacles itself: give its goal a "clear of obstacles" prerequisite served
-    by :class:`SmartWander` (see :func:`distarch.behaviors.visit_target_goal`).
+    Act: while it owns the motor, turn toward :meth:`heading` (in place when the
+    error exceeds ``turn_in_place`` rad) and drive at up to ``speed`` m/s. With
+    ``detour`` and a laser, a wall seen across the straight way is headed round by
+    its nearer end (Tangent Bug's heuristic) before it is close; close to it, give
+    its goal a "clear of obstacles" prerequisite served by :class:`SmartWander`
+    (see :func:`distarch.behaviors.visit_target_goal`), which follows it round.
 
     Parameters: ``target`` / ``x`` / ``y`` (see :func:`target_ref`), ``time_to_start``,
     ``speed``, ``turn_gain``, ``max_turn`` (rad/s), ``turn_in_place`` (rad),
-    ``arrive_radius`` (m).
+    ``arrive_radius`` (m), ``yaw`` (``"none"`` or ``"bearing"``), ``denial_scalar``,
+    ``detour``, ``margin`` and ``robot_radius`` (m, the corridor the detour checks).
     """
 
     mutexes = (MOTOR,)
