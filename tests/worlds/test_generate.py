@@ -136,3 +136,28 @@ def test_deployment_goals_are_the_paper_experiments_goals(family: str) -> None:
         assert sorted(tts.values())[1] == 60.0
     else:
         assert set(tts.values()) == {60.0}
+
+
+@pytest.mark.parametrize(("family", "index"), [("A", 5), ("C", 3)])
+def test_generated_worlds_award_the_same_in_both_act_modes(family: str, index: int,
+                                                           tmp_path: Path) -> None:
+    """The new go-to, smart wander and centre-on-colour remember only what the snapshots
+    show (never whether they won), so offering commands with the requests changes no
+    award and no applied command (A 5 goes round a wall through a narrow gap)."""
+    import yaml
+
+    from distarch import ActMode
+    from distarch.runtime.deployment import parse_deployment
+    from distarch.runtime.reference import run_reference
+
+    case = generate(family, 1, index)
+    (tmp_path / "world.yaml").write_text(world_yaml(case))
+    spec = yaml.safe_load(deployment_yaml(case, "world.yaml"))
+    out = []
+    for act in (ActMode.AFTER_AWARD, ActMode.WITH_REQUESTS):
+        spec["cycle"] = dict(spec["cycle"], act=act.value, max_cycles=250)
+        plan = parse_deployment(yaml.safe_dump(spec), str(tmp_path / "d.yaml"), tmp_path)
+        out.append([(dict(r.awards), {m: (c.behavior, c.via) for m, c in r.applied.items()})
+                    for r in run_reference(plan)])
+    assert len(out[0]) > 100
+    assert out[1] == out[0]
