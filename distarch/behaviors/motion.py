@@ -104,7 +104,7 @@ class GoToTarget(Behavior):
       a state distance it weighs as much as the whole distance (the better-aligned
       go-to's ratio is 0, its term 1), so a heading that sweeps across the farther
       target's bearing hands it the motor: on 100 generated worlds of family A, the
-      closer target came first in 58 % of the clear cases with it and in all of them
+      closer target came first in 59 % of the clear cases with it and in all of them
       without it (``docs/worlds.md``). Centre-on-colour, whose goal state *is* a
       heading, keeps its yaw;
     * ``time_to_start_s``: ``max(0, time_to_start - t)``; ``time_to_start`` is the
