@@ -36,17 +36,26 @@ class CenterOnColor(Behavior):
       would usually outbid it; with it the discovered goal wins the motor, as the
       paper's experiment C needs. Give ``time_to_start=None`` to leave the term out.
 
-    All distances are ``-1`` (cannot estimate) until the object has been seen.
+    All distances are ``-1`` (cannot estimate) until the object has been seen, and
+    again, ``time_to_start_s`` included, once it has been out of sight for more than
+    ``lost_s`` seconds (hidden behind a wall, say): where it is, how far the robot is
+    from facing it and whether to start now can no longer be told, so the behavior
+    says so (paper III-D.1) and, with nothing but its denial counter left, stops
+    outbidding the go-tos; they drive on, and when the camera sees the object again
+    its distances come back and it takes the motor. (Turning to a remembered object
+    it cannot see would never meet its goal, which needs the blobfinder to see it.)
 
     Counters: the motor mutex's denial counter, scaled by ``denial_scalar`` (count /
-    scalar, saturating at 1.0 from ``denial_scalar`` denials on). The default, 20,
-    makes each denial worth five times the paper's 0.01: a discovered object is a
-    passing observation, and a go-to that is driving at a near target (small
-    distance, no turn) would otherwise hold the motor against it for dozens of
-    cycles -- in experiment C until blue is reached, so blue would be met before
-    green is faced. With 20 the discovered goal takes the motor within a few
-    cycles; once it turns toward the object its yaw term keeps it.
+    scalar, saturating at 1.0 from ``denial_scalar`` denials on). The default, 1000,
+    is the go-tos' (see :class:`~distarch.behaviors.GoToTarget`). With go-tos that
+    leave out ``yaw_rad``, the discovered goal's own terms win the motor at once (its
+    time to start is 0 against the go-tos' equal ones) and keep it while it turns in
+    place (the go-tos' distances do not change); a larger counter term would only
+    let a lost object win the motor on denials alone. (Before issue 12 the default
+    was 20, to beat a go-to's yaw term; that made one-cycle blips.)
     Act: while owning the motor, turn in place toward the object.
+    Parameters: ``color`` / ``object_id``, ``time_to_start``, ``turn_gain``,
+    ``max_turn`` (rad/s), ``denial_scalar``, ``lost_s`` (s).
     Its goal's condition is :class:`~distarch.behaviors.FacingColor`.
     """
 
@@ -63,7 +72,8 @@ class CenterOnColor(Behavior):
         time_to_start: float | None = 0.0,
         turn_gain: float = 2.0,
         max_turn: float = 1.2,
-        denial_scalar: float = 20.0,
+        denial_scalar: float = 1000.0,
+        lost_s: float = 2.0,
     ) -> None:
         if color is None and object_id is None:
             raise ValueError("CenterOnColor needs a color or an object_id")
@@ -74,6 +84,7 @@ class CenterOnColor(Behavior):
         self.time_to_start = None if time_to_start is None else float(time_to_start)
         self.turn_gain = float(turn_gain)
         self.max_turn = float(max_turn)
+        self.lost_s = float(lost_s)
         self.memory = ObjectMemory()
 
     def initialise(self, snap: Snapshot) -> None:
@@ -92,6 +103,14 @@ class CenterOnColor(Behavior):
     def distances(self, snap: Snapshot) -> Mapping[str, float]:
         where = self._locate(snap)
         out: dict[str, float] = {}
+        seen = self.memory.seen_at
+        if seen is not None and snap.t - seen > self.lost_s:
+            # Out of sight for a while (hidden behind a wall, say): where it is and how
+            # far the robot is from facing it cannot be estimated, nor can its start.
+            out = {"distance_m": -1.0, "yaw_rad": -1.0}
+            if self.time_to_start is not None:
+                out["time_to_start_s"] = -1.0
+            return out
         if where is None:
             out = {"distance_m": -1.0, "yaw_rad": -1.0}
         else:
