@@ -59,12 +59,19 @@ def zenoh_settings(plan: Plan, host: str, endpoints: Mapping[str, str] | None) -
     listen = tuple(spec.listen)
     connect = tuple(spec.connect)
     sec = plan.security(host)
+    # The launcher meshes every pair of hosts itself: no gossip, which after a frozen
+    # peer came back now and then left a link carrying one direction only.
+    meshed = bool(endpoints) and not listen and not connect
+    gossip = spec.gossip if spec.gossip is not None else (False if meshed else None)
     if sec is None:
-        if endpoints and not listen and not connect:
+        if meshed:
+            assert endpoints is not None
             names = plan.host_names
             listen = (endpoints[host],)
             connect = tuple(endpoints[h] for h in names[: names.index(host)] if h in endpoints)
-        return ZenohSettings(mode=spec.mode, listen=listen, connect=connect, lease_ms=spec.lease_ms)
+        return ZenohSettings(
+            mode=spec.mode, listen=listen, connect=connect, lease_ms=spec.lease_ms, gossip=gossip
+        )
 
     from distarch.runtime import security
 
@@ -110,6 +117,7 @@ def zenoh_settings(plan: Plan, host: str, endpoints: Mapping[str, str] | None) -
         listen=() if modes[host] == "client" else listen,
         connect=connect,
         lease_ms=spec.lease_ms,
+        gossip=gossip,
         extra=extra,
     )
 

@@ -208,6 +208,13 @@ class ZenohSpec(_Model):
     listen: list[str] = []
     connect: list[str] = []
     lease_ms: Annotated[int, Field(gt=0, le=3_600_000)] = 500
+    gossip: bool | None = None
+    """Zenoh's gossip scouting (peers tell each other of the peers they know and connect
+    to them). ``None``: off where the hosts are meshed by their endpoints (under
+    ``distarch run`` every pair is connected), Zenoh's default (on) where the file
+    gives endpoints, so that peers that all connect to one host find each other.
+    Measured: with gossip on, a peer frozen past the lease and thawed left a link that
+    carried one direction only in about one run in twenty; with it off, none in 90."""
     security: SecuritySpec | None = None
     """TLS with mutual authentication, optional user/password, access control. Set it
     in the deployment's ``zenoh``; a host's own ``zenoh`` inherits it (and may give

@@ -248,6 +248,8 @@ class Host:
         # congested or cut link, see _on_resend): (kind, cycle) -> (key, payload).
         self._sent: dict[tuple[str, int], tuple[str, bytes]] = {}
         self._resent_at: dict[tuple[str, int], float] = {}
+        self._none: dict[tuple[str, int], set[str]] = {}  # (kind, cycle) -> "have none"
+        self._asked_for: set[tuple[str, int, str]] = set()  # (kind, cycle, sender) asked
         self._heard: dict[str, set[str]] = {}
         self._hello_changed: asyncio.Event | None = None
         self._stop: M.Stop | None = None
@@ -513,7 +515,10 @@ class Host:
         verdict = box.file(msg, size, digest, self._members.get(msg.host))
         if verdict is not None:
             if verdict == "stale":
-                self._stale += 1
+                if (msg.kind, msg.cycle, msg.host) in self._asked_for:
+                    self._again += 1  # a copy this host asked for, come after the fact
+                else:
+                    self._stale += 1
                 return
             if verdict == AGAIN:
                 self._again += 1
@@ -758,15 +763,16 @@ class Host:
         # a frozen host's links expired) is asked for again, not waited for in full.
         ask_at, ask_every = now + RESEND_AFTER, RESEND_AFTER
         self._waiting = f"{kind} of cycle {cycle} from {sorted(want)}"
+        none = self._none.setdefault((kind, cycle), set())
         while True:
             self._check_clock()
             have = self._current(kind, cycle, members)
-            if (want - self._dead) <= have.keys() or self._stop is not None:
+            if (want - self._dead - none) <= have.keys() or self._stop is not None:
                 break
             event.clear()
             now = time.monotonic()
             if now >= ask_at:
-                self._ask_again(kind, cycle, want - self._dead - have.keys())
+                self._ask_again(kind, cycle, want - self._dead - none - have.keys())
                 ask_every = min(2 * ask_every, 1.0)
                 ask_at = now + ask_every
             remaining = None if limit is None else limit - now
@@ -866,22 +872,38 @@ class Host:
         """Keep what was sent for the last cycles only (the rest is never asked for)."""
         for k in [k for k in self._sent if k[1] < before]:
             del self._sent[k]
-            self._resent_at.pop(k, None)
+        for d in (self._resent_at, self._none):
+            for k in [k for k in d if k[1] < before]:
+                del d[k]
+        if len(self._asked_for) > 256:  # copies come late by a few cycles at most
+            self._asked_for = {a for a in self._asked_for if a[1] >= before - 16}
 
     def _on_resend(self, msg: M.Resend) -> None:
         """Another host lacks our ``msg.want`` of ``msg.cycle``: send it again (once per
         100 ms at most); the clock answers a tick asked for after the run with the stop."""
+        k = (msg.want, msg.cycle)
+        if msg.none:
+            self._none.setdefault(k, set()).add(msg.host)
+            self._wake(msg.want)
+            return
         if self.name not in msg.of:
             return
         if msg.want == "tick" and self._stop is not None and self.is_clock:
             self._send(self._stop)
             return
-        k = (msg.want, msg.cycle)
-        sent = self._sent.get(k)
-        if sent is None:
-            return
         now = time.monotonic()
         if now - self._resent_at.get(k, -1.0) < 0.1:
+            return
+        sent = self._sent.get(k)
+        if sent is None:
+            if msg.want != "tick" and (not self._started or msg.cycle <= self._box.floor):
+                # Not in that cycle (starting, rejoining), or it is over here without
+                # such a message: say so, so the asker does not wait it out in full.
+                self._resent_at[k] = now
+                self._send(
+                    M.Resend(**self._head(), cycle=msg.cycle, want=msg.want, of=[msg.host],
+                             none=True)
+                )  # fmt: skip
             return
         self._resent_at[k] = now
         self._resent += 1
@@ -893,6 +915,7 @@ class Host:
         if not of:
             return
         self._asked += 1
+        self._asked_for.update((kind, cycle, h) for h in of)
         self._send(M.Resend(**self._head(), cycle=cycle, want=cast(Any, kind), of=of))
 
     def _head(self) -> dict[str, Any]:

@@ -401,6 +401,10 @@ class Resend(_CycleMsg):
     want: Literal["tick", "sense", "requests", "scoring", "scores", "awards", "auctions",
                   "commands", "done"]  # fmt: skip
     of: Annotated[list[Name], Field(max_length=256)]
+    none: bool = False
+    """The answer of a host that has no such message and will send none (it was not
+    in that cycle: starting, rejoining, or the cycle is over here without it): the
+    asker stops waiting for it."""
 
 
 class Stop(_Base):

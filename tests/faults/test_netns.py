@@ -260,7 +260,8 @@ async def test_a_link_cut_longer_than_the_phase_timeout_stalls_no_healthy_host(
     # Every cycle opened on time: none waited on the cut link (a blocked publisher
     # showed as a cycle of a whole lease or more).
     assert max(gaps) < 2 * PERIOD, max(gaps)
-    assert not any("nav" in hosts for c in during for hosts in c.missed.values())
+    late = [(c.cycle, c.missed) for c in cut if any("nav" in h for h in c.missed.values())]
+    assert not late, (late, cut_at)
     assert any("nav2" in c.gone for c in cut)
     assert all(c.winner("motor") is not None for c in cut)  # nav drove on
     figure(fault, "longest cycle while cut (period 0.25 s)", max(gaps), "s", test)
