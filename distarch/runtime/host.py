@@ -896,9 +896,10 @@ class Host:
             return
         sent = self._sent.get(k)
         if sent is None:
-            if msg.want != "tick" and (not self._started or msg.cycle <= self._box.floor):
-                # Not in that cycle (starting, rejoining), or it is over here without
-                # such a message: say so, so the asker does not wait it out in full.
+            if msg.want != "tick" and self._out_of(msg.cycle):
+                # Not in that cycle (starting or rejoining, and its tick leaves this
+                # epoch out), or it is over here without such a message: say so, so
+                # the asker does not wait it out in full.
                 self._resent_at[k] = now
                 self._send(
                     M.Resend(**self._head(), cycle=msg.cycle, want=msg.want, of=[msg.host],
@@ -908,6 +909,18 @@ class Host:
         self._resent_at[k] = now
         self._resent += 1
         self.transport.publish(sent[0], sent[1], local=False)
+
+    def _out_of(self, cycle: int) -> bool:
+        """Whether this host (this epoch) is sure to send nothing more for ``cycle``.
+
+        Started, a cycle at or below the floor is over. Starting, only a tick of that
+        cycle that leaves this epoch out says so: the asker may have had the tick that
+        admits us before we did, and a "none" then would get us declared gone.
+        """
+        if self._started:
+            return cycle <= self._box.floor
+        tick = self._box.of("tick", cycle).get(self.layout.clock)
+        return isinstance(tick, M.Tick) and tick.members.get(self.name) != self.epoch
 
     def _ask_again(self, kind: str, cycle: int, senders: Iterable[str]) -> None:
         """Ask ``senders`` for their ``kind`` of ``cycle`` again (lost on the way)."""

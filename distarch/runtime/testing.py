@@ -24,6 +24,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import os
 import signal
 import sys
 import tempfile
@@ -67,9 +68,13 @@ class RunningDeployment:
         self.processes: dict[str, asyncio.subprocess.Process] = {}
         """The hosts running as OS processes (``processes=True``), by name."""
         self._next = 0
+        self._started = 0  # processes started (names their logs under $DISTARCH_TEST_LOGS)
 
     async def start_host(self, host: str) -> asyncio.subprocess.Process:
         """Start ``host`` as an OS process (again, after a kill: it rejoins)."""
+        logdir = os.environ.get("DISTARCH_TEST_LOGS")
+        self._started += 1
+        err = open(f"{logdir}/{host}.{self._started}.log", "w") if logdir else None  # noqa: SIM115
         proc = await asyncio.create_subprocess_exec(
             sys.executable,
             "-m",
@@ -81,8 +86,10 @@ class RunningDeployment:
             "--endpoints",
             json.dumps(self.endpoints),
             stdout=asyncio.subprocess.DEVNULL,
-            stderr=asyncio.subprocess.DEVNULL,
+            stderr=err or asyncio.subprocess.DEVNULL,
         )
+        if err is not None:
+            err.close()
         self.processes[host] = proc
         return proc
 
