@@ -28,7 +28,6 @@ import atexit
 import contextlib
 import json
 import logging
-import os
 import threading
 import weakref
 from collections import deque
@@ -169,11 +168,6 @@ def build_config(settings: ZenohSettings) -> zenoh.Config:
         "period_max_ms": longest,
         "period_increase_factor": 2,
     }
-    close_ms = os.environ.get("DISTARCH_BLOCK_CLOSE_MS")
-    if close_ms:
-        values["transport/link/tx/queue/congestion_control/block/wait_before_close"] = (
-            int(close_ms) * 1000
-        )
     if settings.block_close_ms is not None:
         values["transport/link/tx/queue/congestion_control/block/wait_before_close"] = (
             settings.block_close_ms * 1000
@@ -514,8 +508,7 @@ class ZenohTransport:
                 key,
                 congestion_control=(
                     zenoh.CongestionControl.BLOCK
-                    if (os.environ.get("DISTARCH_CONGESTION") or self._settings.congestion)
-                    == "block"
+                    if self._settings.congestion == "block"
                     else zenoh.CongestionControl.DROP
                 ),
                 allowed_destination=None if local else zenoh.Locality.REMOTE,
