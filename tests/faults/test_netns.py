@@ -142,18 +142,23 @@ async def test_link_cut_then_restored(fault: str, tmp_path: Path) -> None:
         cut, restore = (tuple(x.format(dev=dev, b=addr_b) for x in args) for args in FAULTS[fault])
         try:
             await until(rec, lambda cs: len(cs) > 5 and driving(cs[-1]), timeout=60)
+            # The cycles recorded before the cut are not the fault's: a miss among
+            # them (nav slow under load) is not what is judged below.
+            before = len(await until(rec, lambda cs: True))
             t_cut = time.monotonic()
             ip("-n", a, *cut)
             # The cut lands in whichever phase the clock is waiting for nav in
             # (requests, or commands in the paper's order): either is a miss.
-            await until(rec, lambda cs: any(nav_missed(c) for c in cs) and not driving(cs[-1]))
+            await until(
+                rec, lambda cs: any(nav_missed(c) for c in cs[before:]) and not driving(cs[-1])
+            )
             t_seen = time.monotonic()
             await asyncio.sleep(1.0)  # the fault: the link stays cut a while longer
             cycles = await until(rec, lambda cs: True)
             ip("-n", a, *restore)
             t_restore = time.monotonic()
             # The cycle that waited for nav lasted about a lease (its token went).
-            i = next(i for i, c in enumerate(cycles) if nav_missed(c))
+            i = next(i for i, c in enumerate(cycles) if i >= before and nav_missed(c))
             waited = (cycles[i + 1].marker.wall or 0) - (cycles[i].marker.wall or 0)
             assert 0.2 < waited < 2.5, waited
             # No owner, no command: the robot stood still while nav was away.

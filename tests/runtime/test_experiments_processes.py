@@ -110,27 +110,39 @@ def _run(tmp: Path, deployment: str) -> Run:
         [sys.executable, "-m", "distarch.cli", "run", str(path), "--record", str(record)],
         capture_output=True,
         text=True,
-        timeout=120,
+        timeout=240,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     return Run(_read(record), run_reference(load_deployment(path)))
 
 
+DEPLOYMENTS = {"A": "visit-two-targets.yaml", "B": "time-critical.yaml", "C": "goal-discovery.yaml"}
+
+
+class Runs:
+    """The three experiments, each run once, when a test first asks for it (so each
+    test's time limit covers one run, not three: CI's two cores may be busy)."""
+
+    def __init__(self, factory: pytest.TempPathFactory) -> None:
+        self._factory = factory
+        self._done: dict[str, Run] = {}
+
+    def __getitem__(self, key: str) -> Run:
+        if key not in self._done:
+            self._done[key] = _run(self._factory.mktemp(key), DEPLOYMENTS[key])
+        return self._done[key]
+
+
 @pytest.fixture(scope="module")
-def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Run]:
-    """The three experiments, each run once for all the tests below."""
-    out = {}
-    for key, dep in (
-        ("A", "visit-two-targets.yaml"),
-        ("B", "time-critical.yaml"),
-        ("C", "goal-discovery.yaml"),
-    ):
-        out[key] = _run(tmp_path_factory.mktemp(key), dep)
-    return out
+def runs(tmp_path_factory: pytest.TempPathFactory) -> Runs:
+    return Runs(tmp_path_factory)
+
+
+pytestmark = pytest.mark.timeout(300)  # one whole experiment over processes per test
 
 
 @pytest.mark.parametrize("key", ["A", "B", "C"])
-def test_processes_award_what_the_reference_awards(runs: dict[str, Run], key: str) -> None:
+def test_processes_award_what_the_reference_awards(runs: Runs, key: str) -> None:
     run = runs[key]
     assert 200 <= len(run.got) == len(run.want) <= 900
     for got, want in zip(run.got, run.want, strict=True):
@@ -139,16 +151,16 @@ def test_processes_award_what_the_reference_awards(runs: dict[str, Run], key: st
         assert got.applied == {m: c.behavior for m, c in want.applied.items()}, want.cycle
 
 
-def test_a_blue_then_red(runs: dict[str, Run]) -> None:
+def test_a_blue_then_red(runs: Runs) -> None:
     assert runs["A"].order() == ["visit_blue", "visit_red"]
 
 
-def test_b_red_then_blue(runs: dict[str, Run]) -> None:
+def test_b_red_then_blue(runs: Runs) -> None:
     assert runs["B"].order() == ["visit_red", "visit_blue"]
 
 
 def test_c_green_then_blue_then_red_with_the_camera_beside_the_motor(
-    runs: dict[str, Run],
+    runs: Runs,
 ) -> None:
     run = runs["C"]
     assert run.order() == ["face_green", "visit_blue", "visit_red"]
