@@ -230,7 +230,7 @@ async def run_goal_command(
             f" operators: {', '.join(listed) or 'none'})"
         )
     endpoints = tuple(connect or find_endpoints(plan))
-    settings = operator_settings(plan, name or "operator", endpoints, creds)
+    settings = operator_settings(plan, name or "operator", endpoints, creds, timeout)
     signer = operator_signer(plan, name, creds.signing_key) if name is not None else None
     verifier = trust.verifier((plan.clock,)) if trust is not None else None
     transport = ZenohTransport(settings, name="operator")
@@ -275,17 +275,29 @@ class OperatorCredentials:
 
 
 def operator_settings(
-    plan: Plan, name: str, endpoints: tuple[str, ...], creds: OperatorCredentials
+    plan: Plan,
+    name: str,
+    endpoints: tuple[str, ...],
+    creds: OperatorCredentials,
+    timeout: float = 10.0,
 ) -> ZenohSettings:
     """The Zenoh session of operator ``name``: a client of the given endpoints, over
-    TLS with its own certificate when the deployment is secured."""
+    TLS with its own certificate when the deployment is secured. It keeps trying to
+    reach them for ``timeout`` seconds (a run just launched may not listen yet)."""
     from . import security
     from .zenoh_transport import ZenohSettings
 
     sec = plan.spec.zenoh.security
     lease = plan.spec.zenoh.lease_ms
+    wait_ms = max(1, int(timeout * 1000))
     if sec is None:
-        return ZenohSettings(mode="client", connect=endpoints, lease_ms=lease)
+        return ZenohSettings(
+            mode="client",
+            connect=endpoints,
+            lease_ms=lease,
+            open_timeout=timeout + 5.0,
+            extra={"connect/timeout_ms": wait_ms},
+        )
 
     def path(given: str | None, template: str, what: str) -> str:
         p = Path(given) if given is not None else plan.security_path(template, name)
@@ -305,11 +317,14 @@ def operator_settings(
         password=password,
     )
     layout = plan.layout()
-    extra = security.security_extra(layout, name, c, {name: "client"}, acl=False)
+    extra = security.security_extra(
+        layout, name, c, {name: "client"}, acl=False, connect_timeout_ms=wait_ms
+    )
     return ZenohSettings(
         mode="client",
         connect=tuple(security.tls_endpoint(e) for e in endpoints),
         lease_ms=lease,
+        open_timeout=timeout + 5.0,
         extra=extra,
     )
 
