@@ -109,11 +109,13 @@ def bench_all(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str | Non
     args = ["-m", "bench.all", "--quick", "--cycles", "30", "--warmup", "5", "--out", str(out)]
     if why:
         args += ["--skip", "dora"]
-    _run(args, timeout=170)
+    # Every section launches processes (experiment C twice, the realtime loop, the
+    # scaling grid): about a minute on two idle cores, three or more when they are busy.
+    _run(args, timeout=420)
     return out, why
 
 
-@pytest.mark.timeout(200)
+@pytest.mark.timeout(450)
 def test_all_quick_writes_json_and_pngs(bench_all: tuple[Path, str | None]) -> None:
     out, _ = bench_all
     doc = json.loads((out / "bench.json").read_text())
@@ -153,7 +155,7 @@ def test_all_quick_writes_json_and_pngs(bench_all: tuple[Path, str | None]) -> N
         assert (out / png).stat().st_size > 0
 
 
-@pytest.mark.timeout(200)
+@pytest.mark.timeout(450)
 def test_all_quick_dora_peer(bench_all: tuple[Path, str | None]) -> None:
     out, why = bench_all
     if why:
