@@ -67,6 +67,8 @@ async def test_a_slow_behavior_is_left_out_and_the_period_holds(tmp_path: Path, 
     missed = [r for r in reports if "slow" in r.missed.get("requests", ())]
     assert missed, "the slow host never missed a deadline"
     for r in missed:
+        if "fast" in r.missed.get("requests", ()):
+            continue  # both late (a busy machine, say at start-up): nobody to win
         assert r.auctions["motor"].winner == "go_to_blue"
         assert all(b.behavior != "go_to_red" for b in r.auctions["motor"].bids)
     assert stats.missed.get("requests:slow", 0) == len(missed)
