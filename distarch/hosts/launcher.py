@@ -14,12 +14,16 @@ record holds every cycle up to it).
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import datetime as _dt
 import json
+import queue
 import signal
 import sys
+import threading
 from collections import deque
 from pathlib import Path
+from typing import Any, TextIO
 
 from distarch.runtime.deployment import load_deployment
 from distarch.runtime.ports import free_tcp_port, loopback_endpoint
@@ -27,15 +31,58 @@ from distarch.runtime.ports import free_tcp_port, loopback_endpoint
 __all__ = ["launch", "main"]
 
 
-async def _pump(name: str, stream: asyncio.StreamReader, tail: deque[str], err: bool) -> None:
-    out = sys.stderr if err else sys.stdout
+class _Console:
+    """The launcher's output, written by a thread of its own and never waited for.
+
+    The hosts' lines pass through the launcher; were it to block on its own stdout (a
+    pipe nobody reads, a paused pager), it would stop reading the hosts' pipes, the
+    hosts would block on theirs and the robot would stop mid-cycle. So lines queue (a
+    bounded number) and, when the queue is full, are dropped and counted; the count is
+    printed when output flows again. A closed stdout ends the writing quietly.
+    """
+
+    LIMIT = 10_000
+
+    def __init__(self, stream: TextIO) -> None:
+        self._stream = stream
+        self._queue: queue.Queue[str | None] = queue.Queue(self.LIMIT)
+        self._dropped = 0
+        self._thread = threading.Thread(target=self._write, name="distarch-run-out", daemon=True)
+        self._thread.start()
+
+    def put(self, line: str) -> None:
+        try:
+            self._queue.put_nowait(line)
+        except queue.Full:
+            self._dropped += 1
+
+    def _write(self) -> None:
+        while (line := self._queue.get()) is not None:
+            try:
+                if self._dropped:
+                    n, self._dropped = self._dropped, 0
+                    self._stream.write(f"[distarch run] {n} lines not shown (output not read)\n")
+                self._stream.write(line + "\n")
+                if self._queue.empty():
+                    self._stream.flush()
+            except (BrokenPipeError, ValueError, OSError):
+                return  # closed: the CLI says so on its own next write
+
+    def close(self, timeout: float = 5.0) -> None:
+        """Write what is queued (for ``timeout`` seconds at most) and stop."""
+        with contextlib.suppress(queue.Full):
+            self._queue.put(None, timeout=timeout)
+        self._thread.join(timeout)
+
+
+async def _pump(name: str, stream: asyncio.StreamReader, tail: deque[str], out: _Console) -> None:
     while True:
         line = await stream.readline()
         if not line:
             return
         text = line.decode(errors="replace").rstrip()
         tail.append(text)
-        print(f"[{name}] {text}", file=out, flush=True)
+        out.put(f"[{name}] {text}")
 
 
 async def _stop(procs: dict[str, asyncio.subprocess.Process], grace: float = 5.0) -> None:
@@ -84,6 +131,7 @@ async def _launch_once(
     endpoints = {h: loopback_endpoint(free_tcp_port()) for h in plan.host_names}
     procs: dict[str, asyncio.subprocess.Process] = {}
     tails: dict[str, deque[str]] = {}
+    console_out, console_err = _Console(sys.stdout), _Console(sys.stderr)
     pumps: list[asyncio.Task[None]] = []
     clock = plan.layout().clock
     for h in plan.host_names:
@@ -104,8 +152,8 @@ async def _launch_once(
         tails[h] = deque(maxlen=20)
         out, err = procs[h].stdout, procs[h].stderr
         assert out is not None and err is not None
-        pumps.append(asyncio.create_task(_pump(h, out, tails[h], False)))
-        pumps.append(asyncio.create_task(_pump(h, err, tails[h], True)))
+        pumps.append(asyncio.create_task(_pump(h, out, tails[h], console_out)))
+        pumps.append(asyncio.create_task(_pump(h, err, tails[h], console_err)))
     # Where `distarch goal` finds this run (hosts that name their own endpoints in the
     # file use those instead; the file lists what the launcher chose for the others).
     # Written once the hosts are starting: the imports it needs would otherwise delay
@@ -121,23 +169,41 @@ async def _launch_once(
     write_endpoints(plan.name, reach)
     clock_tail = tails[clock]
     failed: tuple[str, int] | None = None
+    # Ctrl-C reaches the launcher and every host at once (one process group). A host
+    # that exits 130 first must not be taken for a host that failed: the launcher's
+    # own SIGINT, already delivered, is read in the loop's next turn.
+    loop = asyncio.get_running_loop()
+    interrupted = asyncio.Event()
+    loop.add_signal_handler(signal.SIGINT, interrupted.set)
+    ctrl_c = asyncio.create_task(interrupted.wait())
     try:
-        waiters = {asyncio.create_task(p.wait()): h for h, p in procs.items()}
-        pending = set(waiters)
-        while pending:
+        waiters: dict[asyncio.Task[Any], str] = {
+            asyncio.create_task(p.wait()): h for h, p in procs.items()
+        }
+        pending: set[asyncio.Task[Any]] = {*waiters, ctrl_c}
+        while pending - {ctrl_c} and not interrupted.is_set():
             done, pending = await asyncio.wait(pending, return_when=asyncio.FIRST_COMPLETED)
-            for t in done:
-                code = t.result()
+            for t in done - {ctrl_c}:
+                code: int = t.result()
+                if code == 130 and not interrupted.is_set():
+                    with contextlib.suppress(TimeoutError):
+                        await asyncio.wait_for(interrupted.wait(), 1.0)
                 if code != 0 and failed is None:
                     failed = (waiters[t], code)
             if failed is not None:
                 break
     finally:
+        loop.remove_signal_handler(signal.SIGINT)
+        ctrl_c.cancel()
         await _stop(procs)
         await asyncio.gather(*pumps, return_exceptions=True)
         endpoints_file(plan.name).unlink(missing_ok=True)
+        console_out.close()
+        console_err.close()
     # A run that printed a cycle has started: a later failure is not a port race.
     started = any(line.startswith("cycle ") for line in clock_tail)
+    if interrupted.is_set():
+        return 130, False
     if failed is not None:
         host, code = failed
         from distarch.hosts.process import EXIT_GOALS_UNMET
