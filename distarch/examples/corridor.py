@@ -19,6 +19,7 @@ from ..activation import CounterSpec
 from ..behavior import Behavior, Snapshot
 from ..engine import CycleResult, Engine
 from ..goals import Goal
+from ..runtime.codec import register
 
 __all__ = ["Corridor", "GoTo1D", "SweepCamera", "at", "run_corridor"]
 
@@ -42,6 +43,12 @@ class Pan:
     """A camera command: pan angle, radians."""
 
     angle: float
+
+
+# A robot's own value types travel between hosts once registered with the codec: the
+# deployment loader imports this module (the device set ``corridor``) in every host.
+for _cls in (Position, Speed, Pan):
+    register(_cls)
 
 
 class GoTo1D(Behavior):

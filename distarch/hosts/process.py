@@ -15,7 +15,7 @@ import logging
 import os
 import signal
 import sys
-from collections.abc import Coroutine, Mapping
+from collections.abc import Awaitable, Callable, Coroutine, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -193,10 +193,19 @@ async def run_host(
         _progress(r, progress_every, node.user_goals)
         if recorder is not None:  # each cycle is on disk when write() returns
             recorder.write(r)
+        if report is not None:
+            report(r)
 
     node = Host.from_plan(
         plan, host, transport, on_cycle=on_cycle if layout.clock == host else None
     )
+    # A device set's optional hooks (a real robot's: distarch.ros2.devices): wait for
+    # its first readings before joining, see each cycle's report on the clock, and
+    # close on every way out (a real robot's safe state is published there).
+    devices = node.parts.devices
+    report: Callable[[CycleReport], None] | None = getattr(devices, "report", None)
+    ready: Callable[[], Awaitable[None]] | None = getattr(devices, "wait_ready", None)
+    close: Callable[[], None] | None = getattr(devices, "close", None)
     loop = asyncio.get_running_loop()
     task = asyncio.current_task()
     if task is not None:
@@ -209,11 +218,15 @@ async def run_host(
         # SIGUSR1: say what the host is doing (a stuck run's first question).
         loop.add_signal_handler(signal.SIGUSR1, lambda: log.warning("%s", node.state()))
     with recorder if recorder is not None else contextlib.nullcontext():
-        await transport.start()
-        settle_memory()
         try:
+            await transport.start()
+            if ready is not None:
+                await ready()
+            settle_memory()
             stats = await node.run()
         finally:
+            if close is not None:
+                close()
             await transport.close()
         if recorder is not None:
             recorder.close(node.stop_reason)  # /end says why the run ended

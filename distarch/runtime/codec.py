@@ -3,7 +3,11 @@
 Readings and commands are frozen dataclasses (see :mod:`distarch.devices`). On
 the wire they are dicts ``{"$t": <registered name>, <field>: <value>, ...}``;
 only registered classes decode, so a message can never make a host build an
-arbitrary object. Register your own device types with :func:`register`.
+arbitrary object. Register your own device types with :func:`register`: a robot's
+plugin (a device set, see :mod:`distarch.plugins`) registers its own value types when
+its module is imported, and the deployment loader loads the device set of every host
+of a file, so that every host of the deployment can decode them. This module knows
+only the core's value types (:mod:`distarch.devices`); it imports no robot.
 """
 
 from __future__ import annotations
@@ -14,7 +18,6 @@ from typing import Any
 
 from distarch import devices
 from distarch.errors import DistarchError
-from distarch.examples import corridor
 
 __all__ = ["WireDecodeError", "decode_value", "encode_value", "register", "registered"]
 
@@ -50,8 +53,6 @@ def registered() -> dict[str, type]:
 
 
 for _cls in devices.DEVICE_TYPES.values():
-    register(_cls)
-for _cls in (corridor.Position, corridor.Speed, corridor.Pan):
     register(_cls)
 
 

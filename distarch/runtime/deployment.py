@@ -251,6 +251,11 @@ class CycleSpec(_Model):
     startup_timeout: Annotated[float, Field(gt=0, le=86400)] = 60.0
     max_cycles: Annotated[int, Field(gt=0, le=10**9)] | None = 5000
     until: Literal["goals_met", "never"] = "goals_met"
+    max_missed: Annotated[int, Field(gt=0, le=10**6)] = 3
+    """Realtime: consecutive cycles a host may miss before it is declared gone."""
+    command_max_age: Annotated[float, Field(gt=0, le=86400)] | None = None
+    """Realtime: the watchdog's limit, s: an actuator with no applied command for this
+    long goes to its safe state (default: two periods)."""
     act: ActMode = ActMode.AFTER_AWARD
     """``after_award`` (the paper's order) or ``with_requests`` (commands offered with
     the requests: two messages fewer per cycle; see :class:`~distarch.engine.ActMode`)."""
@@ -676,6 +681,8 @@ class Plan:
                 startup_timeout=c.startup_timeout,
                 max_cycles=c.max_cycles,
                 until_goals_met=c.until == "goals_met",
+                max_missed=c.max_missed,
+                command_max_age=c.command_max_age,
                 act=c.act,
                 manual=c.manual,
             ),

@@ -55,6 +55,8 @@ class Dock(GoTo1D):
 def test_distarch_registers_its_own_types_as_entry_points() -> None:
     from distarch import behaviors
     from distarch.examples import corridor
+    from distarch.ros2 import behaviors as ros2_behaviors
+    from distarch.ros2 import devices as ros2_devices
 
     reg = installed()
     expected = {
@@ -65,7 +67,7 @@ def test_distarch_registers_its_own_types_as_entry_points() -> None:
         },
         "condition": {**behaviors.CONDITIONS, "corridor_at": corridor.at},
         "discovery": dict(behaviors.DISCOVERY),
-        "goal": dict(behaviors.GOALS),
+        "goal": {**behaviors.GOALS, "ros2_velocity": ros2_behaviors.velocity_input},
     }
     for kind, table in expected.items():
         # Every table entry is registered under the same name, and nothing else of ours.
@@ -78,6 +80,7 @@ def test_distarch_registers_its_own_types_as_entry_points() -> None:
             assert reg.resolve(kind, name) is obj  # type: ignore[arg-type]
     assert reg.entries["devices"]["sim"].point.value == "sim.plugin:SIMULATOR"
     assert reg.resolve("devices", "corridor") is corridor.Corridor
+    assert reg.resolve("devices", "ros2") is ros2_devices.ROS2
     assert set(registry()) == set(KINDS)
     assert registry()["behavior"]["go_to_target"] is behaviors.GoToTarget
 
