@@ -13,7 +13,15 @@ from typing import Any
 
 from distarch.devices import LaserScan, Odometry, wrap_angle
 
-__all__ = ["clip", "laser_from_msg", "odometry_from_msg", "twist_of", "yaw_of"]
+__all__ = [
+    "clip",
+    "fill_positions",
+    "fill_twist",
+    "laser_from_msg",
+    "odometry_from_msg",
+    "twist_of",
+    "yaw_of",
+]
 
 
 def yaw_of(q: Any) -> float:
@@ -67,7 +75,9 @@ def laser_from_msg(msg: Any, fov: float = math.pi) -> LaserScan:
     ranges: Sequence[float] = msg.ranges
     if rmax <= 0.0 or inc == 0.0:
         raise ValueError(f"a scan needs range_max > 0 and angle_increment != 0 (got {rmax}, {inc})")
-    half = fov / 2.0 + 1e-9
+    # A ray at the edge of the field of view is in it: the angles are float32 on the
+    # wire, so the edge is allowed a hundredth of an increment.
+    half = fov / 2.0 + abs(inc) * 0.01
     rays: list[tuple[float, float]] = []
     for i, r in enumerate(ranges):
         a = wrap_angle(a0 + i * inc)
@@ -100,3 +110,27 @@ def clip(x: float, limit: float) -> float:
     if not math.isfinite(x):
         return 0.0 if math.isnan(x) else math.copysign(limit, x)
     return max(-limit, min(limit, x))
+
+
+def fill_twist(
+    msg: Any, v: float, w: float, *, limits: tuple[float, float], frame_id: str | None = None,
+    stamp: Any = None,
+) -> Any:
+    """Set a new ``Twist`` (or, with ``frame_id``, ``TwistStamped``) message to drive at
+    ``v`` (m/s), turning at ``w`` (rad/s), each clipped to ``limits`` (m/s, rad/s)."""
+    tw = msg
+    if frame_id is not None:
+        msg.header.frame_id = frame_id
+        if stamp is not None:
+            msg.header.stamp = stamp
+        tw = msg.twist
+    tw.linear.x = clip(float(v), limits[0])
+    tw.angular.z = clip(float(w), limits[1])
+    return msg
+
+
+def fill_positions(msg: Any, values: Sequence[float]) -> Any:
+    """Set a new ``Float64MultiArray`` to the joint positions ``values`` (a forward
+    command controller's one value per joint, no layout)."""
+    msg.data = [float(x) for x in values]
+    return msg

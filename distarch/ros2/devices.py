@@ -273,22 +273,22 @@ class Ros2Devices:
     def _twist(self, v: float, w: float) -> None:
         if self._closed:
             return
-        t = self.link.types
-        msg = t.TwistStamped() if self.params.stamped else t.Twist()
-        tw = msg.twist if self.params.stamped else msg
-        if self.params.stamped:
-            msg.header.stamp = self.link.node.get_clock().now().to_msg()
-            msg.header.frame_id = self.params.base_frame
-        tw.linear.x = convert.clip(float(v), self.params.max_speed)
-        tw.angular.z = convert.clip(float(w), self.params.max_turn_rate)
+        t, p = self.link.types, self.params
+        limits = (p.max_speed, p.max_turn_rate)
+        if p.stamped:
+            msg = convert.fill_twist(
+                t.TwistStamped(), v, w, limits=limits, frame_id=p.base_frame,
+                stamp=self.link.node.get_clock().now().to_msg(),
+            )
+        else:
+            msg = convert.fill_twist(t.Twist(), v, w, limits=limits)
         self._cmd.publish(msg)
         self.published += 1
 
     def _position(self, device: str, values: list[float]) -> None:
         if self._closed:
             return
-        msg = self.link.types.Float64MultiArray()
-        msg.data = [float(x) for x in values]
+        msg = convert.fill_positions(self.link.types.Float64MultiArray(), values)
         self._positions[device].publish(msg)
         self.published += 1
 

@@ -1,0 +1,204 @@
+"""The device set ``ros2`` against a real rclpy peer node, in one event loop; and its
+params checked by ``distarch check`` with clear errors."""
+
+from __future__ import annotations
+
+import asyncio
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+from distarch.devices import GripperCommand, Odometry, PanTiltCommand, VelocityCommand
+from distarch.errors import ConfigError
+from distarch.ros2.devices import ROS2, Ros2Devices
+from distarch.ros2.values import VelocityInput
+
+from .helpers import REPO
+
+
+class Peer:
+    """The robot's side: publishes odometry and a joystick, hears everything else."""
+
+    def __init__(self, domain: int) -> None:
+        import rclpy
+        from geometry_msgs.msg import Twist, TwistStamped
+        from nav_msgs.msg import Odometry as OdometryMsg
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
+        from std_msgs.msg import Float64MultiArray
+
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node("peer", namespace="/tb3", context=self.context,
+                                      enable_rosout=False, start_parameter_services=False)
+        self.heard: dict[str, list[Any]] = {"cmd_vel": [], "pan": [], "grip": []}
+        for topic, cls in (("cmd_vel", TwistStamped), ("pan", Float64MultiArray),
+                           ("grip", Float64MultiArray)):
+            self.node.create_subscription(cls, topic, self.heard[topic].append, 10)
+        self.odom = self.node.create_publisher(OdometryMsg, "odom", 10)
+        self.joy = self.node.create_publisher(Twist, "joy_vel", 10)
+        self.OdometryMsg, self.Twist = OdometryMsg, Twist
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+
+    def publish_odom(self, x: float, frame: str = "odom") -> None:
+        msg = self.OdometryMsg()
+        msg.header.frame_id = frame
+        msg.child_frame_id = "base_footprint"
+        msg.pose.pose.position.x = x
+        msg.pose.pose.orientation.w = 1.0
+        self.odom.publish(msg)
+
+    def close(self) -> None:
+        import rclpy
+
+        self.executor.shutdown(timeout_sec=2.0)
+        self.thread.join(3.0)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture
+def peer(ros_env: dict[str, str]) -> Iterator[Peer]:
+    p = Peer(int(ros_env["ROS_DOMAIN_ID"]))
+    yield p
+    p.close()
+
+
+async def _until(what: str, cond: Callable[[], bool], action: Callable[[], object] = lambda: None,
+                 timeout: float = 20.0) -> None:
+    """Poll ``cond`` (messages from another node's thread), doing ``action`` each time
+    (publishing again: DDS discovery takes a moment, a first message may be lost)."""
+    end = time.monotonic() + timeout
+    while not cond():
+        if time.monotonic() > end:
+            raise AssertionError(f"{what}: not within {timeout} s")
+        action()
+        await asyncio.sleep(0.05)
+
+
+PARAMS: dict[str, Any] = {
+    "namespace": "/tb3",
+    "scan": None,
+    "stamped": True,
+    "base_frame": "base_footprint",
+    "camera": {"topic": "pan"},
+    "gripper": {"topic": "grip", "open": 0.02, "closed": -0.01},
+    "inputs": {"joy": {"topic": "joy_vel"}},
+    "reading_max_age": 0.3,
+    "max_speed": 0.5,
+}
+
+
+@pytest.mark.asyncio
+async def test_ros2_devices_read_command_and_stop_at_close(
+    peer: Peer, ros_env: dict[str, str]
+) -> None:
+    devices = ROS2(domain_id=int(ros_env["ROS_DOMAIN_ID"]), **PARAMS)
+    assert isinstance(devices, Ros2Devices)
+    try:
+        assert devices.mutexes == ("motor", "camera", "gripper")
+        # Odometry in another frame is refused (the numbers would be wrong), and start-up
+        # waits for odometry in the right one.
+        await _until("a refused message", lambda: bool(devices._refused),
+                     lambda: peer.publish_odom(9.0, frame="map"))
+        assert "position2d" not in devices.readings()
+        await _until("odometry", lambda: "position2d" in devices.readings(),
+                     lambda: peer.publish_odom(1.25))
+        await devices.wait_ready()
+        odom = devices.readings()["position2d"]
+        assert isinstance(odom, Odometry) and odom.x == 1.25
+        # A silent odometry topic: its reading is left out once older than the max age.
+        await _until("a stale reading dropped", lambda: "position2d" not in devices.readings())
+        # A joystick's velocity is a reading of its own, with its age.
+        joy = peer.Twist()
+        joy.angular.z = 0.4
+        await _until("the joystick", lambda: "joy" in devices.readings(),
+                     lambda: peer.joy.publish(joy))
+        reading = devices.readings()["joy"]
+        assert isinstance(reading, VelocityInput) and reading.w == 0.4 and reading.age >= 0.0
+        # Commands: a TwistStamped in the base frame, clipped; the pan and the gripper.
+        await _until("a twist", lambda: bool(peer.heard["cmd_vel"]),
+                     lambda: devices.apply("motor", VelocityCommand(2.0, 0.1)))
+        first = peer.heard["cmd_vel"][-1]
+        assert first.header.frame_id == "base_footprint"
+        assert (first.twist.linear.x, first.twist.angular.z) == (0.5, 0.1)
+        await _until("the pan", lambda: bool(peer.heard["pan"]),
+                     lambda: devices.apply("camera", PanTiltCommand(0.3, 0.0)))
+        await _until("the gripper", lambda: bool(peer.heard["grip"]),
+                     lambda: devices.apply("gripper", GripperCommand(close=True)))
+        assert list(peer.heard["pan"][-1].data) == [0.3]
+        assert list(peer.heard["grip"][-1].data) == [-0.01]
+        with pytest.raises(TypeError):
+            devices.apply("motor", PanTiltCommand(0.0, 0.0))
+        n = len(peer.heard["cmd_vel"])
+    finally:
+        devices.close()
+    # close() published a zero Twist and waited for it to be acknowledged.
+    await _until("the zero twist", lambda: len(peer.heard["cmd_vel"]) > n)
+    last = peer.heard["cmd_vel"][-1]
+    assert (last.twist.linear.x, last.twist.angular.z) == (0.0, 0.0)
+    devices.close()  # idempotent
+    devices.idle("motor")  # closed: publishes nothing, raises nothing
+    assert len(peer.heard["cmd_vel"]) == n + 1
+
+
+@pytest.mark.parametrize(
+    ("params", "message"),
+    [
+        ({"odom": {"topic": "odom topic"}}, "odom.topic: String should match pattern"),
+        ({"stamped": "sometimes"}, "stamped: Input should be a valid boolean"),
+        ({"cmd_vel": {"topic": "cmd_vel", "qos": {"reliability": "maybe"}}},
+         "cmd_vel.qos.reliability: Input should be 'reliable' or 'best_effort'"),
+        ({"inputs": {"laser": {"topic": "x"}}}, "inputs may not be named as a device"),
+        ({"domain_id": 500}, "domain_id: Input should be less than or equal to 232"),
+        ({"max_speed": float("nan")}, "max_speed: Input should be a finite number"),
+        ({"frobnicate": 1}, "frobnicate: Extra inputs are not permitted"),
+    ],
+)
+def test_bad_params_are_one_clear_line(params: dict[str, Any], message: str) -> None:
+    with pytest.raises(ConfigError, match=f"devices ros2: .*{message}"):
+        ROS2.check(**params)
+
+
+def _check(tmp_path: Path, robot_params: dict[str, Any], goal_params: dict[str, Any]) -> str:
+    dep = {
+        "name": "bad",
+        "cycle": {"mode": "realtime", "period": 0.1},
+        "hosts": [
+            {"name": "robot", "mutexes": ["motor"],
+             "devices": {"type": "ros2", "params": robot_params}},
+            {"name": "nav", "goals": [
+                {"name": "joy", "factory": {"type": "ros2_velocity", "params": goal_params}}]},
+        ],
+    }
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(dep, sort_keys=False))
+    out = subprocess.run([sys.executable, "-m", "distarch.cli", "check", str(path)],
+                         capture_output=True, text=True, timeout=60, cwd=REPO)
+    assert out.returncode == 2, out.stdout + out.stderr
+    assert "Traceback" not in out.stderr
+    return out.stderr
+
+
+def test_distarch_check_names_the_file_line_and_key(tmp_path: Path) -> None:
+    good_goal = {"input": "joy", "level": 0.9}
+    err = _check(tmp_path, {"namespace": "tb3 robot"}, good_goal)
+    assert "bad.yaml:9: hosts[0].devices: devices ros2: namespace: String should match" in err
+    err = _check(tmp_path, {}, {"input": "joy", "level": 1.5})
+    assert "ros2_velocity 'joy': level: Input should be less than or equal to 1" in err
+    err = _check(tmp_path, {}, {"input": "joy"})
+    assert "give the activation inputs: distances, counters, denial, or a fixed level" in err
+    err = _check(tmp_path, {}, {"input": "joy", "level": 0.5, "distances": {"distance_m": 1}})
+    assert "give a fixed level or distances/counters/denial, not both" in err
