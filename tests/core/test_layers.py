@@ -1,8 +1,9 @@
 """The layers hold: the runtime, the codec and the deployment loader import no robot.
 
 A robot is a plugin (a device set found through :mod:`distarch.plugins`); nothing of the
-runtime may import one by name. Checked in a fresh interpreter, since this test run has
-imported every robot long ago.
+runtime may import one by name. Checked in a fresh interpreter (this test run has
+imported every robot long ago), one step after another: what the runtime imports, what
+loading a file adds, what distarch[ros2]'s modules add.
 """
 
 from __future__ import annotations
@@ -31,45 +32,40 @@ RUNTIME = [
 ]
 
 # The robots this repository ships, and ROS.
-ROBOTS = ("sim", "distarch.examples", "distarch.ros2", "rclpy", "rosidl_runtime_py")
+ROBOTS = ("sim", "distarch.examples", "distarch.ros2", "rclpy", "rosidl_runtime_py",
+          "rosidl_generator_py", "geometry_msgs", "nav_msgs", "sensor_msgs", "std_msgs")
 
-
-def _imported_after(code: str) -> list[str]:
-    script = (
-        "import json, sys\n"
-        f"{code}\n"
-        f"robots = {ROBOTS!r}\n"
-        "print(json.dumps(sorted(m for m in sys.modules"
-        " if any(m == r or m.startswith(r + '.') for r in robots))))\n"
-    )
-    out = subprocess.run(
-        [sys.executable, "-c", script], capture_output=True, text=True, timeout=60, check=True,
-        cwd=REPO
-    )
-    found: list[str] = json.loads(out.stdout.strip().splitlines()[-1])
-    return found
+SCRIPT = f"""
+import json, sys
+def robots():
+    return sorted(m for m in sys.modules
+                  if any(m == r or m.startswith(r + '.') for r in {ROBOTS!r}))
+steps = {{}}
+{chr(10).join(f"import {m}" for m in RUNTIME)}
+steps["runtime"] = robots()
+from distarch.runtime.deployment import load_deployment
+load_deployment("deploy/corridor.yaml")
+steps["corridor file"] = robots()
+import distarch.ros2, distarch.ros2.devices, distarch.ros2.behaviors, distarch.ros2.params
+load_deployment("deploy/ros2/turtlebot.yaml")
+steps["ros2 file"] = robots()
+print(json.dumps(steps))
+"""
 
 
 def test_runtime_codec_and_loader_import_no_robot() -> None:
-    imports = "\n".join(f"import {m}" for m in RUNTIME)
-    assert _imported_after(imports) == []
-
-
-def test_loading_a_file_imports_only_the_robot_it_names() -> None:
-    # The corridor's deployment names the corridor's device set: its module is loaded
-    # (its wire types registered), and no other robot is.
-    code = (
-        "from distarch.runtime.deployment import load_deployment\n"
-        "load_deployment('deploy/corridor.yaml')\n"
+    out = subprocess.run(
+        [sys.executable, "-c", SCRIPT], capture_output=True, text=True, timeout=60,
+        check=True, cwd=REPO,
     )
-    found = _imported_after(code)
-    assert "distarch.examples.corridor" in found
-    assert not [m for m in found if m.startswith(("sim", "distarch.ros2", "rclpy"))]
-
-
-def test_the_ros2_device_set_imports_no_ros_until_built() -> None:
-    # distarch[ros2]'s modules are loaded by a file that names them (to check its
-    # params, for one); rclpy is imported only when the device set is built.
-    code = "import distarch.ros2, distarch.ros2.devices, distarch.ros2.behaviors"
-    found = _imported_after(code)
-    assert not [m for m in found if m.startswith(("rclpy", "rosidl", "sim"))]
+    steps = json.loads(out.stdout.strip().splitlines()[-1])
+    assert steps["runtime"] == []
+    # A file that names the corridor's device set loads its module (its wire types
+    # registered), and no other robot.
+    assert steps["corridor file"] == ["distarch.examples", "distarch.examples.corridor"]
+    # distarch[ros2]'s modules, and a file naming them, import nothing of ROS: rclpy
+    # comes only when the device set is built.
+    ours = ("distarch.examples", "distarch.ros2")
+    ros = [m for m in steps["ros2 file"] if not m.startswith(ours)]
+    assert ros == []
+    assert "distarch.ros2._node" not in steps["ros2 file"]

@@ -15,6 +15,10 @@ import sys
 import tomllib
 from pathlib import Path
 
+import pytest
+
+from distarch.runtime.deployment import DeploymentError, load_deployment
+
 REPO = Path(__file__).resolve().parents[2]
 EXAMPLE = REPO / "examples" / "toyrobot"
 
@@ -57,7 +61,6 @@ def test_the_example_robot_is_found_by_its_entry_point_and_runs(tmp_path: Path) 
     assert re.search(r"goal visit_dock met at cycle \d+", run.stdout), run.stdout
 
 
-def test_without_the_distribution_the_type_is_unknown(tmp_path: Path) -> None:
-    check = _distarch(dict(os.environ), "check", str(EXAMPLE / "toy.yaml"))
-    assert check.returncode == 2
-    assert "unknown devices type 'toy' (registered: corridor, ros2, sim)" in check.stderr
+def test_without_the_distribution_the_type_is_unknown() -> None:
+    with pytest.raises(DeploymentError, match=r"unknown devices type 'toy' \(registered: "):
+        load_deployment(EXAMPLE / "toy.yaml")

@@ -4,6 +4,7 @@ params checked by ``distarch check`` with clear errors."""
 from __future__ import annotations
 
 import asyncio
+import re
 import subprocess
 import sys
 import threading
@@ -19,6 +20,7 @@ from distarch.devices import GripperCommand, Odometry, PanTiltCommand, VelocityC
 from distarch.errors import ConfigError
 from distarch.ros2.devices import ROS2, Ros2Devices
 from distarch.ros2.values import VelocityInput
+from distarch.runtime.deployment import DeploymentError, parse_deployment
 
 from .helpers import REPO
 
@@ -172,8 +174,8 @@ def test_bad_params_are_one_clear_line(params: dict[str, Any], message: str) -> 
         ROS2.check(**params)
 
 
-def _check(tmp_path: Path, robot_params: dict[str, Any], goal_params: dict[str, Any]) -> str:
-    dep = {
+def _deployment(robot_params: dict[str, Any], goal_params: dict[str, Any]) -> str:
+    return yaml.safe_dump({
         "name": "bad",
         "cycle": {"mode": "realtime", "period": 0.1},
         "hosts": [
@@ -182,23 +184,33 @@ def _check(tmp_path: Path, robot_params: dict[str, Any], goal_params: dict[str, 
             {"name": "nav", "goals": [
                 {"name": "joy", "factory": {"type": "ros2_velocity", "params": goal_params}}]},
         ],
-    }
+    }, sort_keys=False)
+
+
+def test_distarch_check_names_the_file_line_and_key(tmp_path: Path) -> None:
     path = tmp_path / "bad.yaml"
-    path.write_text(yaml.safe_dump(dep, sort_keys=False))
+    path.write_text(_deployment({"namespace": "tb3 robot"}, {"input": "joy", "level": 0.9}))
     out = subprocess.run([sys.executable, "-m", "distarch.cli", "check", str(path)],
                          capture_output=True, text=True, timeout=60, cwd=REPO)
     assert out.returncode == 2, out.stdout + out.stderr
     assert "Traceback" not in out.stderr
-    return out.stderr
+    assert "bad.yaml:9: hosts[0].devices: devices ros2: namespace: String should match" \
+        in out.stderr
 
 
-def test_distarch_check_names_the_file_line_and_key(tmp_path: Path) -> None:
-    good_goal = {"input": "joy", "level": 0.9}
-    err = _check(tmp_path, {"namespace": "tb3 robot"}, good_goal)
-    assert "bad.yaml:9: hosts[0].devices: devices ros2: namespace: String should match" in err
-    err = _check(tmp_path, {}, {"input": "joy", "level": 1.5})
-    assert "ros2_velocity 'joy': level: Input should be less than or equal to 1" in err
-    err = _check(tmp_path, {}, {"input": "joy"})
-    assert "give the activation inputs: distances, counters, denial, or a fixed level" in err
-    err = _check(tmp_path, {}, {"input": "joy", "level": 0.5, "distances": {"distance_m": 1}})
-    assert "give a fixed level or distances/counters/denial, not both" in err
+@pytest.mark.parametrize(
+    ("goal", "message"),
+    [
+        ({"input": "joy", "level": 1.5},
+         "ros2_velocity 'joy': level: Input should be less than or equal to 1"),
+        ({"input": "joy"},
+         "give the activation inputs: distances, counters, denial, or a fixed level"),
+        ({"input": "joy", "level": 0.5, "distances": {"distance_m": 1}},
+         "give a fixed level or distances/counters/denial, not both"),
+        ({"input": "joy", "distances": {"distance_m": -2}},
+         "distances.distance_m: Input should be greater than or equal to 0"),
+    ],
+)
+def test_bad_velocity_input_params_name_the_goal(goal: dict[str, Any], message: str) -> None:
+    with pytest.raises(DeploymentError, match=re.escape(message)):
+        parse_deployment(_deployment({}, goal), "bad.yaml")

@@ -2,19 +2,16 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
+
+from distarch.runtime.deployment import load_deployment
 
 REPO = Path(__file__).resolve().parents[2]
 
 
 def test_the_turtlebot_deployment_checks() -> None:
-    out = subprocess.run(
-        [sys.executable, "-m", "distarch.cli", "check", "deploy/ros2/turtlebot.yaml"],
-        capture_output=True, text=True, timeout=60, cwd=REPO,
-    )
-    assert out.returncode == 0, out.stderr
-    assert "host robot: clock; devices ros2; mutexes motor; drives motor" in out.stdout
-    assert "goal teleop -> teleop (FixedLevelVelocity; mutexes motor)" in out.stdout
-    assert "goal nav2 -> nav2 (VelocityFromInput; mutexes motor)" in out.stdout
+    # What `distarch check deploy/ros2/turtlebot.yaml` does and prints.
+    text = load_deployment(REPO / "deploy" / "ros2" / "turtlebot.yaml").describe()
+    assert "host robot: clock; devices ros2; mutexes motor; drives motor" in text
+    assert "goal teleop -> teleop (FixedLevelVelocity; mutexes motor)" in text
+    assert "goal nav2 -> nav2 (VelocityFromInput; mutexes motor)" in text
