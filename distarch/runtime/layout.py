@@ -68,6 +68,12 @@ class DeviceSet(Protocol):
 
     The runtime reads every device at the start of a cycle, applies the cycle's
     owner command per guarded mutex, and advances time.
+
+    Optional, for a real robot's drivers (``distarch.ros2.devices``), called by
+    ``distarch host`` (:func:`distarch.hosts.process.run_host`) when present:
+    ``async wait_ready()`` before the host joins the run (its first readings),
+    ``report(cycle_report)`` after each cycle on the clock host, and ``close()`` on
+    every way out of the host (where a robot publishes its safe state).
     """
 
     def readings(self) -> dict[str, object]:
