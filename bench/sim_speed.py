@@ -12,7 +12,7 @@ until its goals are met, as simulated seconds per wall-clock second:
   shut-down included, with ``--no-record``; ``cycles only``: the span of the cycles in a
   second, recorded run (the record's per-cycle wall stamps: first tick to last tick),
   recording included;
-- ``in-process``: the same plan in one engine (``sim.loop.run_plan``), for reference.
+- ``in-process``: the same plan in one engine (``distarch.inprocess.run_plan``), for reference.
 
     python -m bench.sim_speed --quick --out sim.json
 """

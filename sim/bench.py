@@ -9,7 +9,7 @@ Prints, and writes as JSON, microseconds per:
 and the simulated-to-wall-clock speed of a whole in-process run: experiment C
 (``deploy/goal-discovery.yaml``, every host's goals in one engine, step 0.1 s, until
 its goals are met), engine, behaviors and world together
-(:func:`sim.loop.run_plan`): simulated seconds per wall-clock second.
+(:func:`distarch.inprocess.run_plan`): simulated seconds per wall-clock second.
 
 The micro-benchmarks run on ``deploy/worlds/bench-20-walls.yaml`` (20 wall segments)
 unless told otherwise (``--world``); the whole run on ``--deployment``. Numbers are
@@ -63,8 +63,8 @@ def _free_poses(world: World, n: int) -> list[tuple[float, float, float]]:
 
 def whole_run(deployment: Path, repeat: int = 3) -> dict[str, Any]:
     """Run ``deployment`` in process ``repeat`` times; the figures of the fastest run."""
+    from distarch.inprocess import run_plan
     from distarch.runtime.deployment import load_deployment
-    from sim.loop import run_plan
 
     best = None
     for _ in range(repeat):

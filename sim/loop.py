@@ -6,10 +6,9 @@ applies the applied command of each mutex (and idles the others), and advances t
 world by ``step``. Tests and quick experiments use it; the distributed runtime must
 give the same awards.
 
-:func:`run_in_process` takes goals built in Python; :func:`run_plan` takes a
-deployment file's :class:`~distarch.runtime.deployment.Plan` (every host's goals in
-one engine, as :func:`distarch.runtime.reference.run_reference` runs it) and keeps
-the world's trail for figures.
+:func:`run_in_process` takes goals built in Python; a deployment file's plan runs by
+:func:`distarch.inprocess.run_plan`, which lives above both the runtime and the
+simulator: this package imports nothing of the runtime.
 """
 
 from __future__ import annotations
@@ -17,7 +16,6 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 from distarch.behavior import Snapshot
 from distarch.engine import CycleResult, Engine
@@ -25,10 +23,7 @@ from distarch.goals import DiscoveryRule, Goal, GoalEventKind
 from sim.deviceset import SimDeviceSet
 from sim.world import TrailPoint, World
 
-if TYPE_CHECKING:
-    from distarch.runtime.deployment import Plan
-
-__all__ = ["InProcessRun", "MetGoal", "run_in_process", "run_plan"]
+__all__ = ["InProcessRun", "MetGoal", "drive", "run_in_process"]
 
 
 @dataclass(frozen=True)
@@ -131,35 +126,13 @@ def run_in_process(world: World, goals: Sequence[Goal], discovery: Sequence[Disc
     def done(run: InProcessRun) -> bool:
         return until_all_met and all(engine.goals.is_met(g) for g in waiting | set(run.added))
 
-    return _drive(engine, devices, given, step=step, max_cycles=max_cycles, done=done)
+    return drive(engine, devices, given, step=step, max_cycles=max_cycles, done=done)
 
 
-def run_plan(plan: Plan, *, max_cycles: int | None = None) -> InProcessRun:
-    """Run a deployment's plan in process, as the distributed runtime would run it.
-
-    One engine holds every host's goals and discovery rules (``plan.engine()``); the
-    deployment's simulator world is the only device set. The run stops as the
-    deployment's clock stops it: once no user goal with a condition is unmet (with
-    ``until: goals_met``), or after ``max_cycles`` (default: the deployment's). Its
-    awards are those of :func:`distarch.runtime.reference.run_reference`.
-    """
-    engine, sets = plan.engine()
-    (devices,) = sets
-    if not isinstance(devices, SimDeviceSet):
-        raise TypeError(f"deployment {plan.name!r} has no simulator world")
-    cyc = plan.layout().cycle
-    limit = max_cycles if max_cycles is not None else (cyc.max_cycles or 5000)
-    given = set(engine.goals.user_goals)
-
-    def done(run: InProcessRun) -> bool:
-        return cyc.until_goals_met and engine.goals.unmet_user_goals() == 0
-
-    return _drive(engine, devices, given, step=cyc.step, max_cycles=limit, done=done)
-
-
-def _drive(engine: Engine, devices: SimDeviceSet, given: set[str], *, step: float,
+def drive(engine: Engine, devices: SimDeviceSet, given: set[str], *, step: float,
            max_cycles: int, done: Callable[[InProcessRun], bool]) -> InProcessRun:
-    """The lockstep loop: snapshot, engine step, commands (or idle), world step."""
+    """The lockstep loop: snapshot, engine step, commands (or idle), world step, until
+    ``done`` or ``max_cycles``. ``given``: the user goals given (not discovered)."""
     run = InProcessRun(engine, step=step)
     t0 = time.perf_counter()
     for n in range(max_cycles):

@@ -69,3 +69,17 @@ def test_runtime_codec_and_loader_import_no_robot() -> None:
     ros = [m for m in steps["ros2 file"] if not m.startswith(ours)]
     assert ros == []
     assert "distarch.ros2._node" not in steps["ros2 file"]
+
+
+def test_the_simulator_imports_nothing_of_the_runtime() -> None:
+    # The in-process runner of a file (distarch.inprocess) sits above both.
+    script = (
+        "import json, sys\n"
+        "import sim, sim.loop, sim.world, sim.deviceset, sim.plugin, sim.config\n"
+        "print(json.dumps(sorted(m for m in sys.modules if m.startswith('distarch.runtime'))))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=60,
+        check=True, cwd=REPO,
+    )
+    assert json.loads(out.stdout.strip().splitlines()[-1]) == []

@@ -2,7 +2,7 @@
 
 The runs are those of the deployment files ``deploy/visit-two-targets.yaml`` (A),
 ``deploy/time-critical.yaml`` (B) and ``deploy/goal-discovery.yaml`` (C), all hosts'
-goals in one engine (:func:`sim.loop.run_plan`); the same files run as processes over
+goals in one engine (:func:`distarch.inprocess.run_plan`); the same files run as processes over
 Zenoh in ``tests/runtime/test_experiments_processes.py``. Then variants, built here,
 with the targets and the start moved (and the world mirrored): the closer target is
 visited first unless the other's time to start is much smaller, and the robot gets
@@ -18,10 +18,11 @@ from pathlib import Path
 import pytest
 
 from distarch.behaviors import ColorSeen, camera_tracking_goal, visit_target_goal
+from distarch.inprocess import run_plan
 from distarch.runtime.deployment import load_deployment
 from distarch.runtime.reference import run_reference
 from sim.config import WorldConfig, load_world_config
-from sim.loop import InProcessRun, run_in_process, run_plan
+from sim.loop import InProcessRun, run_in_process
 from sim.world import World
 
 DEPLOY = Path(__file__).resolve().parents[2] / "deploy"

@@ -10,6 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from distarch.inprocess import run_plan
 from distarch.runtime.deployment import load_deployment
 from sim.config import Target, Wall, parse_world_config
 from sim.generate import (
@@ -25,7 +26,7 @@ from sim.generate import (
     world_yaml,
 )
 from sim.geometry import dist_point_segment
-from sim.loop import run_in_process, run_plan
+from sim.loop import run_in_process
 from sim.oracle import Oracle
 from sim.world import World
 
