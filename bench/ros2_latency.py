@@ -13,10 +13,14 @@ One run, one machine, the same odometry messages on two paths:
 
 The bench's own node (in this process) publishes odometry at ``--rate`` Hz on both
 topics, ``x`` a sequence number (k / 1000), and stamps each send and each receipt with
-``time.monotonic()`` (one clock for all processes of a machine). The latency of a path
-is the first Twist carrying k minus k's send. distarch's includes waiting for the next
-cycle (the snapshot is taken at the cycle's start: up to one period) and its phases
-(tick, requests, awards, commands between two processes); a relay has neither. Every
+``time.monotonic()`` (one clock for all processes of a machine). Two figures per path:
+
+* *acted on*: for each odometry message a Twist answers, the first such Twist's
+  receipt minus the message's send (distarch answers only the newest message at each
+  cycle's snapshot: its age then, plus the cycle's phases: tick, requests, awards,
+  commands between two processes);
+* *reaction*: for every odometry message sent, the first Twist that answers it or a
+  newer one (distarch's includes waiting for the next cycle: up to one period). Every
 path is Fast DDS on loopback, discovery limited to this machine, a domain of its own.
 
     python -m bench.ros2_latency [--seconds 15] [--period 0.05] [--rate 100] [--out FILE]
@@ -112,8 +116,30 @@ def _deployment(path: Path, period: float) -> Path:
     return path
 
 
+def _reaction(sent: Mapping[int, float], got: Mapping[int, float]) -> list[float]:
+    """For every odometry message sent, the time until the first Twist that answers it
+    or a newer one (a path that skips messages answers the next newer one)."""
+    first_after: list[tuple[int, float]] = []  # (k, earliest receipt of any k' >= k)
+    best = float("inf")
+    for k in sorted(got, reverse=True):
+        best = min(best, got[k])
+        first_after.append((k, best))
+    first_after.reverse()
+    out, i = [], 0
+    for k in sorted(sent):
+        while i < len(first_after) and first_after[i][0] < k:
+            i += 1
+        if i < len(first_after):
+            out.append(first_after[i][1] - sent[k])
+    return out
+
+
 def _stats(lat: list[float]) -> dict[str, float]:
     ms = sorted(x * 1000 for x in lat)
+    if len(ms) < 2:  # the path (nearly) never delivered in the window
+        nan = float("nan")
+        return {"n": len(ms), "p50_ms": nan, "p90_ms": nan, "p99_ms": nan,
+                "max_ms": ms[-1] if ms else nan, "mean_ms": nan}
     q = statistics.quantiles(ms, n=100, method="inclusive")
     return {"n": len(ms), "p50_ms": q[49], "p90_ms": q[89], "p99_ms": q[98], "max_ms": ms[-1],
             "mean_ms": statistics.fmean(ms)}
@@ -208,12 +234,15 @@ def run(seconds: float = 15.0, period: float = 0.05, rate: float = 100.0) -> dic
         rclpy.try_shutdown(context=ctx)
     out: dict[str, Any] = {"seconds": seconds, "period_s": period, "odom_rate_hz": rate}
     with lock:
+        window = {k: t for k, t in sent.items() if t >= t0}
         for path, g in got.items():
-            lat = [t - sent[k] for k, t in g.items() if k in sent and sent[k] >= t0 - 1]
-            out[path] = _stats(lat)
-    d, r = out["distarch"], out["relay"]
-    out["ratio_p50"] = d["p50_ms"] / r["p50_ms"]
-    out["ratio_p99"] = d["p99_ms"] / r["p99_ms"]
+            acted = [t - window[k] for k, t in g.items() if k in window]
+            out[path] = _stats(acted)
+            out[path + "_reaction"] = _stats(_reaction(window, g))
+    for kind in ("", "_reaction"):
+        d, r = out["distarch" + kind], out["relay" + kind]
+        out[f"ratio{kind}_p50"] = d["p50_ms"] / r["p50_ms"]
+        out[f"ratio{kind}_p99"] = d["p99_ms"] / r["p99_ms"]
     out["load_1min"] = os.getloadavg()[0]
     return out
 
@@ -230,12 +259,16 @@ def main() -> None:
         relay()
         return
     res = run(a.seconds, a.period, a.rate)
-    for path in ("distarch", "relay"):
-        s = res[path]
-        print(f"{path:9s} n={s['n']:5d}  p50 {s['p50_ms']:7.2f} ms  p90 {s['p90_ms']:7.2f}"
-              f"  p99 {s['p99_ms']:7.2f}  max {s['max_ms']:7.2f}")
-    print(f"ratio distarch/relay: p50 {res['ratio_p50']:.1f}x, p99 {res['ratio_p99']:.1f}x"
-          f" (period {res['period_s']} s, odometry {res['odom_rate_hz']:g} Hz,"
+    for kind, what in (("", "odometry acted on -> its Twist"),
+                       ("_reaction", "every odometry -> the first Twist of it or newer")):
+        print(what)
+        for path in ("distarch", "relay"):
+            s = res[path + kind]
+            print(f"  {path:9s} n={s['n']:5d}  p50 {s['p50_ms']:7.2f} ms  p90 {s['p90_ms']:7.2f}"
+                  f"  p99 {s['p99_ms']:7.2f}  max {s['max_ms']:7.2f}")
+        print(f"  ratio distarch/relay: p50 {res[f'ratio{kind}_p50']:.1f}x,"
+              f" p99 {res[f'ratio{kind}_p99']:.1f}x")
+    print(f"(period {res['period_s']} s, odometry {res['odom_rate_hz']:g} Hz,"
           f" load {res['load_1min']:.1f})")
     if a.out:
         Path(a.out).write_text(json.dumps(res, indent=1) + "\n")
