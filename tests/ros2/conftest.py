@@ -1,4 +1,5 @@
-"""ROS 2 tests: skipped where rclpy is not installed (``pip install -e ".[ros2]"``).
+"""ROS 2 tests: those that need rclpy skip where it is not installed
+(``pip install -e ".[ros2]"``; each such module calls ``pytest.importorskip``).
 
 Each test gets a ROS domain of its own and discovery limited to this machine
 (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``), set in this process (for the test's own
@@ -7,6 +8,7 @@ nodes) and in the environment of the processes it starts.
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import os
 import warnings
@@ -14,14 +16,13 @@ from collections.abc import Iterator
 
 import pytest
 
-pytest.importorskip("rclpy", reason="distarch[ros2] is not installed")
-
 # rclpy imports rosidl's parser on a node's first type support, which imports lark,
 # which imports the deprecated sre_parse: a warning of theirs, not ours, turned into an
 # error by this suite's filterwarnings. Imported once here with it silenced.
 with warnings.catch_warnings():
     warnings.simplefilter("ignore", DeprecationWarning)
-    import rosidl_generator_py  # noqa: F401
+    with contextlib.suppress(ModuleNotFoundError):  # no distarch[ros2]: its tests skip
+        import rosidl_generator_py  # noqa: F401
 
 # Domains 0-101 are safe on Linux (each domain takes a range of UDP ports). One per
 # test, and per test process so that two runs of the suite on one machine do not meet.

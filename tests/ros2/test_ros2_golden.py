@@ -16,6 +16,8 @@ from types import SimpleNamespace
 
 import pytest
 
+pytest.importorskip("rclpy", reason="distarch[ros2] is not installed")
+
 from distarch.devices import LaserScan, Odometry
 from distarch.ros2 import convert
 from distarch.ros2.devices import status_of

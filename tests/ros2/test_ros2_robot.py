@@ -16,6 +16,8 @@ from pathlib import Path
 
 import pytest
 
+pytest.importorskip("rclpy", reason="distarch[ros2] is not installed")
+
 from .helpers import (
     MAX_AGE,
     robot_host,
