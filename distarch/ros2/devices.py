@@ -326,7 +326,8 @@ def status_of(report: Any) -> dict[str, Any]:
         levels = {b.behavior: b.activation for b in a.bids}
         ranked = sorted(levels.values(), reverse=True)
         level = levels.get(a.winner) if a.winner is not None else None
-        runner_up = next((b.behavior for b in a.bids if b.behavior != a.winner), None)
+        others = {b: lv for b, lv in levels.items() if b != a.winner}
+        runner_up = max(others, key=lambda b: others[b]) if others else None
         margin = None
         if level is not None:
             margin = level - ranked[1] if len(ranked) > 1 else level

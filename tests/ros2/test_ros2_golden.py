@@ -102,8 +102,9 @@ def test_status_names_owners_winner_and_margin() -> None:
 
     auction = MutexAuction("motor")
     result = auction.decide(0, [
-        Request("teleop", "motor", {"distance_m": 1.0}),
         Request("go_to_red", "motor", {"distance_m": 4.0}),
+        Request("teleop", "motor", {"distance_m": 1.0}),
+        Request("go_to_blue", "motor", {"distance_m": 2.0}),
     ], maxima={"distance_m": 4.0})
 
     report = SimpleNamespace(cycle=0, t=0.0, owners={"motor": "teleop"},
@@ -111,5 +112,7 @@ def test_status_names_owners_winner_and_margin() -> None:
     status = json.loads(json.dumps(status_of(report)))
     motor = status["mutexes"]["motor"]
     assert status["owners"] == {"motor": "teleop"}
-    assert (motor["winner"], motor["runner_up"]) == ("teleop", "go_to_red")
-    assert motor["level"] == pytest.approx(0.75) and motor["margin"] == pytest.approx(0.75)
+    # Levels 0.75, 0.5 and 0: the runner-up is the second-highest, the margin between.
+    assert (motor["winner"], motor["runner_up"]) == ("teleop", "go_to_blue")
+    assert motor["level"] == pytest.approx(0.75) and motor["margin"] == pytest.approx(0.25)
+    assert motor["levels"] == pytest.approx({"teleop": 0.75, "go_to_blue": 0.5, "go_to_red": 0})
