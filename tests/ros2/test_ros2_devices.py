@@ -13,6 +13,7 @@ import pytest
 pytest.importorskip("rclpy", reason="distarch[ros2] is not installed")
 
 from distarch.devices import GripperCommand, Odometry, PanTiltCommand, VelocityCommand
+from distarch.errors import DistarchError
 from distarch.ros2.devices import ROS2, Ros2Devices
 from distarch.ros2.values import VelocityInput
 
@@ -136,6 +137,14 @@ async def test_ros2_devices_read_command_and_stop_at_close(
         assert list(peer.heard["grip"][-1].data) == [-0.01]
         with pytest.raises(TypeError):
             devices.apply("motor", PanTiltCommand(0.0, 0.0))
+        # No owner (or the watchdog): idle publishes the zero Twist, the camera holds.
+        n, pans = len(peer.heard["cmd_vel"]), len(peer.heard["pan"])
+        devices.idle("motor")
+        devices.idle("camera")
+        await _until("the idle twist", lambda: len(peer.heard["cmd_vel"]) > n)
+        idle = peer.heard["cmd_vel"][-1]
+        assert (idle.twist.linear.x, idle.twist.angular.z) == (0.0, 0.0)
+        assert len(peer.heard["pan"]) == pans
         n = len(peer.heard["cmd_vel"])
     finally:
         devices.close()
@@ -146,3 +155,14 @@ async def test_ros2_devices_read_command_and_stop_at_close(
     devices.close()  # idempotent
     devices.idle("motor")  # closed: publishes nothing, raises nothing
     assert len(peer.heard["cmd_vel"]) == n + 1
+
+
+@pytest.mark.asyncio
+async def test_no_odometry_is_a_clear_error_naming_the_topic(ros_env: dict[str, str]) -> None:
+    devices = ROS2(domain_id=int(ros_env["ROS_DOMAIN_ID"]), namespace="/tb3",
+                   odom={"topic": "nobody_odom"}, scan=None, ready_timeout=0.5)
+    try:
+        with pytest.raises(DistarchError, match=r"no message on /tb3/nobody_odom within 0.5 s"):
+            await devices.wait_ready()
+    finally:
+        devices.close()
