@@ -110,7 +110,7 @@ class Ros2Devices:
         self._first = asyncio.Event()
         self._closed = False
         self.published = 0
-        """Messages published to actuators (and status) so far."""
+        """Commands published to actuators so far (zero Twists included)."""
         self.link = RosLink(
             params.node_name, params.namespace, params.domain_id, self.loop, self._on_message
         )
@@ -208,6 +208,12 @@ class Ros2Devices:
                 f" {self.params.ready_timeout:g} s (is the robot up, on the same"
                 " ROS_DOMAIN_ID and RMW_IMPLEMENTATION, and the topic names right?)"
             ) from None
+
+    @property
+    def refused(self) -> dict[str, int]:
+        """Messages refused so far (another frame, a non-finite number), by subscription
+        (``odom``, ``scan``, ``input:<name>``)."""
+        return dict(self._refused)
 
     # -- the device protocol ------------------------------------------------------------
     @property

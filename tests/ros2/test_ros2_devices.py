@@ -106,7 +106,7 @@ async def test_ros2_devices_read_command_and_stop_at_close(
         assert devices.mutexes == ("motor", "camera", "gripper")
         # Odometry in another frame is refused (the numbers would be wrong), and start-up
         # waits for odometry in the right one.
-        await _until("a refused message", lambda: bool(devices._refused),
+        await _until("a refused message", lambda: devices.refused.get("odom", 0) > 0,
                      lambda: peer.publish_odom(9.0, frame="map"))
         assert "position2d" not in devices.readings()
         await _until("odometry", lambda: "position2d" in devices.readings(),

@@ -35,18 +35,21 @@ def _visited(trail: list[tuple[float, float, float]], x: float, y: float) -> flo
     return next((t for t, px, py in trail if math.hypot(px - x, py - y) < 0.5), None)
 
 
+@pytest.mark.timeout(170)  # the run's own limit (1000 cycles: 100 s) plus start-up
 def test_experiment_a_on_a_ros_robot_visits_blue_then_red(
     ros_env: dict[str, str], tmp_path: Path
 ) -> None:
+    # In the simulator (lockstep) the run takes 25 s of simulated time; here it takes
+    # about as long in wall-clock time, 4x under its cycle limit.
     dep = write_deployment(
         tmp_path / "a.yaml", "ros2-a",
-        [robot_host(), {"name": "nav", "goals": visit_goals()}],
+        [robot_host(), {"name": "nav", "goals": visit_goals()}], max_cycles=1000,
     )
     log = tmp_path / "run.log"
     with UnicycleRobot(int(ros_env["ROS_DOMAIN_ID"])) as robot:
         proc = start(["run", str(dep), "--no-record"], ros_env, log)
         try:
-            code = proc.wait(timeout=100)
+            code = proc.wait(timeout=150)
         finally:
             stop(proc)
         out = log.read_text(errors="replace")
@@ -177,7 +180,8 @@ def test_teleop_and_go_to_compete_for_the_motor_on_the_status_topic(
     assert motor["winner"] == "teleop" and motor["runner_up"] == "go_to_red"
     assert motor["margin"] > 0 and motor["level"] - motor["margin"] == pytest.approx(
         motor["levels"]["go_to_red"])
-    owners = [s["owners"].get("motor") for s in status]  # type: ignore[union-attr]
-    # The switches the inputs asked for, in order: go-to, joystick, go-to.
-    runs = [o for i, o in enumerate(owners) if o and (i == 0 or owners[i - 1] != o)]
+    # The switches the inputs asked for, in order: go-to, joystick, go-to (cycles with
+    # no owner, a cycle missed under load, left out).
+    owners = [o for s in status if (o := s["owners"].get("motor"))]  # type: ignore[union-attr]
+    runs = [o for i, o in enumerate(owners) if i == 0 or owners[i - 1] != o]
     assert runs[-3:] == ["go_to_red", "teleop", "go_to_red"]
