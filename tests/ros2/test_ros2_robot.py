@@ -18,6 +18,8 @@ import pytest
 
 pytest.importorskip("rclpy", reason="distarch[ros2] is not installed")
 
+from tests.faults.fault_helpers import figure
+
 from .helpers import (
     MAX_AGE,
     robot_host,
@@ -115,7 +117,8 @@ def test_a_killed_behavior_host_stops_the_ros_robot_within_the_watchdog_time(
             for p in procs:
                 stop(p)
     delay = zero_at - t_kill
-    print(f"zero Twist {delay * 1000:.0f} ms after the kill (watchdog {MAX_AGE} s)")
+    figure("behavior host SIGKILL (ROS 2 robot)", "kill to a zero Twist received", delay, "s",
+           "test_ros2_robot::test_a_killed_behavior_host_stops_the_ros_robot")
     # Bound: the watchdog's max age (the last command applied came before the kill),
     # plus one watchdog check (max age / 4), plus 0.5 s for a loaded 2-core machine
     # (cycles and DDS deliveries of 100-300 ms were seen under the other suites' load).
