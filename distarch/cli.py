@@ -211,6 +211,13 @@ def build_parser() -> argparse.ArgumentParser:
     plot.add_argument("--out", help="directory for the figures (default: beside the record)")
     plot.set_defaults(func=_record_command("plot"))
 
+    report = sub.add_parser(
+        "report", help="write a run record as one HTML page that plays it back (no server)"
+    )
+    report.add_argument("record", help="a run record (.mcap)")
+    report.add_argument("--out", help="the HTML file (default: the record's name with .html)")
+    report.set_defaults(func=_record_command("report"))
+
     why = sub.add_parser("why", help="explain one cycle's award from a run record")
     why.add_argument("record", help="a run record (.mcap)")
     why.add_argument("--cycle", type=int, required=True, help="the cycle")

@@ -1,4 +1,4 @@
-"""What the record's sub-commands do: ``plot``, ``why``, ``replay``, ``summary``,
+"""What the record's sub-commands do: ``plot``, ``report``, ``why``, ``replay``, ``summary``,
 ``experiments`` (their arguments are defined with every other command's in
 :mod:`distarch.cli`, which calls these). Bad
 input (a missing, empty or corrupt record; a cycle it does not hold) is a
@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-__all__ = ["experiments", "plot", "replay", "summary", "why"]
+__all__ = ["experiments", "plot", "replay", "report", "summary", "why"]
 
 
 def plot(args: argparse.Namespace) -> int:
@@ -23,6 +23,16 @@ def plot(args: argparse.Namespace) -> int:
     path, timeline = plot_run(record, out)
     print(f"path figure: {path}")
     print(f"timeline figure: {timeline}")
+    return 0
+
+
+def report(args: argparse.Namespace) -> int:
+    from .reader import read_record
+    from .report import write_report
+
+    record = read_record(args.record)
+    out = Path(args.out) if args.out else Path(args.record).with_suffix(".html")
+    print(f"report: {write_report(record, out)}")
     return 0
 
 

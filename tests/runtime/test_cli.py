@@ -57,6 +57,7 @@ def test_every_command_is_defined_once_in_the_cli() -> None:
         "host",
         "goal",
         "plot",
+        "report",
         "why",
         "replay",
         "summary",
