@@ -110,8 +110,8 @@ async def _launch_once(
     # file use those instead; the file lists what the launcher chose for the others).
     # Written once the hosts are starting: the imports it needs would otherwise delay
     # every host by a tenth of a second.
-    from distarch.hosts.process import zenoh_settings
     from distarch.runtime.operator import endpoints_file, write_endpoints
+    from distarch.runtime.sessions import zenoh_settings
 
     reach: dict[str, str] = {}
     for h in plan.host_names:

@@ -190,7 +190,7 @@ async def start_deployment(
             local = names if not processes else [layout.clock]
             # The same sessions `distarch host` opens (lease, mesh, security), so that
             # the hosts in this process and those in processes agree.
-            from ..hosts.process import zenoh_settings
+            from .sessions import zenoh_settings
 
             for h in local:
                 transports[h] = ZenohTransport(zenoh_settings(plan, h, endpoints), name=h)

@@ -11,11 +11,11 @@ from typing import Any
 import pytest
 
 from distarch.errors import ConfigError
-from distarch.hosts.process import zenoh_settings
 from distarch.runtime import keys
 from distarch.runtime import security as S
 from distarch.runtime.deployment import DeploymentError, load_deployment, parse_deployment
 from distarch.runtime.layout import Layout
+from distarch.runtime.sessions import zenoh_settings
 from distarch.runtime.zenoh_transport import ZenohSettings, build_config
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -1,0 +1,98 @@
+"""The Zenoh session each host of a deployment opens.
+
+The runtime's, not the host processes': ``distarch host``, the launcher, the in-process
+test harness and the benchmarks all open the same sessions, so that hosts in one
+process and hosts in many agree on endpoints, lease and security.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from distarch.errors import ConfigError
+from distarch.yamlfile import read_text_file
+
+from .deployment import Plan
+from .zenoh_transport import ZenohSettings
+
+__all__ = ["zenoh_settings"]
+
+
+def zenoh_settings(plan: Plan, host: str, endpoints: Mapping[str, str] | None) -> ZenohSettings:
+    """The Zenoh session of ``host``: the file's settings, or the launcher's endpoints.
+
+    With ``endpoints`` (host -> its listening endpoint, from ``distarch run``), a
+    host with no listen/connect of its own listens on its endpoint and connects to
+    the endpoints of the hosts listed before it: one link per pair, a full mesh.
+
+    With security on (``zenoh: {security: ...}``, :mod:`distarch.runtime.security`)
+    every endpoint is ``tls/``; behavior hosts are clients that listen nowhere and
+    (under ``distarch run``) connect to the listening hosts, which mesh among
+    themselves and carry the access-control policy. Raises :class:`ConfigError` if
+    one of the host's security files is missing.
+    """
+    spec = plan.host(host).zenoh or plan.spec.zenoh
+    listen = tuple(spec.listen)
+    connect = tuple(spec.connect)
+    sec = plan.security(host)
+    # The launcher meshes every pair of hosts itself: no gossip, which after a frozen
+    # peer came back now and then left a link carrying one direction only.
+    meshed = bool(endpoints) and not listen and not connect
+    gossip = spec.gossip if spec.gossip is not None else (False if meshed else None)
+    if sec is None:
+        if meshed:
+            assert endpoints is not None
+            names = plan.host_names
+            listen = (endpoints[host],)
+            connect = tuple(endpoints[h] for h in names[: names.index(host)] if h in endpoints)
+        return ZenohSettings(
+            mode=spec.mode, listen=listen, connect=connect, lease_ms=spec.lease_ms, gossip=gossip
+        )
+
+    from . import security
+
+    layout = plan.layout()
+    modes: dict[str, security.Mode] = {
+        h: "client" if h in layout.behavior_hosts else (plan.host(h).zenoh or plan.spec.zenoh).mode
+        for h in plan.host_names
+    }
+    listeners = [h for h in plan.host_names if modes[h] != "client"]
+    if endpoints and not listen and not connect:
+        tls = {h: security.tls_endpoint(e) for h, e in endpoints.items()}
+        if modes[host] == "client":
+            connect = tuple(tls[h] for h in listeners if h in tls)
+        else:
+            listen = (tls[host],)
+            connect = tuple(tls[h] for h in listeners[: listeners.index(host)] if h in tls)
+
+    def path(template: str, what: str) -> str:
+        p = plan.security_path(template, host)
+        if not p.is_file():
+            raise ConfigError(f"host {host}: security {what} {p} is missing")
+        return str(p)
+
+    password = dictionary = None
+    if sec.usrpwd is not None:
+        pw_file = path(sec.usrpwd.password, "password file")
+        password = read_text_file(pw_file, limit=4096, what="password file").strip()
+        if modes[host] != "client":
+            dictionary = path(sec.usrpwd.dictionary, "user dictionary")
+    creds = security.Credentials(
+        root_ca=path(sec.root_ca, "root CA certificate"),
+        certificate=path(sec.certificate, "certificate"),
+        private_key=path(sec.private_key, "private key"),
+        verify_name=sec.verify_name,
+        password=password,
+        dictionary_file=dictionary,
+    )
+    extra = security.security_extra(
+        layout, host, creds, modes, acl=sec.access_control, operators=sec.operators
+    )
+    return ZenohSettings(
+        mode=modes[host],
+        listen=() if modes[host] == "client" else listen,
+        connect=connect,
+        lease_ms=spec.lease_ms,
+        gossip=gossip,
+        extra=extra,
+    )
