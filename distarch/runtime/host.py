@@ -279,6 +279,10 @@ class Host:
         self._permits: asyncio.Semaphore | None = asyncio.Semaphore(0) if manual else None
         self._report_waiters: dict[int, asyncio.Future[CycleReport]] = {}
         self._subscribed = frozenset(K.subscriptions(layout, self.name))
+        # Whom this host waits for, per kind it collects: the kind's publishers.
+        self._from: dict[str, tuple[str, ...]] = {
+            k.value: K.publishers(layout, k) for k in self._subscribed
+        }
         self._keys: dict[str, str] = {}  # kind -> this host's key for it
         # Membership: this process's epoch, the hosts whose tokens went, the members
         # of the cycle under way (from its tick), and (clock) misses in a row.
@@ -1222,7 +1226,7 @@ class Host:
             await self._goals_and_requests(cyc, parts.goals)
         if self.auctions or self.is_clock or (offered and parts.devices is not None):
             for h, rm in await self._collect(
-                cyc, "requests", self.layout.behavior_hosts, 0, M.Requests
+                cyc, "requests", self._from["requests"], 0, M.Requests
             ):
                 cyc.requests[h] = rm
         if self.auctions:
@@ -1235,7 +1239,7 @@ class Host:
                 for _, am in await self._collect(cyc, "awards", self._award_sources, 2, M.Awards):
                     cyc.winners.update(am.winners)
         elif parts.goals is not None or parts.devices is not None or self.is_clock:
-            for _, am in await self._collect(cyc, "awards", self._mutex_hosts, 2, M.Awards):
+            for _, am in await self._collect(cyc, "awards", self._from["awards"], 2, M.Awards):
                 cyc.winners.update(am.winners)
         if parts.goals is not None and not offered:
             self._act(cyc, parts.goals)
@@ -1251,10 +1255,6 @@ class Host:
                 self._reject("epoch", f"{m.kind} of cycle {n} from {m.host}: not a member", m.host)
         self._forget_sent(n - 2)
         return False
-
-    @property
-    def _mutex_hosts(self) -> tuple[str, ...]:
-        return tuple(h for h in self.layout.hosts if self.layout.mutex_hosts.get(h))
 
     @property
     def _offered(self) -> bool:
@@ -1344,7 +1344,7 @@ class Host:
         """Phases 1-2: snapshot, goals, requests (and custom activations if asked)."""
         lay = self.layout
         cyc.readings.update(M.readings_from_wire(cyc.tick.readings, self._bad_reading))
-        others = [h for h in lay.hosts if h in lay.device_hosts and h != lay.clock]
+        others = self._from["sense"]
         if others:
             for _, s in await self._collect(cyc, "sense", others, 0, M.Sense):
                 cyc.readings.update(M.readings_from_wire(s.readings, self._bad_reading))
@@ -1529,7 +1529,7 @@ class Host:
             batches = [
                 cm.commands
                 for _, cm in await self._collect(
-                    cyc, "commands", self.layout.behavior_hosts, 3, M.Commands
+                    cyc, "commands", self._from["commands"], 3, M.Commands
                 )
             ]
         select = select_offered if offered else gate
@@ -1581,12 +1581,12 @@ class Host:
                 Refusal(host, i["reason"], i["sender"], i["count"], i["detail"]) for i in items
             )
 
-        others = [h for h in lay.hosts if h in lay.device_hosts and h != self.name]
+        others = self._from["done"]
         if others:
             for h, dm in await self._collect(cyc, "done", others, 4, M.Done):
                 cyc.applied_elsewhere.update(dm.applied)
                 take(h, dm.refused)
-        remote = [h for h in self._mutex_hosts if h != self.name]
+        remote = self._from["auctions"]
         if remote:
             for h, au in await self._collect(cyc, "auctions", remote, 4, M.Auctions):
                 for a in au.results:

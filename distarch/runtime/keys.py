@@ -7,25 +7,11 @@ cycle, or a service); the fourth is the host that publishes it. The runtime
 batches: one message per host, kind and cycle, so a subscriber takes one kind
 from every host with ``distarch/<dep>/<kind>/*``.
 
-==========  ====================================  =======================================
-kind        published by                          to
-==========  ====================================  =======================================
-hello       every host, before cycle 0            every host
-tick        the clock                             every host
-sense       device hosts but the clock            behavior hosts
-requests    behavior hosts                        mutex hosts, the clock
-scoring     mutex hosts (custom activations)      behavior hosts
-scores      behavior hosts                        mutex hosts
-awards      mutex hosts (winners)                 behavior hosts, device hosts, the clock
-auctions    mutex hosts but the clock (all bids)  the clock
-commands    behavior hosts                        device hosts
-done        device hosts but the clock            the clock
-stop        the clock                             every host
-resend      any host (a message it waits for)     the hosts named in it
-control     an operator (``distarch goal``)       the clock
-reply       the clock                             operators
-host        liveliness token of a host            anyone watching membership
-==========  ====================================  =======================================
+Which kinds there are is :class:`Kind`; who publishes each, who receives it and in
+which act mode is the one table, :data:`distarch.runtime.protocol.kinds.TABLE`
+(rendered by :func:`~distarch.runtime.protocol.kinds.table_markdown` into
+``docs/protocol.md``; it is written nowhere else). The one key that is no message is
+``host``: a host's liveliness token, watched for membership.
 
 The cycle number is never part of a key: it travels in the payload. Keys stay a
 small fixed set (Zenoh can cache routes and declared publishers) and a late

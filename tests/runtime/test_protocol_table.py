@@ -4,6 +4,8 @@ start-up audience, and what a host accepts from whom."""
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
 import re
 
 import pytest
@@ -28,17 +30,20 @@ def layout(act: ActMode = ActMode.AFTER_AWARD) -> Layout:
     )
 
 
-def doc_table() -> dict[str, str]:
-    """kind -> 'published by' column of the keys module's docstring."""
-    doc = keys.__doc__ or ""
-    rows = re.findall(r"^(\w+)\s{2,}(.+?)\s{2,}(.+)$", doc, flags=re.M)
-    return {k: by for k, by, _ in rows if k in {x.value for x in Kind}}
-
-
-def test_every_kind_but_the_token_has_a_row_and_the_keys_doc_lists_them_all() -> None:
+def test_every_kind_but_the_token_has_a_row() -> None:
     assert {r.kind for r in K.TABLE} | {Kind.HOST} == set(Kind)
     assert len(K.TABLE) == len(Kind) - 1
-    assert set(doc_table()) == {k.value for k in Kind}
+
+
+def test_the_keys_doc_points_to_the_table_and_copies_none_of_it() -> None:
+    # Who publishes what to whom is written once, in the table: the keys' docstring
+    # refers to it, and no line of it pairs a kind with its publishers again.
+    doc = keys.__doc__ or ""
+    assert "protocol.kinds.TABLE" in doc
+    kinds = "|".join(k.value for k in Kind if k is not Kind.HOST)
+    copied = re.findall(rf"^\s*`*({kinds})`*\s{{2,}}\S.*$", doc, flags=re.M)
+    assert not copied, copied
+    assert "the clock" not in doc and "behavior hosts" not in doc
 
 
 @pytest.mark.parametrize("act", list(ActMode))
@@ -94,3 +99,76 @@ def test_the_protocol_doc_carries_the_table_as_the_code_renders_it() -> None:
 
     doc = (Path(__file__).resolve().parents[2] / "docs" / "protocol.md").read_text()
     assert K.table_markdown() in doc
+
+
+class _Recording:
+    """A transport that only records what a host declares (it never delivers)."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        self.subscribed: list[str] = []
+        self.declared = asyncio.Event()
+
+    def publish(self, key: str, payload: bytes, *, local: bool = True) -> None:
+        pass
+
+    def subscribe(self, keyexpr: str, handler: object) -> _Closing:
+        self.subscribed.append(keyexpr)
+        return _Closing()
+
+    def watch_liveliness(self, keyexpr: str, handler: object) -> _Closing:
+        return _Closing()
+
+    def declare_token(self, key: str) -> _Closing:
+        self.declared.set()  # run() declares its token after every subscriber
+        return _Closing()
+
+
+class _Closing:
+    def close(self) -> None:
+        pass
+
+    def undeclare(self) -> None:
+        pass
+
+
+@pytest.mark.asyncio
+@pytest.mark.parametrize("act", list(ActMode))
+async def test_each_host_subscribes_to_its_roles_kinds_and_waits_for_their_publishers(
+    act: ActMode,
+) -> None:
+    from distarch.runtime.host import Host, HostParts
+
+    lay = layout(act)
+    for h in lay.hosts:
+        tr = _Recording(h)
+        host = Host(lay, HostParts(h, auctions=lay.mutex_hosts.get(h, ())), tr)  # type: ignore[arg-type]
+        task = asyncio.create_task(host.run())
+        await tr.declared.wait()
+        task.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await task
+        wanted = sorted(keys.of_kind("d", k) for k in K.subscriptions(lay, h))
+        assert sorted(tr.subscribed) == wanted
+        # Whom it waits for, per kind, is who the table says publishes it.
+        for kind, senders in host._from.items():
+            assert senders == K.publishers(lay, kind)
+            assert all(K.may_publish(lay, s, kind) for s in senders)
+
+
+def test_publishers_are_the_roles_of_the_table() -> None:
+    lay = layout()
+    assert K.publishers(lay, Kind.REQUESTS) == ("nav", "nav2")
+    assert K.publishers(lay, Kind.AWARDS) == ("robot", "arm")
+    assert K.publishers(lay, Kind.SENSE) == K.publishers(lay, Kind.DONE) == ("cam",)
+    assert K.publishers(lay, Kind.AUCTIONS) == ("arm",)
+    assert K.publishers(lay, Kind.TICK) == ("robot",)
+    assert K.publishers(lay, Kind.CONTROL) == ()  # operators are no hosts
+
+
+def test_the_acl_puts_are_the_tables_publishers() -> None:
+    lay = layout()
+    for h in lay.hosts:
+        assert S.allowed_kinds(lay, h) == K.published_kinds(lay, h)
+        for kind in K.published_kinds(lay, h):
+            assert h in K.publishers(lay, kind)

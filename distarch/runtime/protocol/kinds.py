@@ -8,6 +8,7 @@ whom is derived from :data:`TABLE`:
 * the kinds a host may publish, which a receiver checks against the key a message
   came on (:func:`may_publish`) and the access-control policy allows
   (:func:`published_kinds`, used by :mod:`distarch.runtime.security`);
+* whom a host waits for in each phase (:func:`publishers`);
 * whom a host publishes its cycle messages to, which start-up waits for
   (:func:`audience`).
 
@@ -48,6 +49,7 @@ __all__ = [
     "audience",
     "may_publish",
     "published_kinds",
+    "publishers",
     "roles_of",
     "rule",
     "subscriptions",
@@ -186,6 +188,15 @@ def published_kinds(layout: Layout, host: str) -> tuple[Kind, ...]:
     """The kinds ``host`` may publish under its own name (any act mode)."""
     roles = roles_of(layout, host)
     return tuple(r.kind for r in TABLE if r.publishers & roles)
+
+
+def publishers(layout: Layout, kind: Kind | str) -> tuple[str, ...]:
+    """The hosts that publish ``kind`` (in the layout's order): whom a host waits for
+    when it collects that kind in a cycle."""
+    r = rule(kind)
+    if r is None:
+        return ()
+    return tuple(h for h in layout.hosts if r.publishers & roles_of(layout, h))
 
 
 def may_publish(layout: Layout, sender: str, kind: Kind | str, operators: bool = True) -> bool:
