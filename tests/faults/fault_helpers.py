@@ -1,8 +1,10 @@
 """Helpers for the fault-injection tests: deployments, real host processes, a
 test-side Zenoh session that watches liveliness tokens, and measured figures.
 
-Figures: every test that measures something calls :func:`figure`; the values go to
-a JSON file (``$DISTARCH_FAULT_FIGURES``, default ``<tmp>/distarch-fault-figures.json``)
+Figures: every test that measures something calls :func:`figure`, which asserts the
+value against its bound in :data:`BOUNDS` (the docs' "measured" column with a margin
+for a loaded machine); the values also go to a JSON file (``$DISTARCH_FAULT_FIGURES``,
+default ``<tmp>/distarch-fault-figures.json``)
 and ``python -m tests.faults.fault_helpers`` prints them as the table rows of
 ``docs/faults.md``.
 """
@@ -12,12 +14,14 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import math
 import os
 import signal
 import sys
 import tempfile
 import time
 from collections.abc import AsyncIterator, Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -42,8 +46,140 @@ LEASE_MS = 500
 # -- figures ----------------------------------------------------------------------------
 
 
+@dataclass(frozen=True)
+class Bound:
+    """What a measured figure must be within for its test to pass.
+
+    ``measured`` is the docs' "measured" column for it (``docs/faults.md``; a test
+    checks the page still says it), ``why`` where the bound comes from. The suite
+    runs on a loaded 2-core machine: a time bound is set by what the figure proves
+    (noticed a token rather than waited out a phase timeout, say), not by the
+    fastest run seen, so that load alone never fails it.
+    """
+
+    low: float
+    high: float
+    measured: str
+    why: str
+
+
+INF = math.inf
+
+#: (test, figure) -> its bound; a test id with its parameters (``...[act]``) overrides
+#: the one without. Every figure a test records must have one.
+BOUNDS: dict[tuple[str, str], Bound] = {
+    ("test_kill_phases::test_behavior_host_killed", "kill to end of that cycle (withdrawn)"):
+        Bound(0, 2.5, "0.015 s / 0.012 s", "the token's going ends the wait, not the 5 s "
+              "phase timeout"),
+    ("test_kill_phases::test_behavior_host_killed", "cycles without a motor command"):
+        Bound(0, 0, "no cycle without a motor command", "the rival wins the same cycle"),
+    ("test_kill_phases::test_behavior_host_killed[act]", "kill to end of that cycle (withdrawn)"):
+        Bound(0, 2.5, "0.007 s", "as above, in the commands wait"),
+    ("test_kill_phases::test_behavior_host_killed[act]", "cycles without a motor command"):
+        Bound(1, 1, "1 cycle without a motor command", "the award stood; the rival drives "
+              "from the next cycle"),
+    ("test_kill_phases::test_mutex_host_killed_and_restarted", "kill to end of that cycle"):
+        Bound(0, 2.5, "0.004-0.016 s", "the token's going ends the wait, not the phase timeout"),
+    ("test_kill_phases::test_mutex_host_killed_and_restarted", "cycles without a camera command"):
+        Bound(4, INF, "nothing is applied to the camera", "the cut cycle and the 3 idle "
+              "ones at least; the restart's length is the machine's"),
+    ("test_kill_phases::test_mutex_host_killed_and_restarted", "cycles from restart to rejoin"):
+        Bound(1, 50, "restart to rejoin 2 cycles", "admitted at a cycle boundary after its "
+              "hello; cycles go on while the hellos travel"),
+    ("test_kill_phases::test_clock_host_killed",
+     "kill to the other hosts' exit (phase_timeout 2 s)"):
+        Bound(1.9, 5.0, "kill to the others' exit 2.04-2.08 s", "not before the 2 s phase "
+              "timeout (they ride out a lost link), and not long after"),
+    ("test_kill_phases::test_clock_host_killed", "kill to the last token gone"):
+        Bound(0, 5.5, "last token gone 2.01 s", "each token goes when its host exits"),
+    ("test_kill_phases::test_clock_host_killed", "cycles in the record (cut short, readable)"):
+        Bound(20, INF, "record 20-30 cycles", "the kill comes at cycle 20"),
+    ("test_frozen::test_frozen_shorter_than_the_lease_is_only_slow",
+     "longest cycle (the clock waits)"):
+        Bound(0.1, 1.5, "longest cycle 0.213 s", "the clock waited for the 0.2 s freeze; far "
+              "from the 5 s phase timeout"),
+    ("test_frozen::test_frozen_shorter_than_the_lease_is_only_slow",
+     "hosts declared gone, joined or missed"):
+        Bound(0, 0, "0 cycles lost", "only slow"),
+    ("test_frozen::test_frozen_longer_than_the_lease_rejoins_as_a_new_epoch",
+     "freeze to declared gone"):
+        Bound(0.2, 2.0, "freeze to declared gone 0.503 s", "about a lease (0.5 s)"),
+    ("test_frozen::test_frozen_longer_than_the_lease_rejoins_as_a_new_epoch",
+     "thaw to rejoined (new epoch)"):
+        Bound(0, 5.0, "thaw to rejoined 0.063 s", "a hello and a cycle boundary, not a "
+              "start-up timeout"),
+    ("test_frozen::test_frozen_longer_than_the_lease_rejoins_as_a_new_epoch", "cycles without it"):
+        Bound(1, INF, "declared gone", "left out from the cycle after it missed"),
+    ("test_frozen::test_frozen_longer_than_the_lease_rejoins_as_a_new_epoch",
+     "stale messages refused after thaw"):
+        Bound(0, 20, "3 stale messages refused", "what it had under way for its old cycles; "
+              "copies asked for are counted apart"),
+    ("test_frozen::test_frozen_clock_the_others_ride_it_out",
+     "freeze to every host bidding again"):
+        Bound(1.5, 16.5, "everyone bids again once it is thawed", "after the 1.5 s freeze; "
+              "the test gives it 15 s"),
+    ("test_frozen::test_frozen_clock_the_others_ride_it_out", "longest cycle (phase timeout 4 s)"):
+        Bound(0, 3.0, "longest cycle under 3 s", "lost messages are asked for again, not "
+              "waited for: the freeze plus 1.5 s at most"),
+    ("test_frozen::test_frozen_clock_the_others_ride_it_out", "hosts that failed"):
+        Bound(0, 0, "others ride it out (none fails)", "the freeze is under the phase timeout"),
+    ("test_host_endings::test_device_step_raises_the_launcher_names_the_host",
+     "token gone to launcher exit"):
+        Bound(0, 10, "token gone to launcher exit 1.77 s", "the launcher stops every host"),
+    ("test_host_endings::test_goal_builder_fails_at_start", "launch to launcher exit"):
+        Bound(0, 15, "0.65 s", "refused by the file check before any host starts: one "
+              "interpreter's start"),
+    ("test_host_endings::test_one_host_signalled_under_the_launcher", "signal to token gone"):
+        Bound(0, 2.0, "token gone 0.003 / 0.005 s", "the host closes its session on the signal"),
+    ("test_host_endings::test_one_host_signalled_under_the_launcher", "signal to launcher exit"):
+        Bound(0, 10, "launcher exit 2.05 / 1.45 s", "the launcher stops the others"),
+    ("test_host_endings::test_ctrl_c_stops_the_whole_run", "SIGINT to launcher exit"):
+        Bound(0, 10, "0.13 s to exit", "every host stops at once"),
+    ("test_host_endings::test_a_signalled_host_ends_promptly_and_is_declared_gone",
+     "signal to process exit"):
+        Bound(0, 3.0, "exit 0.016 / 0.019 s", "ends promptly"),
+    ("test_host_endings::test_a_signalled_host_ends_promptly_and_is_declared_gone",
+     "signal to token gone"):
+        Bound(0, 3.0, "token gone 0.001 / 0.000 s", "the token goes with the session"),
+    ("test_host_endings::test_a_signalled_host_ends_promptly_and_is_declared_gone",
+     "cycles until declared gone"):
+        Bound(1, 3, "1 cycle", "gone at the end of the cycle it misses (the test steps 3)"),
+    ("test_netns::test_link_cut_then_restored", "cycle waiting for it (to declared gone)"):
+        Bound(0.2, 2.5, "cycle waiting for it 0.499 s", "about a lease (0.5 s)"),
+    ("test_netns::test_link_cut_then_restored[blackhole route]",
+     "cycle waiting for it (to declared gone)"):
+        Bound(0.2, 2.5, "0.754 s", "about a lease (0.5 s)"),
+    ("test_netns::test_link_cut_then_restored", "cut to seen in the record (polled)"):
+        Bound(0.2, 10, "its token goes after a lease", "a lease, then the record's polling"),
+    ("test_netns::test_link_cut_then_restored", "restore to driving again (polled)"):
+        Bound(0, 15, "the robot drives again", "the test gives it 15 s"),
+    ("test_netns::test_a_link_cut_longer_than_the_phase_timeout_stalls_no_healthy_host",
+     "longest cycle while cut (period 0.25 s)"):
+        Bound(0.2, 0.5, "longest cycle while cut 0.27-0.30 s (period 0.25 s)", "every cycle "
+              "opens on time: under two periods (a blocked publisher showed as a lease)"),
+    ("test_netns::test_a_link_cut_longer_than_the_phase_timeout_stalls_no_healthy_host",
+     "cycles nav was late while cut"):
+        Bound(0, 0, "0 late", "the healthy host is never late"),
+    ("test_fuzz::test_stale_and_wrong_version_are_refused_and_counted",
+     "refused, counted (stale_messages)"):
+        Bound(2, 2, "2 of 2 counted", "two stale messages were fed"),
+    ("test_fuzz::test_stale_and_wrong_version_are_refused_and_counted",
+     "refused, counted (rejected_messages['version'])"):
+        Bound(1, 1, "1 of 1", "one message of an old version was fed"),
+}  # fmt: skip
+
+
+def bound_of(test: str, what: str) -> Bound:
+    """The bound of figure ``what`` of ``test`` (its parameters' own, if it has one)."""
+    b = BOUNDS.get((test, what)) or BOUNDS.get((test.split("[")[0], what))
+    if b is None:
+        raise KeyError(f"no bound for figure {what!r} of {test}: add it to BOUNDS")
+    return b
+
+
 def figure(fault: str, what: str, value: float | int | str, unit: str, test: str) -> None:
-    """Record one measured figure (appended to :data:`FIGURES`, newest kept)."""
+    """Record one measured figure (appended to :data:`FIGURES`, newest kept), then
+    assert it is within its :data:`BOUNDS`."""
     try:
         data = json.loads(FIGURES.read_text())
     except (OSError, ValueError):
@@ -57,6 +193,12 @@ def figure(fault: str, what: str, value: float | int | str, unit: str, test: str
         "at": time.strftime("%Y-%m-%d %H:%M:%S"),
     }
     FIGURES.write_text(json.dumps(data, indent=1, sort_keys=True))
+    b = bound_of(test, what)
+    assert isinstance(value, int | float), (what, value)
+    assert b.low <= value <= b.high, (
+        f"{fault}: {what} = {value} {unit}, outside [{b.low}, {b.high}]"
+        f" (docs/faults.md: {b.measured}; {b.why})"
+    )
 
 
 def print_figures(path: Path = FIGURES) -> None:

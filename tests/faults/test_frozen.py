@@ -51,7 +51,8 @@ async def test_frozen_shorter_than_the_lease_is_only_slow(tmp_path: Path) -> Non
     test = "test_frozen::test_frozen_shorter_than_the_lease_is_only_slow"
     fault = "behavior host SIGSTOP 0.2 s (< lease 0.5 s)"
     figure(fault, "longest cycle (the clock waits)", slowest, "s", test)
-    figure(fault, "hosts declared gone / cycles lost", 0, "", test)
+    lost = sum(bool(r.gone or r.joined or r.missed) for r in reports)
+    figure(fault, "hosts declared gone, joined or missed", lost, "cycles", test)
 
 
 @pytest.mark.asyncio
@@ -138,6 +139,7 @@ async def test_frozen_clock_the_others_ride_it_out(tmp_path: Path) -> None:
             assert time.monotonic() < deadline, "the run did not recover"
             await asyncio.sleep(0.1)  # polling the record file
         t_back = time.monotonic()
+        failed = sum(procs[h].proc.returncode is not None for h in hosts)
         for h in hosts:
             assert procs[h].proc.returncode is None, procs[h].output()
     assert [c.cycle for c in rec.cycles] == list(range(len(rec.cycles)))
@@ -150,4 +152,4 @@ async def test_frozen_clock_the_others_ride_it_out(tmp_path: Path) -> None:
     fault = "clock host SIGSTOP 1.5 s (> lease, < phase timeout)"
     figure(fault, "freeze to every host bidding again", t_back - t_stop, "s", test)
     figure(fault, "longest cycle (phase timeout 4 s)", longest, "s", test)
-    figure(fault, "hosts that failed", 0, "", test)
+    figure(fault, "hosts that failed", failed, "hosts", test)

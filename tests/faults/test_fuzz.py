@@ -180,14 +180,14 @@ def test_stale_and_wrong_version_are_refused_and_counted() -> None:
     figure(
         "message of a long-past cycle",
         "refused, counted (stale_messages)",
-        2,
+        stats.stale_messages,
         "messages",
         "test_fuzz::test_stale_and_wrong_version_are_refused_and_counted",
     )
     figure(
         "wrong protocol version",
         "refused, counted (rejected_messages['version'])",
-        1,
+        stats.rejected_messages.get("version", 0),
         "messages",
         "test_fuzz::test_stale_and_wrong_version_are_refused_and_counted",
     )

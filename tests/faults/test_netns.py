@@ -265,5 +265,5 @@ async def test_a_link_cut_longer_than_the_phase_timeout_stalls_no_healthy_host(
     assert any("nav2" in c.gone for c in cut)
     assert all(c.winner("motor") is not None for c in cut)  # nav drove on
     figure(fault, "longest cycle while cut (period 0.25 s)", max(gaps), "s", test)
-    figure(fault, "cycles nav was late while cut", 0, "cycles", test)
+    figure(fault, "cycles nav was late while cut", len(late), "cycles", test)
     assert code == 1 and "the clock host 'robot' is gone" in nav2.output(), nav2.output()

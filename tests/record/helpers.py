@@ -6,6 +6,7 @@ import json
 import subprocess
 import sys
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +19,45 @@ from distarch.record.writer import RunRecorder
 ROOT = Path(__file__).resolve().parents[2]
 DEPLOY = ROOT / "deploy"
 WORLDS = DEPLOY / "worlds"
+
+
+@dataclass(frozen=True)
+class CorridorCourse:
+    """The corridor run's cycles, worked out from the world, not copied from a run.
+
+    The robot starts at ``Corridor().x`` and moves ``speed * dt`` a cycle (the go-to
+    behaviors' speed, the world's step) toward the target its goal's behavior wins.
+    The closer target (blue, at 3 m) wins first; a goal is met in the cycle whose
+    snapshot has the robot there (the distances are whole steps: it lands exactly);
+    then the other goal's behavior drives to red (-5 m). The run ends in the cycle
+    the last goal is met.
+    """
+
+    blue: int
+    red: int
+    cycles: int
+    step_m: float
+    dt: float
+
+    @property
+    def path_m(self) -> float:
+        return self.step_m * self.red
+
+
+def corridor_course(blue: float = 3.0, red: float = -5.0) -> CorridorCourse:
+    world = Corridor()
+    step = GoTo1D("probe", 0.0).speed * world.dt
+    first, second = sorted((blue, red), key=lambda x: abs(x - world.x))
+    assert first == blue  # what the rest of the derivation assumes
+    to_blue = abs(blue - world.x) / step
+    to_red = abs(red - blue) / step
+    assert to_blue.is_integer() and to_red.is_integer()  # lands exactly on each target
+    b = int(to_blue)
+    r = b + int(to_red)
+    return CorridorCourse(blue=b, red=r, cycles=r + 1, step_m=step, dt=world.dt)
+
+
+CORRIDOR = corridor_course()
 
 
 def corridor_goals() -> list[Goal]:

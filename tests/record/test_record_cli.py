@@ -12,7 +12,7 @@ from distarch.hosts.launcher import record_path
 from distarch.record import plot_run, read_record, why
 from sim.loop import InProcessRun
 
-from .helpers import DEPLOY, cli, record_corridor
+from .helpers import CORRIDOR, DEPLOY, cli, record_corridor
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
@@ -100,9 +100,12 @@ def test_why_names_a_delegation(sim_a: tuple[Path, InProcessRun]) -> None:
 def test_summary_command(corridor_run: tuple[Path, str]) -> None:
     proc = cli("summary", str(corridor_run[0] / "run.mcap"))
     assert proc.returncode == 0, proc.stderr
-    for want in ("45 cycles", "1. visit_blue at t = 6.00 s (cycle 12)",
-                 "2. visit_red at t = 22.00 s (cycle 44)", "ownership switches: motor 1",
-                 "path length: 11.00 m", "completion time: 22.00 s"):
+    c = CORRIDOR
+    for want in (f"{c.cycles} cycles",
+                 f"1. visit_blue at t = {c.blue * c.dt:.2f} s (cycle {c.blue})",
+                 f"2. visit_red at t = {c.red * c.dt:.2f} s (cycle {c.red})",
+                 "ownership switches: motor 1", f"path length: {c.path_m:.2f} m",
+                 f"completion time: {c.red * c.dt:.2f} s"):
         assert want in proc.stdout, want
 
 

@@ -9,7 +9,7 @@ from typing import Any
 from distarch.record import read_record, replay, summarize
 from sim.loop import InProcessRun
 
-from .helpers import cli, rewrite
+from .helpers import CORRIDOR, cli, rewrite
 
 USER = ["visit_red", "visit_blue"]
 
@@ -17,11 +17,12 @@ USER = ["visit_red", "visit_blue"]
 def test_a_distributed_run_replays_without_difference(corridor_run: tuple[Path, str]) -> None:
     out, _ = corridor_run
     rec = read_record(out / "run.mcap")
-    assert rec.complete and len(rec.cycles) == 45
+    assert rec.complete and len(rec.cycles) == CORRIDOR.cycles
     assert replay(rec) == []
     proc = cli("replay", str(out / "run.mcap"))
     assert proc.returncode == 0, proc.stderr
-    assert "90 auctions in 45 cycles re-run; no difference" in proc.stdout
+    n = CORRIDOR.cycles
+    assert f"{2 * n} auctions in {n} cycles re-run; no difference" in proc.stdout
 
 
 def test_an_in_process_simulator_run_replays_and_sums_up(sim_a: tuple[Path, InProcessRun]) -> None:

@@ -12,7 +12,7 @@ from distarch.record import TOPICS, RecordError, RunRecorder, read_record
 from distarch.record.schema import AuctionRecord
 from distarch.runtime.codec import encode_value
 
-from .helpers import record_corridor
+from .helpers import CORRIDOR, record_corridor
 
 
 def test_round_trip_of_an_in_process_run(tmp_path: Path) -> None:
@@ -20,10 +20,10 @@ def test_round_trip_of_an_in_process_run(tmp_path: Path) -> None:
     results = record_corridor(path)
     rec = read_record(path)
     assert rec.complete and rec.dropped_bytes == 0
-    assert rec.end is not None and rec.end.cycles == len(results) == 45
+    assert rec.end is not None and rec.end.cycles == len(results) == CORRIDOR.cycles
     assert rec.meta.deployment == "corridor"
     assert rec.mutexes == ("motor", "camera")
-    assert [c.cycle for c in rec.cycles] == list(range(45))
+    assert [c.cycle for c in rec.cycles] == list(range(CORRIDOR.cycles))
     for got, want in zip(rec.cycles, results, strict=True):
         assert got.t == want.t
         # Rebuilt as the core's AuctionResult, floats bit for bit.
@@ -42,7 +42,7 @@ def test_round_trip_of_an_in_process_run(tmp_path: Path) -> None:
     assert rec.auction(3, "motor").winner == "go_to_blue"
     assert "winner: go_to_blue" in rec.auction(3, "motor").explain()
     met = [(e.goal, e.cycle) for e in rec.events if e.event is GoalEventKind.MET]
-    assert met == [("visit_blue", 12), ("visit_red", 44)]
+    assert met == [("visit_blue", CORRIDOR.blue), ("visit_red", CORRIDOR.red)]
     with pytest.raises(RecordError, match="no cycle 99"):
         rec.cycle(99)
     with pytest.raises(RecordError, match="no auction of mutex 'gripper'"):
@@ -69,8 +69,8 @@ def test_channels_are_json_with_a_json_schema_each(tmp_path: Path) -> None:
         counts = summary.statistics.channel_message_counts if summary.statistics else {}
         by_topic = {t: counts.get(c.id, 0) for t, c in topics.items()}
         assert by_topic["/meta"] == by_topic["/end"] == 1
-        assert by_topic["/cycle"] == by_topic["/pose"] == 45
-        assert by_topic["/auction"] == 90  # motor and camera, every cycle
+        assert by_topic["/cycle"] == by_topic["/pose"] == CORRIDOR.cycles
+        assert by_topic["/auction"] == 2 * CORRIDOR.cycles  # motor and camera, every cycle
         meta = [m for m in reader.iter_metadata() if m.name == "distarch"]
         assert meta and meta[0].metadata["deployment"] == "corridor"
     with path.open("rb") as f:

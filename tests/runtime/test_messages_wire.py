@@ -33,7 +33,25 @@ def _requests() -> list[Request]:
     ]
 
 
-def test_requests_wire_decodes_to_the_model_the_conversions_build() -> None:
+# The protocol's bytes, written out by hand from docs/protocol.md and the models'
+# fields, not by any of messages.py's builders: what the builders must produce.
+GO = {
+    "behavior": "go", "mutex": "motor", "distances": {"distance_m": 2.5, "yaw_rad": -1.0},
+    "rank": [0, 1, "go"], "counters": {"attempts": {"count": 3, "scalar": 50.0, "res": 10.0}},
+    "denial": {"scalar": 100.0, "res": 100.0},
+}  # fmt: skip
+LOOK = {"behavior": "look", "mutex": "camera", "distances": {}, "rank": [2, 0, "look"],
+        "custom": True}  # fmt: skip
+MOVE = {"mutex": "motor", "behavior": "go", "via": "go",
+        "payload": {"$t": "VelocityCommand", "v": 0.3, "w": -0.1}}  # fmt: skip
+
+
+def _unpacked(wire: object) -> object:
+    """The bytes of ``wire`` read back by msgpack alone (no distarch model)."""
+    return msgpack.unpackb(M.encode(wire), raw=False)  # type: ignore[arg-type]
+
+
+def test_requests_wire_is_the_protocols_bytes() -> None:
     reqs = _requests()
     events = [GoalEvent(7, 0.7, "visit", GoalEventKind.MET)]
     faults = [BehaviorFault(7, "look", "act", "RuntimeError: boom")]
@@ -49,43 +67,43 @@ def test_requests_wire_decodes_to_the_model_the_conversions_build() -> None:
         goals={"visit": "met"},
         commands=cmds,
     )
-    model = M.Requests(
-        v=M.PROTOCOL_VERSION,
-        host="nav",
-        epoch=42,
-        cycle=7,
-        requests=[M.request_to_msg(r) for r in reqs],
-        events=[M.event_to_msg(e) for e in events],
-        faults=[M.fault_to_msg(f) for f in faults],
-        unmet=["visit"],
-        goals={"visit": "met"},
-        commands=[M.command_to_msg(c) for c in cmds],
-    )
+    assert _unpacked(wire) == {
+        "kind": "requests", "v": M.PROTOCOL_VERSION, "host": "nav", "epoch": 42, "cycle": 7,
+        "requests": [GO, LOOK], "unmet": ["visit"], "goals": {"visit": "met"},
+        "events": [{"goal": "visit", "event": "met"}],
+        "faults": [{"behavior": "look", "hook": "act", "error": "RuntimeError: boom"}],
+        "commands": [MOVE],
+    }  # fmt: skip
     got = M.decode(M.encode(wire))
-    assert got == M.decode(M.encode(model)) == M.validate(wire)
     assert isinstance(got, M.Requests)
+    assert got == M.validate(wire)
+    assert (got.host, got.epoch, got.cycle, got.unmet) == ("nav", 42, 7, ["visit"])
+    assert [(e.goal, e.event) for e in got.events] == [("visit", GoalEventKind.MET)]
     assert [M.request_from_msg(r) for r in got.requests] == reqs
     assert M.command_from_msg(7, got.commands[0]) == cmds[0]
     # Fields at their defaults are left out of the bytes, and come back as defaults.
     bare = M.requests_wire(host="nav", epoch=1, cycle=0, requests=reqs[1:])
-    assert set(bare) == {"kind", "v", "host", "epoch", "cycle", "requests", "unmet", "goals"}
-    assert set(bare["requests"][0]) == {"behavior", "mutex", "distances", "rank", "custom"}
+    assert _unpacked(bare) == {
+        "kind": "requests", "v": M.PROTOCOL_VERSION, "host": "nav", "epoch": 1, "cycle": 0,
+        "requests": [LOOK], "unmet": [], "goals": {},
+    }  # fmt: skip
     back = M.decode(M.encode(bare))
     assert isinstance(back, M.Requests) and back.commands == [] and back.events == []
     assert [M.request_from_msg(r) for r in back.requests] == reqs[1:]
 
 
-def test_commands_wire_decodes_to_the_model() -> None:
+def test_commands_wire_is_the_protocols_bytes() -> None:
     cmds = [Command(3, "motor", "go", None, VelocityCommand(0.0, 0.5))]
     wire = M.commands_wire(host="nav", epoch=1, cycle=3, commands=cmds)
-    model = M.Commands(
-        v=M.PROTOCOL_VERSION,
-        host="nav",
-        epoch=1,
-        cycle=3,
-        commands=[M.command_to_msg(c) for c in cmds],
-    )
-    assert M.decode(M.encode(wire)) == model
+    move = {**MOVE, "via": None, "payload": {"$t": "VelocityCommand", "v": 0.0, "w": 0.5}}
+    expected = {"kind": "commands", "v": M.PROTOCOL_VERSION, "host": "nav", "epoch": 1,
+                "cycle": 3, "commands": [move]}  # fmt: skip
+    assert {k: v for k, v in _unpacked(wire).items() if k != "faults"} == expected  # type: ignore[attr-defined]
+    got = M.decode(M.encode(wire))
+    assert isinstance(got, M.Commands)
+    assert [M.command_from_msg(3, c) for c in got.commands] == cmds
+    # Bytes packed by hand (not by distarch) decode to the same message.
+    assert M.decode(msgpack.packb(expected, use_bin_type=True)) == got
 
 
 def test_a_bad_wire_message_is_a_message_error_not_a_crash() -> None:
