@@ -158,6 +158,37 @@ class Bid(_Value):
         self._ratios = ratios
         self._counter_terms = counter_terms
 
+    @staticmethod
+    def deriving(
+        behavior: str,
+        distances: Mapping[str, float],
+        counters: Mapping[str, Counter],
+        activation: float,
+        custom: bool,
+        run_start: int,
+        rank: Rank,
+        maxima: Mapping[str, float],
+    ) -> Bid:
+        """A bid whose ``ratios`` and ``counter_terms`` derive from ``maxima`` when first
+        read: what an auction builds for every challenger.
+
+        The same as ``Bid(..., activation=..., maxima=...)`` at the cost of a positional
+        call: CPython 3.11 builds a dict for keyword arguments to a class (measured 2.3
+        times the cost), and the runtime builds every bid of every auction each cycle.
+        """
+        self = _new_bid(Bid)
+        self.behavior = behavior
+        self.distances = distances
+        self.counters = counters
+        self.activation = activation
+        self.custom = custom
+        self.run_start = run_start
+        self.rank = rank
+        self._maxima = maxima
+        self._ratios = None
+        self._counter_terms = None
+        return self
+
     def _derive(self) -> None:
         assert self._maxima is not None
         act = compute_activation(self.distances, self.counters, self._maxima)
@@ -196,8 +227,14 @@ class Bid(_Value):
 
 
 #: One scored request, as :meth:`MutexAuction.decide` keeps it until someone reads the
-#: result's bids: (activation, run start, rank, behavior, request, counters or ``None``
-#: for the denial counter alone, consecutive denials before this cycle).
+#: result's bids (the award needs only the levels; most bids are never read):
+#: ``(level, run_start, rank, behavior, request, counters, denied)`` = its activation
+#: level, the cycle its unbroken run of requests started, its rank, its behavior, the
+#: request, its counters with the denial counter (``None``: the denial counter alone,
+#: made when the bid is read), its consecutive denials before this cycle. A plain
+#: tuple, always unpacked by those names: a named tuple costs 3.5 to 6 times as much
+#: to build (``tuple.__new__``, its ``__new__``), and ``decide`` builds one per request
+#: every cycle (measured: the engine's cycle 5 % slower).
 _Row = tuple[float, int, Rank, str, Request, Mapping[str, Counter] | None, int]
 
 
@@ -253,12 +290,10 @@ class AuctionResult(_Value):
             assert self._rows is not None
             maxima = self.maxima
             self._bids = tuple(
-                Bid(
+                Bid.deriving(
                     behavior,
                     r.distances,
                     _denial_only(r, denied) if counters is None else counters,
-                    None,
-                    None,
                     level,
                     r.custom_activation,
                     run_start,
@@ -272,7 +307,7 @@ class AuctionResult(_Value):
     def _runs(self) -> list[tuple[str, int]]:
         """(behavior, run start) of every challenger, without building the bids."""
         if self._rows is not None:
-            return [(row[3], row[1]) for row in self._rows]
+            return [(behavior, run_start) for _, run_start, _, behavior, *_ in self._rows]
         assert self._bids is not None
         return [(b.behavior, b.run_start) for b in self._bids]
 
@@ -345,18 +380,8 @@ def score(
     )
     # No copies: a request's maps are its own (the goal set and the wire build them
     # fresh for every request) and results are not changed after the fact.
-    return Bid(
-        behavior,
-        distances,
-        counters,
-        None,
-        None,
-        level,
-        custom is not None,
-        run_start,
-        rank,
-        maxima,
-    )
+    return Bid.deriving(behavior, distances, counters, level, custom is not None, run_start, rank,
+                        maxima)  # fmt: skip
 
 
 def select_winner(bids: Iterable[Bid]) -> tuple[str | None, Reason]:
@@ -390,6 +415,7 @@ def _award(entries: Sequence[tuple[float, int, Rank, str] | _Row]) -> tuple[str 
 
 
 _entry_rank = operator.itemgetter(2)
+_new_bid = object.__new__
 _NO_REQUESTS, _HIGHEST = Reason.NO_REQUESTS, Reason.HIGHEST
 _NO_CUSTOM: Mapping[str, float] = MappingProxyType({})
 
@@ -536,9 +562,8 @@ class MutexAuction:
         rows = result._rows
         if rows is not None and result._basis is old:
             # Decided on this very state: the rows carry the denials before this cycle.
-            for row in rows:
-                behavior = row[3]
-                history[behavior] = (row[1], cycle, 0 if behavior == winner else row[6] + 1)
+            for _, run_start, _, behavior, _, _, denied in rows:
+                history[behavior] = (run_start, cycle, 0 if behavior == winner else denied + 1)
         else:
             for behavior, run_start in result._runs():
                 if behavior == winner:

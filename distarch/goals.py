@@ -255,6 +255,11 @@ class GoalSet:
         self._cycle: _Cycle | None = None
         self._next_position = 0
         self.fault_count = 0
+        # A user goal with no sub-goals (most are) takes an inlined copy of visit()
+        # that reuses its Running from cycle to cycle: the goals phase's hot path.
+        # tests/core/test_goal_paths.py turns this off in a twin goal set and checks,
+        # with Hypothesis, that both paths agree on every event, raising hooks included.
+        self._inline_leaves = True
         for g in goals:
             self.add_goal(g)
         for r in discovery:
@@ -451,12 +456,15 @@ class GoalSet:
             return False
 
         user = self._user
+        inline = self._inline_leaves
         for name in self.user_goals:
             ug = user[name]
             if ug.join_cycle > cycle:
                 continue
             g = ug.goal
-            if not (g.prerequisites or g.corequisites or name in visited or name in latched):
+            if inline and not (
+                g.prerequisites or g.corequisites or name in visited or name in latched
+            ):
                 # A user goal with no sub-goals (most are): what visit() does, inline.
                 if g.condition is None and type(g).is_met is _GOAL_IS_MET:
                     met = False  # a standing goal: never met

@@ -647,12 +647,10 @@ def auction_from_item(m: AuctionItem) -> AuctionResult:
         mutex=m["mutex"],
         maxima=maxima,
         bids=tuple(
-            Bid(
+            Bid.deriving(
                 b["behavior"],
                 b["distances"],
                 {k: Counter(c["count"], c["scalar"], c["res"]) for k, c in b["counters"].items()},
-                None,
-                None,
                 b["activation"],
                 b["custom"],
                 b["run_start"],

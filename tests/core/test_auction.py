@@ -188,3 +188,16 @@ def test_ties_follow_the_rule(ds: list[float]) -> None:
     assert result.winner == expected.behavior
     if len(tied) > 1:
         assert result.reason in (Reason.EARLIEST_RUN, Reason.DEPLOYMENT_ORDER)
+
+
+def test_a_deriving_bid_is_the_bid_built_with_keywords() -> None:
+    from distarch.activation import Counter as C
+    from distarch.auction import Bid
+
+    args = ("go", {"distance_m": 1.0, "yaw_rad": 0.5}, {"denial": C(3, 100.0, 100.0)})
+    maxima = {"distance_m": 4.0, "yaw_rad": 0.5}
+    fast = Bid.deriving(*args, 0.5, False, 7, (0, 1, "go"), maxima)
+    slow = Bid(*args, activation=0.5, custom=False, run_start=7, rank=(0, 1, "go"), maxima=maxima)
+    assert fast == slow
+    assert fast.ratios == {"distance_m": 0.25, "yaw_rad": 1.0}  # V / M, eq. (1)
+    assert fast.counter_terms == {"denial": 0.03}  # count / scalar, eq. (5)
