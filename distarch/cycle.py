@@ -1,9 +1,12 @@
 """The five phases of a cycle and the one order they run in (semantics.md, "One cycle").
 
 A :class:`CycleMachine` is a tiny state machine (one transition table, in the
-manner of h2's connection states): the in-process engine and every host of the
-distributed runtime step one through each cycle, so a phase out of order is a
-:class:`PhaseError` at the place it happens instead of a wrong award later.
+manner of h2's connection states): the in-process engine steps one through each
+cycle, so a phase out of order is a :class:`PhaseError` at the place it happens
+instead of a wrong award later. The distributed runtime's hosts do not step one: each
+role's phases are the order of its waits in :mod:`distarch.runtime.host` (the
+messages of the table in :mod:`distarch.runtime.protocol.kinds`), and the maxima
+phase costs no message there (every mutex host takes the maxima of all requests).
 """
 
 from __future__ import annotations
@@ -35,7 +38,7 @@ class Phase(enum.Enum):
 _ORDER: tuple[Phase, ...] = tuple(Phase)
 """The phases in the one order (the transition table: each goes to the next, ACT back to
 IDLE). Kept as positions, not a dict of members: an Enum member's hash is a Python
-call, and the engine and every host step a machine through each cycle."""
+call, and the engine steps a machine through each cycle."""
 _GOALS, _ACT = _ORDER.index(Phase.GOALS), _ORDER.index(Phase.ACT)
 
 

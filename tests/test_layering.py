@@ -164,9 +164,9 @@ RULES = (
                               ("distarch.runtime.codec", "distarch.examples.corridor")}),
     ),
     Rule(
-        "the record imports no host module",
+        "the record imports no host module (it reads the reports, not the host)",
         ("record",),
-        ("distarch.hosts", "distarch.cli"),
+        ("distarch.hosts", "distarch.cli", "distarch.runtime.host"),
     ),
     Rule(
         "sim is a device set on the core: no runtime, no hosts",
@@ -243,10 +243,10 @@ def test_no_module_is_over_about_500_lines() -> None:
 #: deployment.py (file loading, the ROS 2 work's) and messages.py (one pydantic model
 #: per kind) are long lists of declarations; host.py is being split into the protocol.
 KNOWN_LONG: dict[str, int] = {
-    "distarch.auction": 564,
-    "distarch.goals": 731,
+    "distarch.auction": 589,  # (+25: Bid.deriving, the rows' fields documented)
+    "distarch.goals": 739,  # (+8: the switch the two-paths property test turns)
     "distarch.runtime.deployment": 903,
-    "distarch.runtime.host": 1686,
+    "distarch.runtime.host": 1274,  # was 1686: the decisions went to runtime.protocol
     "distarch.runtime.messages": 820,
     "distarch.runtime.zenoh_transport": 590,
 }

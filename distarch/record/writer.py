@@ -52,7 +52,7 @@ from .schema import (
 if TYPE_CHECKING:
     from distarch.engine import CycleResult
     from distarch.runtime.deployment import Plan
-    from distarch.runtime.host import CycleReport, Refusal
+    from distarch.runtime.reports import CycleReport, Refusal
 
 __all__ = ["RunRecorder", "auction_record", "meta_from_plan", "pose_of"]
 
@@ -116,7 +116,7 @@ class RunRecorder:
 
     ``deployment`` names what ran; ``meta`` adds the ``/meta`` fields (``world``,
     ``source``, ``settings``, ``maxima``, ``mutexes``, ``hosts`` and anything else).
-    Use :meth:`write` for each :class:`~distarch.runtime.host.CycleReport` of a
+    Use :meth:`write` for each :class:`~distarch.runtime.reports.CycleReport` of a
     distributed run, or :meth:`record_engine_cycle` for an in-process
     :class:`~distarch.engine.CycleResult`; then :meth:`close` (or use it as a
     context manager). Each cycle is on disk when :meth:`write` returns.

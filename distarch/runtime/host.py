@@ -8,23 +8,23 @@ A host may run any of four roles, as its deployment entry says:
 * clock: opens each cycle (one host in the deployment; the simulator by default),
   schedules people's goal changes, keeps the record and stops the run.
 
-Messages per cycle ``n`` (one per host and phase, batched; see ``keys.py``)::
+The messages of a cycle, who sends them to whom and in which act mode are the table
+of :mod:`.protocol.kinds` (rendered in ``docs/protocol.md``); there is no maxima
+message: every mutex host receives every request and takes the maxima itself.
 
-    clock        --tick(n, t, readings, goal changes)-->  everyone
-    device hosts --sense(n, readings)--->    behavior hosts      (device hosts but the clock)
-    behavior     --requests(n)---------->    mutex hosts (and the clock, for the record)
-    mutex hosts  --maxima(n)------------>    other mutex hosts   (only if there are several)
-    mutex hosts  --scoring(n)----------->    behavior hosts      (only for custom activations)
-    behavior     --scores(n)------------>    mutex hosts
-    mutex hosts  --awards(n)------------>    behavior hosts, device hosts, clock
-    behavior     --commands(n)---------->    device hosts
-    device hosts --done(n)-------------->    clock               (device hosts but the clock)
+The decisions are the protocol's pure objects, which take messages and the time and
+return what to do: :mod:`.protocol.inbox` (what is filed, what refused as stale, of
+an old epoch, a conflict), :mod:`.protocol.members` (members, gone, joined, rejoin
+anew, proof of life), :mod:`.protocol.clock` (when a phase is complete, its
+deadline, asking again, when a tick is due, the stop), :mod:`.protocol.resend`
+(kept copies, "none" answers), :mod:`.protocol.device` (stale commands, the
+watchdog). This class receives, publishes and waits until the instant they give.
 
 In lockstep mode every wait is for all parties (a silent party past
-``phase_timeout`` fails the run, naming it); in realtime mode each wait ends at a
-deadline, and a party that missed it is left out of that cycle and counted.
-Decoding failures are counted by kind and logged once per kind; a message of a
-past cycle is dropped and counted.
+``phase_timeout`` is left out, and the clock declares it gone); in realtime mode each
+wait ends at a deadline, and a party that missed it is left out of that cycle and
+counted. Decoding failures are counted by kind and logged once per kind; a message of
+a past cycle is dropped and counted.
 """
 
 from __future__ import annotations
@@ -40,11 +40,10 @@ from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, TypeVar, cast
 
-from distarch.activation import maxima_of
-from distarch.auction import AuctionResult, MutexAuction, Request
+from distarch.auction import AuctionResult
 from distarch.behavior import Snapshot
 from distarch.commands import Command, Rejection, gate, select_offered
-from distarch.engine import ActMode, MaximaMode
+from distarch.engine import ActMode
 from distarch.errors import ConfigError, DistarchError
 from distarch.goals import BehaviorFault, Goal, GoalEvent, GoalEventKind, GoalSet
 
@@ -52,7 +51,23 @@ from . import keys
 from . import messages as M
 from .layout import CycleMode, DeviceSet, Layout
 from .protocol import kinds as K
+from .protocol.behavior import acts_on, custom_hosts, scores
+from .protocol.clock import (
+    PhaseWait,
+    TickWait,
+    phase_deadline,
+    step_of,
+    stop_reason,
+    tick_due,
+    tick_time,
+)
+from .protocol.device import Watchdog, candidates, too_late
+from .protocol.goalbook import GoalBook
 from .protocol.inbox import AGAIN, Inbox
+from .protocol.members import Membership
+from .protocol.mutex import Auctions
+from .protocol.resend import Answer, Resends, out_of
+from .reports import CycleReport, HostParts, HostStatistics, Refusal
 from .signing import SignatureError, Signer, Verifier
 from .transport import Transport
 
@@ -74,102 +89,12 @@ log = logging.getLogger("distarch.host")
 #: Builds a goal from a deployment file's goal entry (a ``GoalSpec`` as a dict).
 GoalBuilder = Callable[[Mapping[str, Any]], Goal]
 
-#: Goals added while running are ranked after every goal of the file.
-ADDED_POSITION_BASE = 1_000_000
-#: Goal changes that may wait for their cycle at once (more are refused).
-MAX_PENDING_CHANGES = 1000
-#: Seconds a host waits for a message before it asks its sender for it again (then
-#: twice as long each time, up to a second).
-RESEND_AFTER = 0.1
 
 _T = TypeVar("_T", bound=M._Base)
 
 
 class HostFailure(DistarchError):
     """The run cannot go on (a silent host in lockstep, a start-up that never completed)."""
-
-
-@dataclass
-class HostParts:
-    """What one host runs."""
-
-    name: str
-    goals: GoalSet | None = None
-    auctions: tuple[str, ...] = ()
-    devices: DeviceSet | None = None
-
-
-@dataclass(frozen=True)
-class Refusal:
-    """Messages that a host refused: how many, why, from whom (the key's host)."""
-
-    host: str
-    """The host that refused them."""
-    reason: str
-    """``sender``, ``role``, ``signature``, ``epoch``, ``future``, ``budget``, ... (see
-    :mod:`distarch.runtime.protocol.inbox`) or a decoding error (``msgpack``, ...)."""
-    sender: str
-    count: int
-    detail: str
-    """The first one's description."""
-
-
-@dataclass(frozen=True)
-class CycleReport:
-    """What the clock host saw of one cycle: the record's unit."""
-
-    cycle: int
-    t: float
-    readings: Mapping[str, object]
-    auctions: Mapping[str, AuctionResult]
-    events: tuple[GoalEvent, ...]
-    applied: Mapping[str, Command]
-    """Commands applied by the clock host's own actuators."""
-    applied_elsewhere: Mapping[str, str]
-    """Mutex -> behavior whose command another device host applied."""
-    rejected: tuple[Rejection, ...]
-    faults: tuple[BehaviorFault, ...]
-    missed: Mapping[str, tuple[str, ...]]
-    """Realtime: phase -> hosts left out of this cycle."""
-    tick_wall: float
-    """``time.monotonic()`` on the clock host when the tick was sent."""
-    members: tuple[str, ...] = ()
-    """The hosts taking part in this cycle."""
-    joined: tuple[str, ...] = ()
-    """Hosts admitted at this cycle's start (restarted, or back after being gone)."""
-    gone: tuple[str, ...] = ()
-    """Hosts declared gone at the end of the previous cycle (token gone, or silent)."""
-    refused: tuple[Refusal, ...] = ()
-    """Messages the hosts refused, reported this cycle (each host reports its own)."""
-
-    @property
-    def owners(self) -> dict[str, str]:
-        """Mutex -> the behavior whose command was applied this cycle."""
-        out = dict(self.applied_elsewhere)
-        out.update({m: c.behavior for m, c in self.applied.items()})
-        return dict(sorted(out.items()))
-
-
-@dataclass(frozen=True)
-class HostStatistics:
-    """Counts since the host started (an immutable snapshot)."""
-
-    cycles: int
-    rejected_messages: Mapping[str, int]
-    stale_messages: int
-    missed: Mapping[str, int]
-    rejected_commands: int
-    faults: int
-    safe_states: int = 0
-    """Realtime device hosts: actuators sent to their safe state by the watchdog."""
-    repeated: int = 0
-    """Copies of messages already filed (sent again on someone's request), ignored."""
-    resent: int = 0
-    """Messages this host sent again because another host asked for them."""
-    asked: int = 0
-    """Requests this host made for messages that had not come."""
-    relabeled: int = 0
-    """Messages that came on another key of their sender than their kind's (taken)."""
 
 
 @dataclass
@@ -223,7 +148,9 @@ class Host:
         self.transport = transport
         self.on_cycle = on_cycle
         self.goal_builder = goal_builder
-        self.auctions = {m: MutexAuction(m) for m in parts.auctions}
+        self._auctions = Auctions(parts.auctions, layout.maxima)
+        self.auctions = self._auctions.houses
+        """This host's auction houses, by mutex."""
         self.is_clock = layout.clock == self.name
         self.reports: deque[CycleReport] = deque(maxlen=keep_reports)
         """The clock's reports of the last cycles, oldest first."""
@@ -242,15 +169,9 @@ class Host:
         self._again = 0
         self._waiting = ""  # what the host awaits now (for state())
         self._relabeled = 0
-        self._resent = 0
-        self._asked = 0
         # What this host sent lately, to send again when asked (a message lost on a
         # congested or cut link, see _on_resend): (kind, cycle) -> (key, payload).
-        self._sent: dict[tuple[str, int], tuple[str, bytes]] = {}
-        self._resent_at: dict[tuple[str, int], float] = {}
-        self._none: dict[tuple[str, int], set[str]] = {}  # (kind, cycle) -> "have none"
-        self._asked_for: set[tuple[str, int, str]] = set()  # (kind, cycle, sender) asked
-        self._heard: dict[str, set[str]] = {}
+        self._resends = Resends()
         self._hello_changed: asyncio.Event | None = None
         self._stop: M.Stop | None = None
         self._rejected: Tally[str] = Tally()
@@ -260,17 +181,8 @@ class Host:
         self._cycles = 0
         self._t0 = 0.0
         # Clock only: people's goal changes waiting for their cycle, goal states.
-        self._changes: list[M.GoalChange] = []
-        self._added = 0
-        self._next_cycle = 0
+        self._book = GoalBook(layout.behavior_hosts, goal_builder)
         self._tick_sent = -1  # the last cycle whose tick went out
-        self._goal_states: dict[str, M.GoalState] = {}
-        # Clock: the goal changes each behavior host has taken (to restore a restarted
-        # host), and the replies to recent control requests (a request sent again
-        # gets the same answer, not a second change).
-        self._host_changes: dict[str, list[M.GoalChange]] = {}
-        self._replies: dict[str, M.Reply] = {}
-        self._last_unmet_names: dict[str, list[str]] = {}
         self.stop_reason: str | None = None
         """Why the run ended (the clock's stop), once it has."""
         self.unmet_at_end: tuple[str, ...] = ()
@@ -289,17 +201,11 @@ class Host:
         self.epoch = secrets.randbits(62)
         if self.is_clock:
             self._box.clock_epoch = self.epoch
-        self._dead: set[str] = set()
-        self._dead_since: dict[str, float] = {}
+        self._mem = Membership(layout, self.name)
         self._all_gone: asyncio.Event | None = None
-        self._members: dict[str, int] = {}
-        self._hello_epoch: dict[str, int] = {}
-        self._miss_run: Tally[str] = Tally()
         self._hello_sent: dict[str, float] = {}
-        self._last_applied: dict[str, float] = {}
-        self._safe: set[str] = set()
+        self._watch = Watchdog.of(layout.cycle)
         self._expired = 0
-        self._gone_epoch: dict[str, int] = {}
         self._pending_membership: tuple[list[str], list[str], dict[str, int]] = ([], [], {})
         self._started = False
         self.faults: list[tuple[int, str, str]] = []
@@ -331,9 +237,11 @@ class Host:
         return (
             f"host {self.name}: epoch {self.epoch}, started {self._started},"
             f" waiting for {self._waiting or '-'}, newest tick {box.newest_tick},"
-            f" floor {box.floor}, members {sorted(self._members)}, dead {sorted(self._dead)},"
-            f" heard {sorted(self._heard)}, stop {self._stop is not None},"
-            f" rejected {dict(self._rejected)}, asked {self._asked}, resent {self._resent}"
+            f" floor {box.floor}, members {sorted(self._mem.members)},"
+            f" dead {sorted(self._mem.dead)}, heard {sorted(self._mem.heard)},"
+            f" stop {self._stop is not None},"
+            f" rejected {dict(self._rejected)}, asked {self._resends.asked},"
+            f" resent {self._resends.resent}"
         )
 
     # -- statistics ------------------------------------------------------------------
@@ -349,15 +257,15 @@ class Host:
             faults,
             self._expired,
             self._again,
-            self._resent,
-            self._asked,
+            self._resends.resent,
+            self._resends.asked,
             self._relabeled,
         )
 
     @property
     def user_goals(self) -> frozenset[str]:
         """Clock: the user goals the behavior hosts have reported (not sub-goals)."""
-        return frozenset(self._goal_states)
+        return frozenset(self._book.states)
 
     # -- stepping (manual clock) -----------------------------------------------------
     def permit(self, cycles: int = 1) -> None:
@@ -384,7 +292,7 @@ class Host:
             raise HostFailure(f"host {self.name}: only the clock stops a run")
         msg = M.Stop(
             **self._head(),
-            cycle=self._next_cycle if cycle is None else cycle,
+            cycle=self._book.next_cycle if cycle is None else cycle,
             reason=reason,
         )
         self._send(msg)
@@ -434,23 +342,12 @@ class Host:
             self._relabeled += 1
             if self._relabeled == 1:
                 log.info("host %s: a %s message came on %s", self.name, kind, key)
-        if host in self._dead:
-            self._alive_again(host, msg.epoch, f"a {kind} message came")
+        # Proof of life, whatever liveliness said (after a link came back, Zenoh may
+        # not announce a token again); protocol.members says when it is not.
+        mem = self._mem
+        if host in mem.dead and mem.spoke(host, msg.epoch, time.monotonic()):
+            log.info("host %s: host %s is back (a %s message came)", self.name, host, kind)
         self._accept(msg, len(payload), hash(body))
-
-    def _alive_again(self, host: str, epoch: int, why: str) -> None:
-        """A host whose token went speaks again: proof of life, whatever liveliness
-        said (after a link came back, Zenoh may not announce a token again). Not its
-        last words: not a process declared gone, nor within 100 ms of its token going
-        (what it said before it died may still be on its way)."""
-        if epoch == self._gone_epoch.get(host):
-            return
-        since = self._dead_since.get(host)
-        if since is not None and time.monotonic() - since < 0.1:
-            return
-        log.info("host %s: host %s is back (%s)", self.name, host, why)
-        self._dead.discard(host)
-        self._dead_since.pop(host, None)
 
     def _sender_of(self, key: str) -> str | None:
         """The host (or operator) a key names, if it may speak here; remembered per key
@@ -490,9 +387,7 @@ class Host:
                     detail = f"hello of the clock with another epoch {msg.epoch}"
                     self._reject(why, detail, msg.host)
                     return
-            hosts = self.layout.hosts
-            self._heard[msg.host] = {h for h in msg.heard if h in hosts}
-            self._hello_epoch[msg.host] = msg.epoch
+            self._mem.hello(msg.host, msg.epoch, msg.heard)
             if self._hello_changed is not None:
                 self._hello_changed.set()
             if msg.host != self.name and self.name not in msg.heard and self._started:
@@ -516,10 +411,10 @@ class Host:
             if why is not None:
                 self._reject(why, f"tick of cycle {msg.cycle}, epoch {msg.epoch}", msg.host)
                 return
-        verdict = box.file(msg, size, digest, self._members.get(msg.host))
+        verdict = box.file(msg, size, digest, self._mem.members.get(msg.host))
         if verdict is not None:
             if verdict == "stale":
-                if (msg.kind, msg.cycle, msg.host) in self._asked_for:
+                if self._resends.was_asked(msg.kind, msg.cycle, msg.host):
                     self._again += 1  # a copy this host asked for, come after the fact
                 else:
                     self._stale += 1
@@ -562,8 +457,7 @@ class Host:
         if now - self._hello_sent.get(host, 0.0) < 0.05:
             return
         self._hello_sent[host] = now
-        heard = sorted(h for h in self._heard if h in self.layout.hosts)
-        self._send(M.Hello(**self._head(), heard=heard))
+        self._send(M.Hello(**self._head(), heard=self._mem.heard_by_me()))
 
     def _on_liveliness(self, key: str, alive: bool) -> None:
         """A host's token appeared (it is up) or went (its process or link died)."""
@@ -571,16 +465,12 @@ class Host:
             host = keys.parse(key).host
         except keys.InvalidKeyExprError:
             return
-        if host not in self.layout.hosts or host == self.name:
-            return
         if alive:
-            if host in self._dead:
+            if self._mem.token_came(host):
                 log.info("host %s: host %s is back (its liveliness token came)", self.name, host)
-            self._dead.discard(host)
-            self._dead_since.pop(host, None)
             return
-        self._dead.add(host)
-        self._dead_since.setdefault(host, time.monotonic())
+        if not self._mem.token_went(host, time.monotonic()):
+            return
         # The clock speaks for the deployment (it declares members gone); another
         # host warns only of the clock. At a run's end the hosts leave in any order,
         # and one may see another go before the clock's stop reaches it.
@@ -588,7 +478,7 @@ class Host:
             log.warning("host %s: host %s is gone (its liveliness token went)", self.name, host)
         else:
             log.debug("host %s: host %s is gone (its liveliness token went)", self.name, host)
-        if self._all_gone is not None and self._dead >= set(self.layout.hosts) - {self.name}:
+        if self._all_gone is not None and self._mem.all_others_gone():
             self._all_gone.set()
         self._wake_all()  # stop waiting for it
         if self._hello_changed is not None:
@@ -637,83 +527,10 @@ class Host:
         return out
 
     # -- people's goal changes (clock) -----------------------------------------------
-    def _reply(self, ctl: M.Control, ok: bool, detail: str, cycle: int | None = None) -> None:
-        goals = sorted(self._goal_states.values(), key=lambda g: g.goal) if ctl.op == "list" else []
-        reply = M.Reply(
-            **self._head(),
-            request=ctl.request,
-            ok=ok,
-            detail=detail,
-            cycle=cycle,
-            goals=goals,
-        )
-        if ctl.op != "list":
-            self._replies[f"{ctl.host}/{ctl.request}"] = reply
-            while len(self._replies) > 256:
-                del self._replies[next(iter(self._replies))]
-        self._send(reply)
-
     def _on_control(self, ctl: M.Control) -> None:
-        """Check a person's request and schedule it at a cycle boundary.
-
-        An operator that heard no reply sends the same request again: it gets the same
-        reply, and the change is made once."""
-        done = self._replies.get(f"{ctl.host}/{ctl.request}")
-        if done is not None:
-            self._send(done)
-            return
-        if ctl.op != "list" and len(self._changes) >= MAX_PENDING_CHANGES:
-            self._reply(ctl, False, f"{len(self._changes)} goal changes wait already")
-            return
-        if ctl.op == "list":
-            self._reply(ctl, True, f"{len(self._goal_states)} goals", self._next_cycle)
-            return
-        change = ctl.change
-        if change is None or change.op != ctl.op:
-            self._reply(ctl, False, f"{ctl.op} needs a matching change")
-            return
-        host = change.host or (
-            self.layout.behavior_hosts[0] if self.layout.behavior_hosts else None
-        )
-        if host is None or host not in self.layout.behavior_hosts:
-            self._reply(ctl, False, f"host {host!r} is not a behavior host of this deployment")
-            return
-        cycle = max(change.cycle if change.cycle is not None else 0, self._next_cycle)
-        if change.cycle is not None and change.cycle < self._next_cycle:
-            self._reply(ctl, False, f"cycle {change.cycle} has already started")
-            return
-        if ctl.op == "add":
-            if change.spec is None:
-                self._reply(ctl, False, "add needs a goal spec")
-                return
-            known = self._goal_states.get(change.goal)
-            if known is not None and known.state not in ("removed", "removing"):
-                self._reply(ctl, False, f"goal {change.goal!r} exists already")
-                return
-            if self.goal_builder is not None:
-                try:
-                    self.goal_builder(change.spec)
-                except (DistarchError, TypeError, ValueError) as e:
-                    self._reply(ctl, False, f"bad goal: {e}")
-                    return
-            self._added += 1
-            change = change.model_copy(
-                update={"host": host, "cycle": cycle, "position": ADDED_POSITION_BASE + self._added}
-            )
-        else:
-            state = self._goal_states.get(change.goal)
-            if state is None or state.state in ("removed", "removing"):
-                self._reply(ctl, False, f"no goal {change.goal!r}")
-                return
-            change = change.model_copy(update={"host": state.host, "cycle": cycle})
-        self._changes.append(change)
-        self._goal_states[change.goal] = M.GoalState(
-            goal=change.goal,
-            host=change.host,
-            state="scheduled" if ctl.op == "add" else "removing",
-            cycle=cycle,
-        )
-        self._reply(ctl, True, f"{ctl.op} {change.goal} at cycle {cycle}", cycle)
+        """A person's request: checked and scheduled at a cycle boundary by the goal
+        book, which also answers a request sent again with the same reply."""
+        self._send(self._book.on_control(ctl, self._head()))
 
     def _restore(self, tick: M.Tick) -> None:
         """Behavior hosts, joining again: take on the goal state the clock knows."""
@@ -757,35 +574,31 @@ class Host:
         mode; in lockstep, the phase timeout does and its expiry fails the run.
         Returns the messages and the senders that missed.
         """
-        members = self._members
+        members = self._mem.members
+        dead = self._mem.dead
         want = {h for h in senders if not members or h in members}
         event = self._event(kind)
         lockstep = self.layout.cycle.mode is CycleMode.LOCKSTEP
-        now = time.monotonic()
-        limit = now + self.layout.cycle.phase_timeout if lockstep else deadline
-        # A message lost on the way (a congested or cut link drops rather than blocks,
-        # a frozen host's links expired) is asked for again, not waited for in full.
-        ask_at, ask_every = now + RESEND_AFTER, RESEND_AFTER
+        # When the phase is complete, whom to ask again (a message lost on the way: a
+        # congested or cut link drops rather than blocks) and when it is over: the
+        # protocol's decisions; this loop only waits for a message or that instant.
+        wait = PhaseWait(self.layout.cycle, want, time.monotonic(), deadline)
         self._waiting = f"{kind} of cycle {cycle} from {sorted(want)}"
-        none = self._none.setdefault((kind, cycle), set())
+        none = self._resends.none_of(kind, cycle)
         while True:
             self._check_clock()
             have = self._current(kind, cycle, members)
-            if (want - self._dead - none) <= have.keys() or self._stop is not None:
+            if wait.complete(have.keys(), dead, none) or self._stop is not None:
                 break
             event.clear()
-            now = time.monotonic()
-            if now >= ask_at:
-                self._ask_again(kind, cycle, want - self._dead - none - have.keys())
-                ask_every = min(2 * ask_every, 1.0)
-                ask_at = now + ask_every
-            remaining = None if limit is None else limit - now
-            if remaining is not None and remaining <= 0:
+            poll = wait.poll(time.monotonic(), have.keys(), dead, none)
+            if poll.ask:
+                self._ask_again(kind, cycle, poll.ask)
+            if poll.expired:
                 break
-            wait = ask_at - now if remaining is None else min(remaining, ask_at - now)
-            await _wait(event, max(wait, 0.0))
+            await _wait(event, poll.wake_in)
         have = self._current(kind, cycle, members)
-        missing = tuple(sorted(want - have.keys()))
+        missing = wait.missing(have)
         if missing and self._stop is None:
             # Lockstep: a host silent for a whole phase timeout (or whose token went)
             # is left out like a late one in realtime; the clock then declares it gone.
@@ -798,7 +611,7 @@ class Host:
                     kind,
                     cycle,
                     ", ".join(missing),
-                    "gone" if set(missing) <= self._dead else "timed out",
+                    "gone" if set(missing) <= dead else "timed out",
                 )
         return {h: m for h, m in have.items() if h in want}, missing
 
@@ -815,10 +628,7 @@ class Host:
         Not at once: a host that was itself frozen, or cut off, sees every other
         token go when its links expire, and the clock's comes back when the links do.
         """
-        since = self._dead_since.get(self.layout.clock)
-        if self.is_clock or since is None:
-            return
-        if time.monotonic() - since > self.layout.cycle.phase_timeout:
+        if self._mem.clock_lost(time.monotonic()):
             raise HostFailure(f"host {self.name}: the clock host {self.layout.clock!r} is gone")
 
     async def _collect(
@@ -836,17 +646,8 @@ class Host:
         return out
 
     def _deadline(self, start: float, stage: int) -> float | None:
-        """Realtime: when the wait of ``stage`` ends (0 requests ... 4 done).
-
-        Requests get ``deadline`` of the period; the later stages share the rest in
-        quarters, so a cycle's last wait ends just before the next tick.
-        """
-        cyc = self.layout.cycle
-        if cyc.mode is CycleMode.LOCKSTEP:
-            return None
-        d = cyc.deadline
-        fraction = d + (1 - d) * stage / 4 if stage < 4 else 0.98
-        return start + cyc.period * fraction
+        """Realtime: when the wait of ``stage`` ends (:func:`.clock.phase_deadline`)."""
+        return phase_deadline(self.layout.cycle, start, stage)
 
     # -- sending ---------------------------------------------------------------------
     def _send(self, msg: M.Message | M.Wire) -> None:
@@ -867,73 +668,53 @@ class Host:
         self.transport.publish(key, payload, local=False)
         cycle = msg.get("cycle") if isinstance(msg, dict) else getattr(msg, "cycle", None)
         if isinstance(cycle, int) and kind not in ("stop", "resend"):
-            self._sent[(kind, cycle)] = (key, payload)
+            self._resends.keep(kind, cycle, key, payload)
         if kind in self._subscribed:
             own = M.validate(msg) if isinstance(msg, dict) else msg
             self._accept(own, len(payload), hash(body))
 
-    def _forget_sent(self, before: int) -> None:
-        """Keep what was sent for the last cycles only (the rest is never asked for)."""
-        for k in [k for k in self._sent if k[1] < before]:
-            del self._sent[k]
-        for d in (self._resent_at, self._none):
-            for k in [k for k in d if k[1] < before]:
-                del d[k]
-        if len(self._asked_for) > 256:  # copies come late by a few cycles at most
-            self._asked_for = {a for a in self._asked_for if a[1] >= before - 16}
-
     def _on_resend(self, msg: M.Resend) -> None:
-        """Another host lacks our ``msg.want`` of ``msg.cycle``: send it again (once per
-        100 ms at most); the clock answers a tick asked for after the run with the stop."""
-        k = (msg.want, msg.cycle)
+        """Another host lacks our ``msg.want`` of ``msg.cycle`` (or says it has none of
+        its own): answered as :meth:`.resend.Resends.answer` decides."""
         if msg.none:
-            self._none.setdefault(k, set()).add(msg.host)
+            self._resends.none_of(msg.want, msg.cycle).add(msg.host)
             self._wake(msg.want)
             return
-        if self.name not in msg.of:
-            return
-        if msg.want == "tick" and self._stop is not None and self.is_clock:
+        tick = None if self._started else self._box.of("tick", msg.cycle).get(self.layout.clock)
+        reply = self._resends.answer(
+            msg.want,
+            msg.cycle,
+            time.monotonic(),
+            asked_me=self.name in msg.of,
+            clock_stopped=self._stop is not None and self.is_clock,
+            out=out_of(
+                self._started,
+                msg.cycle,
+                self._box.floor,
+                tick.members if isinstance(tick, M.Tick) else None,
+                self.name,
+                self.epoch,
+            ),
+        )
+        if reply.answer is Answer.STOP:
+            assert self._stop is not None
             self._send(self._stop)
-            return
-        now = time.monotonic()
-        if now - self._resent_at.get(k, -1.0) < 0.1:
-            return
-        sent = self._sent.get(k)
-        if sent is None:
-            if msg.want != "tick" and self._out_of(msg.cycle):
-                # Not in that cycle (starting or rejoining, and its tick leaves this
-                # epoch out), or it is over here without such a message: say so, so
-                # the asker does not wait it out in full.
-                self._resent_at[k] = now
-                self._send(
-                    M.Resend(**self._head(), cycle=msg.cycle, want=msg.want, of=[msg.host],
-                             none=True)
-                )  # fmt: skip
-            return
-        self._resent_at[k] = now
-        self._resent += 1
-        self.transport.publish(sent[0], sent[1], local=False)
-
-    def _out_of(self, cycle: int) -> bool:
-        """Whether this host (this epoch) is sure to send nothing more for ``cycle``.
-
-        Started, a cycle at or below the floor is over. Starting, only a tick of that
-        cycle that leaves this epoch out says so: the asker may have had the tick that
-        admits us before we did, and a "none" then would get us declared gone.
-        """
-        if self._started:
-            return cycle <= self._box.floor
-        tick = self._box.of("tick", cycle).get(self.layout.clock)
-        return isinstance(tick, M.Tick) and tick.members.get(self.name) != self.epoch
+        elif reply.answer is Answer.AGAIN:
+            assert reply.copy is not None
+            self.transport.publish(reply.copy[0], reply.copy[1], local=False)
+        elif reply.answer is Answer.NONE:
+            # Not in that cycle (starting or rejoining, and its tick leaves this epoch
+            # out), or it is over here without such a message: say so, so the asker
+            # does not wait it out in full.
+            self._send(
+                M.Resend(**self._head(), cycle=msg.cycle, want=msg.want, of=[msg.host], none=True)
+            )
 
     def _ask_again(self, kind: str, cycle: int, senders: Iterable[str]) -> None:
         """Ask ``senders`` for their ``kind`` of ``cycle`` again (lost on the way)."""
-        of = sorted(senders)
-        if not of:
-            return
-        self._asked += 1
-        self._asked_for.update((kind, cycle, h) for h in of)
-        self._send(M.Resend(**self._head(), cycle=cycle, want=cast(Any, kind), of=of))
+        of = self._resends.ask(kind, cycle, senders)
+        if of:
+            self._send(M.Resend(**self._head(), cycle=cycle, want=cast(Any, kind), of=of))
 
     def _head(self) -> dict[str, Any]:
         """The fields every message of this host starts with: version, sender, epoch."""
@@ -952,18 +733,14 @@ class Host:
         until a tick lists it, with this epoch, among the members.
         """
         self._hello_changed = asyncio.Event()
-        everyone = set(self.layout.hosts)
+        mem = self._mem
         deadline = time.monotonic() + self.layout.cycle.startup_timeout
         delay = 0.01
         self._waiting = "start-up (hellos)"
         while self._stop is None:
-            heard = sorted(h for h in self._heard if h in everyone)
-            self._send(M.Hello(**self._head(), heard=heard))
-            if self.is_clock and all(
-                self.layout.audience(h) <= self._heard.get(h, set()) for h in everyone
-            ):
-                self._members = {h: self._hello_epoch[h] for h in self.layout.hosts}
-                self._members[self.name] = self.epoch
+            self._send(M.Hello(**self._head(), heard=mem.heard_by_me()))
+            if self.is_clock and mem.everyone_hears_their_audience():
+                mem.first_members(self.epoch)
                 return 0
             if not self.is_clock:
                 first = self._admitted()
@@ -975,17 +752,10 @@ class Host:
                     continue
                 self._check_clock()
             if time.monotonic() > deadline:
-                silent = sorted(everyone - self._heard.keys())
-                deaf = sorted(
-                    f"{h} (not {', '.join(sorted(self.layout.audience(h) - self._heard[h]))})"
-                    for h in self._heard
-                    if not self.layout.audience(h) <= self._heard[h]
-                )
                 raise HostFailure(
                     f"host {self.name}: start-up timed out after"
-                    f" {self.layout.cycle.startup_timeout} s; not heard from:"
-                    f" {', '.join(silent) or 'none'}; hosts that do not hear their audience:"
-                    f" {', '.join(deaf) or 'none'}. Check the Zenoh listen/connect endpoints"
+                    f" {self.layout.cycle.startup_timeout} s; {mem.startup_problem()}."
+                    " Check the Zenoh listen/connect endpoints"
                 )
             self._hello_changed.clear()
             await _wait(self._hello_changed, delay)
@@ -1016,75 +786,45 @@ class Host:
         devices = self.parts.devices
         if devices is None:
             return
-        for m in self.layout.device_hosts.get(self.name, ()):
+        guarded = self.layout.device_hosts.get(self.name, ())
+        for m in guarded:
             devices.idle(m)
-            self._safe.add(m)
+        self._watch.made_safe(guarded)
         log.warning("host %s: actuators to their safe state: %s", self.name, why)
 
     async def _watchdog(self) -> None:
         """Realtime device hosts: an actuator whose commands stop arriving (no owner,
         a dead behavior host, a stalled cycle) goes to its safe state."""
         devices = self.parts.devices
-        settings = self.layout.cycle
-        if devices is None or settings.mode is not CycleMode.REALTIME:
+        watch = self._watch
+        if devices is None or not watch.runs(self.layout.cycle):
             return
-        max_age = settings.command_max_age or 2 * settings.period
         guarded = self.layout.device_hosts.get(self.name, ())
         while self._stop is None:
-            await asyncio.sleep(max_age / 4)
-            now = time.monotonic()
-            for m in guarded:
-                if m not in self._safe and now - self._last_applied.get(m, now) > max_age:
-                    devices.idle(m)
-                    self._safe.add(m)
-                    self._expired += 1
-                    log.warning(
-                        "host %s: no command for %s in %.3f s: safe state", self.name, m, max_age
-                    )
+            await asyncio.sleep(watch.check_every)
+            for m in watch.expired(time.monotonic(), guarded):
+                devices.idle(m)
+                self._expired += 1
+                log.warning(
+                    "host %s: no command for %s in %.3f s: safe state", self.name, m, watch.max_age
+                )
 
     def _membership(self, cyc: _Cycle) -> tuple[list[str], list[str], dict[str, int]]:
-        """Clock, at the end of a cycle: who is gone and who joins for the next one."""
-        lay = self.layout
-        limit = 1 if lay.cycle.mode is CycleMode.LOCKSTEP else lay.cycle.max_missed
-        missed_now = {h for hs in cyc.missed.values() for h in hs}
-        for h in self._members:
-            self._miss_run[h] = self._miss_run[h] + 1 if h in missed_now else 0
-        gone = sorted(
-            h
-            for h in self._members
-            if h != self.name and (h in self._dead or self._miss_run[h] >= limit)
-        )
-        for h in gone:
-            self._gone_epoch[h] = self._members.pop(h)
-            self._miss_run[h] = 0
+        """Clock, at the end of a cycle: who is gone and who joins for the next one
+        (decided by :meth:`Membership.end_of_cycle`)."""
+        ch = self._mem.end_of_cycle({h for hs in cyc.missed.values() for h in hs})
+        for h in ch.gone:
             self.faults.append((cyc.n, h, "gone"))
             log.warning("clock: host %s declared gone at cycle %d", h, cyc.n)
-        joined: list[str] = []
-        anew: dict[str, int] = {}
-        for h in lay.hosts:
-            epoch = self._hello_epoch.get(h)
-            if h in self._members or epoch is None:
-                continue
-            if epoch == self._gone_epoch.get(h):
-                # Still the process that was declared gone (it may never have seen the
-                # tick that said so): the ticks tell it to rejoin under a new epoch.
-                anew[h] = epoch
-                continue
-            if h in self._dead:
-                continue
-            audience = lay.audience(h) & (set(self._members) | {h})
-            if audience <= self._heard.get(h, set()):
-                self._members[h] = epoch
-                joined.append(h)
-                self.faults.append((cyc.n + 1, h, "joined"))
-                log.warning("clock: host %s joins at cycle %d", h, cyc.n + 1)
-        return joined, gone, anew
+        for h in ch.joined:
+            self.faults.append((cyc.n + 1, h, "joined"))
+            log.warning("clock: host %s joins at cycle %d", h, cyc.n + 1)
+        return ch.joined, ch.gone, ch.anew
 
     async def _see_others_off(self, timeout: float = 3.0) -> None:
         """Clock, after the stop: wait (a little) until the other hosts have left, so
         that closing this session cannot lose the stop message still on its way."""
-        others = set(self.layout.hosts) - {self.name}
-        if others <= self._dead:
+        if self._mem.all_others_gone():
             return
         self._all_gone = asyncio.Event()
         await _wait(self._all_gone, timeout)
@@ -1149,53 +889,32 @@ class Host:
         """
         box = self._box
         event = self._event("tick")
-        lockstep = self.layout.cycle.mode is CycleMode.LOCKSTEP
-        # A manually stepped deployment may idle between cycles as long as it likes;
-        # otherwise the clock may itself wait a phase timeout for a silent host.
-        now = time.monotonic()
-        limit = None if self._manual_deployment else now + 3 * self.layout.cycle.phase_timeout
-        ask_at, ask_every = now + RESEND_AFTER, RESEND_AFTER
+        wait = TickWait(self.layout.cycle, self.layout.clock, n, time.monotonic())
         self._waiting = f"tick {n}"
         while self._stop is None:
             self._check_clock()
-            cycles = box.cycles("tick")
-            ready = [c for c in cycles if c >= n]
-            if ready:
-                newest = ready[-1]
-                if lockstep:
-                    return ready[0]
-                if newest > n:
-                    self._missed["tick:behind"] += newest - n
-                    box.drop("tick", newest)
-                return newest
+            got = wait.ready(box.cycles("tick"))
+            if got is not None:
+                cycle, skipped = got
+                if skipped:
+                    self._missed["tick:behind"] += skipped
+                    box.drop("tick", cycle)
+                return cycle
             event.clear()
-            now = time.monotonic()
-            if now >= ask_at and self.layout.clock not in self._dead:
-                # The tick may have been lost (a congested link drops): ask for it.
-                self._ask_again("tick", n, [self.layout.clock])
-                ask_every = min(2 * ask_every, 1.0)
-                ask_at = now + ask_every
-            remaining = None if limit is None else limit - now
-            if remaining is not None and remaining <= 0:
+            # The tick may have been lost (a congested link drops): asked for again.
+            poll = wait.poll(time.monotonic(), self._mem.clock_dead())
+            if poll.ask:
+                self._ask_again("tick", n, poll.ask)
+            if poll.expired:
                 raise HostFailure(
                     f"host {self.name}: no tick from clock {self.layout.clock!r} for"
-                    f" {3 * self.layout.cycle.phase_timeout} s (after cycle {n - 1})"
+                    f" {wait.patience} s (after cycle {n - 1})"
                 )
-            wait = ask_at - now
-            if self.layout.clock in self._dead:  # wake up to see whether it is back
-                wait = min(wait, 0.25)
-            if remaining is not None:
-                wait = min(wait, remaining)
-            await _wait(event, max(wait, 0.0))
+            await _wait(event, poll.wake_in)
         return None
 
-    @property
-    def _manual_deployment(self) -> bool:
-        return self.layout.cycle.manual
-
     def _dt(self) -> float:
-        cyc = self.layout.cycle
-        return cyc.step if cyc.mode is CycleMode.LOCKSTEP else cyc.period
+        return step_of(self.layout.cycle)
 
     # -- one cycle -------------------------------------------------------------------
     async def _cycle(self, n: int) -> bool:
@@ -1208,7 +927,7 @@ class Host:
             if members.get(self.name) != self.epoch:
                 self._box.close(n)
                 return True
-            self._members = members
+            self._mem.take_members(members)
         parts = self.parts
         if self.name in cyc.tick.joined:
             self._restore(cyc.tick)
@@ -1253,7 +972,7 @@ class Host:
                 # Counted, never used: the cycle's messages of no member (of that
                 # epoch): an old epoch of a restarted host, a host left out.
                 self._reject("epoch", f"{m.kind} of cycle {n} from {m.host}: not a member", m.host)
-        self._forget_sent(n - 2)
+        self._resends.forget(n - 2)
         return False
 
     @property
@@ -1286,8 +1005,9 @@ class Host:
                 await self._permits.acquire()
                 if self._stop is not None:
                     return None
-            if lay.cycle.mode is CycleMode.REALTIME:
-                delay = self._t0 + n * lay.cycle.period - time.monotonic()
+            due = tick_due(lay.cycle, self._t0, n)
+            if due is not None:
+                delay = due - time.monotonic()
                 if delay > 0:
                     await asyncio.sleep(delay)
             self._send_tick(n)
@@ -1302,28 +1022,15 @@ class Host:
     def _send_tick(self, n: int) -> None:
         """Clock: open cycle ``n`` (its time, this host's readings, members, changes)."""
         lay = self.layout
-        t = n * (lay.cycle.period if lay.cycle.mode is CycleMode.REALTIME else lay.cycle.step)
-        due = [c for c in self._changes if c.cycle == n]
-        self._changes = [c for c in self._changes if c.cycle != n]
-        self._next_cycle = n + 1
+        t = tick_time(lay.cycle, n)
+        due = self._book.due(n)
         joined, gone, anew = self._pending_membership
         self._pending_membership = ([], [], {})
         own = self.parts.devices.readings() if self.parts.devices else {}
         # A behavior host that joins again may be a new process that knows only its
         # file: it learns which of its goals were met and which changes it took.
-        restore = {
-            h: M.RestoreMsg(
-                met=sorted(
-                    g for g, st in self._goal_states.items() if st.host == h and st.state == "met"
-                ),
-                changes=list(self._host_changes.get(h, ())),
-            )
-            for h in joined
-            if h in lay.behavior_hosts
-        }
-        for ch in due:
-            if ch.host is not None:
-                self._host_changes.setdefault(ch.host, []).append(ch)
+        restore = self._book.restore(joined)
+        self._book.taken(due)
         self._tick_sent = n
         self._send(
             M.Tick(
@@ -1332,7 +1039,7 @@ class Host:
                 t=t,
                 readings=M.readings_to_wire(own),
                 changes=due,
-                members=dict(self._members),
+                members=dict(self._mem.members),
                 joined=joined,
                 gone=gone,
                 anew=anew,
@@ -1342,7 +1049,6 @@ class Host:
 
     async def _goals_and_requests(self, cyc: _Cycle, gs: GoalSet) -> None:
         """Phases 1-2: snapshot, goals, requests (and custom activations if asked)."""
-        lay = self.layout
         cyc.readings.update(M.readings_from_wire(cyc.tick.readings, self._bad_reading))
         others = self._from["sense"]
         if others:
@@ -1365,83 +1071,29 @@ class Host:
                 refused=self._take_refused(),
             )
         )
-        custom = sorted({lay.mutexes[r.mutex] for r in reqs if r.custom_activation})
+        custom = custom_hosts(reqs, self.layout.mutexes)
         if custom:
-            await self._score(cyc, gs, custom)
-
-    async def _score(self, cyc: _Cycle, gs: GoalSet, mutex_hosts: list[str]) -> None:
-        """Phase 4 (part): custom activation levels, computed here with shared maxima."""
-        for h, sm in await self._collect(cyc, "scoring", mutex_hosts, 1, M.Scoring):
-            by_name = {(r.mutex, r.behavior): r for r in gs.requests_made(cyc.n)}
-            scores = []
-            for w in sm.wanted:
-                req = by_name.get((w.mutex, w.behavior))
-                value = (
-                    None
-                    if req is None
-                    else gs.custom_activation(
-                        cyc.n, req, M.counters_from_msg(w.counters), dict(w.maxima)
-                    )
-                )
-                scores.append(M.Score(mutex=w.mutex, behavior=w.behavior, activation=value))
-            self._send(
-                M.Scores(
-                    **self._head(),
-                    cycle=cyc.n,
-                    to=h,
-                    scores=scores,
-                )
-            )
+            # Phase 4 (part): custom activation levels, computed here with the maxima.
+            for h, sm in await self._collect(cyc, "scoring", custom, 1, M.Scoring):
+                answer = scores(gs, cyc.n, sm.wanted)
+                self._send(M.Scores(**self._head(), cycle=cyc.n, to=h, scores=answer))
 
     async def _award(self, cyc: _Cycle) -> None:
-        """Phases 3-4: the shared maxima, then every auction of this host."""
-        lay = self.layout
-        by_mutex: dict[str, list[Request]] = {m: [] for m in self.auctions}
-        sender: dict[tuple[str, str], str] = {}
-        for h in sorted(cyc.requests):
-            for r in cyc.requests[h].requests:
-                mutex = r["mutex"]
-                if mutex in by_mutex:
-                    by_mutex[mutex].append(M.request_from_msg(r))
-                    sender[(mutex, r["behavior"])] = h
-        if lay.maxima is MaximaMode.GLOBAL:
-            # Every mutex host receives every behavior host's requests (each host sends
-            # all of its requests, for every mutex, in one message), so each computes the
-            # maxima over all requests of the cycle at all mutexes itself: the exchange
-            # phase costs no message and no hop.
-            shared = dict(
-                sorted(
-                    maxima_of(
-                        r["distances"]
-                        for h in sorted(cyc.requests)
-                        for r in cyc.requests[h].requests
-                    ).items()
-                )
-            )
-            maxima = {m: dict(shared) for m in by_mutex}
-        else:
-            maxima = {
-                m: dict(sorted(MutexAuction.local_maxima(rs).items())) for m, rs in by_mutex.items()
-            }
-        custom = await self._custom_scores(cyc, by_mutex, maxima, sender)
-        results = []
-        for m in sorted(self.auctions):
-            kept = [
-                r
-                for r in by_mutex[m]
-                if not r.custom_activation or custom.get((m, r.behavior)) is not None
-            ]
-            levels = {b: v for (mm, b), v in custom.items() if mm == m and v is not None}
-            results.append(self.auctions[m].run(cyc.n, kept, maxima[m], levels))
+        """Phases 3-4: the shared maxima, custom levels if any, every auction here."""
+        bids = self._auctions.bids(cyc.requests)
+        custom: dict[tuple[str, str], float | None] = {}
+        wanted = self._auctions.wanted(cyc.n, bids)
+        if wanted:
+            # Ask the hosts of behaviors with custom activations for their levels.
+            for h, ws in wanted.items():
+                self._send(M.Scoring(**self._head(), cycle=cyc.n, to=h, wanted=ws))
+            for _, sc in await self._collect(cyc, "scores", sorted(wanted), 1, M.Scores):
+                for sco in sc.scores:
+                    custom[(sco.mutex, sco.behavior)] = sco.activation
+        results = self._auctions.run(cyc.n, bids, custom)
         winners = {r.mutex: r.winner for r in results}
         if not self._offered or self._remote_guards:
-            self._send(
-                M.Awards(
-                    **self._head(),
-                    cycle=cyc.n,
-                    winners=winners,
-                )
-            )
+            self._send(M.Awards(**self._head(), cycle=cyc.n, winners=winners))
         if self._offered:
             cyc.winners.update(winners)
         if self.is_clock:
@@ -1457,51 +1109,13 @@ class Host:
                 }
             )
 
-    async def _custom_scores(
-        self,
-        cyc: _Cycle,
-        by_mutex: Mapping[str, list[Request]],
-        maxima: Mapping[str, Mapping[str, float]],
-        sender: Mapping[tuple[str, str], str],
-    ) -> dict[tuple[str, str], float | None]:
-        """Ask the hosts of behaviors with custom activations for their levels."""
-        wanted: dict[str, list[M.ScoreRequest]] = {}
-        for m in sorted(by_mutex):
-            for r in by_mutex[m]:
-                if r.custom_activation:
-                    counters = self.auctions[m].counters_for(r, cyc.n)
-                    wanted.setdefault(sender[(m, r.behavior)], []).append(
-                        M.ScoreRequest(
-                            mutex=m,
-                            behavior=r.behavior,
-                            counters=M.counters_to_msg(counters),
-                            maxima=dict(maxima[m]),
-                        )
-                    )
-        if not wanted:
-            return {}
-        for h, ws in wanted.items():
-            self._send(
-                M.Scoring(
-                    **self._head(),
-                    cycle=cyc.n,
-                    to=h,
-                    wanted=ws,
-                )
-            )
-        out: dict[tuple[str, str], float | None] = {}
-        for _, sc in await self._collect(cyc, "scores", sorted(wanted), 1, M.Scores):
-            for s in sc.scores:
-                out[(s.mutex, s.behavior)] = s.activation
-        return out
-
     def _act(self, cyc: _Cycle, gs: GoalSet) -> None:
         """Phase 5 (behaviors): act with this cycle's awards, send the commands.
 
         A host that fell behind (a newer tick is here: it was frozen, or cut off)
         does not act on the old cycle's awards at all.
         """
-        if self._box.newest_tick > cyc.n:
+        if not acts_on(self._box.newest_tick, cyc.n):
             self._missed["stale_awards"] += 1
             return
         cmds = gs.act(cyc.n, cyc.winners)
@@ -1518,7 +1132,7 @@ class Host:
     async def _drive(self, cyc: _Cycle, devices: DeviceSet) -> None:
         """Phase 5 (devices): gate the commands by the awards, apply, advance."""
         guarded = self.layout.device_hosts.get(self.name, ())
-        if self._box.newest_tick > cyc.n and not self.is_clock:
+        if too_late(self._box.newest_tick, cyc.n, self.is_clock):
             self._all_safe(f"cycle {cyc.n} is over: no stale commands applied")
             return
         per_mutex: dict[str, list[Command]] = {}
@@ -1533,27 +1147,20 @@ class Host:
                 )
             ]
         select = select_offered if offered else gate
-        for batch in batches:
-            for c in batch:
-                mutex, via = c["mutex"], c["via"]
-                if mutex not in guarded:
-                    continue  # another device host's actuator
-                if offered and via is not None and via != cyc.winners.get(mutex):
-                    continue  # a loser's offer: dropped unread (select_offered would)
-                try:
-                    cmd = M.command_from_msg(cyc.n, c)
-                except M.MessageError as e:
-                    self._reject(e.kind, str(e))
-                    continue
-                per_mutex.setdefault(cmd.mutex, []).append(cmd)
+        for c in candidates(batches, guarded, cyc.winners, offered):
+            try:
+                cmd = M.command_from_msg(cyc.n, c)
+            except M.MessageError as e:
+                self._reject(e.kind, str(e))
+                continue
+            per_mutex.setdefault(cmd.mutex, []).append(cmd)
         for m in sorted(guarded):
             chosen, rej = select(cyc.n, m, cyc.winners.get(m), per_mutex.get(m, []))
             cyc.rejected.extend(rej)
             if chosen is not None:
                 cyc.applied[m] = chosen
                 devices.apply(m, chosen.payload)
-                self._last_applied[m] = time.monotonic()
-                self._safe.discard(m)
+                self._watch.applied(m, time.monotonic())
             else:
                 devices.idle(m)
         self._rejected_commands += len(cyc.rejected)
@@ -1597,40 +1204,21 @@ class Host:
         take(self.name, self._take_refused())
         events: list[GoalEvent] = []
         faults: list[BehaviorFault] = []
-        unmet: list[str] = []
         for h in lay.behavior_hosts:
             rm = cyc.requests.get(h)
-            if rm is None:
-                # A host that missed the cycle, or is gone, keeps its goals open: a
-                # run does not end because the host holding the last goal died.
-                unmet.extend(self._last_unmet_names.get(h, [f"(the goals of {h})"]))
-                continue
-            self._last_unmet_names[h] = rm.unmet
-            events.extend(M.event_from_msg(cyc.n, cyc.t, e) for e in rm.events)
-            faults.extend(M.fault_from_msg(cyc.n, f) for f in rm.faults)
-            unmet.extend(rm.unmet)
-            for g, state in rm.goals.items():
-                known = self._goal_states.get(g)
-                if known is None or known.state != state:
-                    self._goal_states[g] = M.GoalState(goal=g, host=h, state=state, cycle=cyc.n)
-            for e in rm.events:
-                if e.event is GoalEventKind.REMOVED:
-                    self._goal_states[e.goal] = M.GoalState(
-                        goal=e.goal, host=h, state="removed", cycle=cyc.n
-                    )
+            if rm is not None:
+                events.extend(M.event_from_msg(cyc.n, cyc.t, e) for e in rm.events)
+                faults.extend(M.fault_from_msg(cyc.n, f) for f in rm.faults)
+        unmet = self._book.reported(cyc.n, cyc.requests)
         self._pending_membership = self._membership(cyc)
         if self.parts.devices is not None:
             self.parts.devices.step(self._dt())
         settings = lay.cycle
-        reason = None
-        pending = any(c.op == "add" for c in self._changes)
-        if settings.until_goals_met and not unmet and lay.behavior_hosts and not pending:
-            reason = "all goals met"
-        elif settings.max_cycles is not None and cyc.n + 1 >= settings.max_cycles:
-            reason = f"cycle limit {settings.max_cycles} reached"
+        reason, at_limit = stop_reason(
+            settings, cyc.n, unmet, bool(lay.behavior_hosts), self._book.adds_pending()
+        )
+        if at_limit:
             self.unmet_at_end = tuple(unmet)
-            if unmet:
-                reason += f" with goals unmet: {', '.join(unmet)}"
         if (
             reason is None
             and self._stop is None
