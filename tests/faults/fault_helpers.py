@@ -161,6 +161,14 @@ BOUNDS: dict[tuple[str, str], Bound] = {
     ("test_netns::test_a_link_cut_longer_than_the_phase_timeout_stalls_no_healthy_host",
      "cycles nav was late while cut"):
         Bound(0, 0, "0 late", "the healthy host is never late"),
+    ("test_forgery::signed", "refused, summed over hosts"):
+        Bound(178, INF, "0 applied", "the forger's 150 + 3 + 3 + 9 + 3 + 6 messages at the "
+              "clock, 2 of them on roles, 2 ticks at nav: each refused at least once"),
+    ("test_forgery::unsigned", "refused, summed over hosts"):
+        Bound(158, INF, "0 applied", "the 150 far-future requests, 5 on others' keys, a "
+              "stop nav never sent, a tick of another epoch, one 10^9 cycles ahead"),
+    ("test_forgery::member", "refused, summed over hosts"):
+        Bound(4, INF, "0 applied", "what it says of others on its own keys"),
     ("test_fuzz::test_stale_and_wrong_version_are_refused_and_counted",
      "refused, counted (stale_messages)"):
         Bound(2, 2, "2 of 2 counted", "two stale messages were fed"),

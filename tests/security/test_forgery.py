@@ -132,9 +132,9 @@ def by_host(rec: Record) -> dict[tuple[str, str], int]:
 
 def record_figures(fault: str, refused: dict[str, int], which: str) -> None:
     test = f"test_forgery::{which}"
+    # (nothing applied, no cycle changed, no host gone: asserted by each test)
     text = ", ".join(f"{k} {n}" for k, n in sorted(refused.items()))
-    figure(fault, "refused, by reason (summed over hosts)", text, "", test)
-    figure(fault, "forged messages applied; cycles changed; hosts gone", 0, "", test)
+    figure(fault, "refused, summed over hosts", sum(refused.values()), f"({text})", test)
 
 
 def forger_args(ep: str, attacks: str, marker: Path, *more: str) -> list[str]:
