@@ -64,8 +64,9 @@ from .protocol.clock import (
 from .protocol.device import Watchdog, candidates, too_late
 from .protocol.goalbook import GoalBook
 from .protocol.inbox import AGAIN, Inbox
-from .protocol.members import Membership
+from .protocol.members import Membership, admitted, told_anew
 from .protocol.mutex import Auctions
+from .protocol.refusals import Refusals, Senders
 from .protocol.resend import Answer, Resends, out_of
 from .reports import CycleReport, HostParts, HostStatistics, Refusal
 from .signing import SignatureError, Signer, Verifier
@@ -162,10 +163,8 @@ class Host:
         self._changed: dict[str, asyncio.Event] = {}
         self._signer = signer
         self._verifier = verifier
-        self._operators = None if operators is None else frozenset(operators)
-        self._senders: dict[str, str] = {}  # key -> the host (or operator) it names
-        self._may_send: dict[str, set[str]] = {}  # host -> kinds checked it may send
-        self._refused: dict[tuple[str, str], list[Any]] = {}  # (why, sender) -> [n, detail]
+        self._senders = Senders(layout, self.name, operators)
+        self._refusals = Refusals()
         self._again = 0
         self._waiting = ""  # what the host awaits now (for state())
         self._relabeled = 0
@@ -174,7 +173,6 @@ class Host:
         self._resends = Resends()
         self._hello_changed: asyncio.Event | None = None
         self._stop: M.Stop | None = None
-        self._rejected: Tally[str] = Tally()
         self._stale = 0
         self._missed: Tally[str] = Tally()
         self._rejected_commands = 0
@@ -240,7 +238,7 @@ class Host:
             f" floor {box.floor}, members {sorted(self._mem.members)},"
             f" dead {sorted(self._mem.dead)}, heard {sorted(self._mem.heard)},"
             f" stop {self._stop is not None},"
-            f" rejected {dict(self._rejected)}, asked {self._resends.asked},"
+            f" rejected {dict(self._refusals.counts)}, asked {self._resends.asked},"
             f" resent {self._resends.resent}"
         )
 
@@ -250,7 +248,7 @@ class Host:
         faults = self.parts.goals.fault_count if self.parts.goals else 0
         return HostStatistics(
             self._cycles,
-            dict(self._rejected),
+            dict(self._refusals.counts),
             self._stale,
             dict(self._missed),
             self._rejected_commands,
@@ -303,11 +301,11 @@ class Host:
         """A payload from the network: the sender is the key's host, then the
         signature, then the message itself (its ``host`` must be the key's, and that
         host may send its ``kind``)."""
-        host = self._senders.get(key)
+        host, refused = self._senders.of_key(key)
         if host is None:
-            host = self._sender_of(key)
-            if host is None:
-                return
+            assert refused is not None
+            self._reject(*refused)
+            return
         if len(payload) > M.MAX_MESSAGE_BYTES:
             self._reject("size", f"{key}: {len(payload)} bytes", host)
             return
@@ -323,22 +321,14 @@ class Host:
         except M.MessageError as e:
             self._reject(e.kind, f"{key}: {e}", host)
             return
-        if msg.host != host:
-            self._reject(
-                "sender", f"{key}: a {msg.kind} message naming {msg.host!r} on {host}'s key", host
-            )
-            return
         kind = msg.kind
-        if kind not in self._may_send.setdefault(host, set()):
-            if not K.may_publish(self.layout, host, kind):
-                self._reject("role", f"{key}: {host!r} may not send {kind}", host)
-                return
-            self._may_send[host].add(kind)
-        if not key.endswith(f"/{kind}/{host}"):
-            # The key's host sent it, under another kind's key: Zenoh 1.10 was seen to
-            # deliver samples with a wrong middle chunk after a link came back (a
-            # frozen host's), the kind being one this host subscribes to and the host
-            # right. The payload's kind is the message's (signed, when signing is on).
+        wrong = self._senders.check(key, host, msg.host, kind)
+        if wrong is not None:
+            self._reject(wrong[0], wrong[1], host)
+            return
+        if self._senders.relabeled(key, kind, host):
+            # The key's host sent it, under another kind's key (seen after a link came
+            # back, a frozen host's): taken, the payload's kind is the message's.
             self._relabeled += 1
             if self._relabeled == 1:
                 log.info("host %s: a %s message came on %s", self.name, kind, key)
@@ -348,28 +338,6 @@ class Host:
         if host in mem.dead and mem.spoke(host, msg.epoch, time.monotonic()):
             log.info("host %s: host %s is back (a %s message came)", self.name, host, kind)
         self._accept(msg, len(payload), hash(body))
-
-    def _sender_of(self, key: str) -> str | None:
-        """The host (or operator) a key names, if it may speak here; remembered per key
-        (the key set is small), refused and counted otherwise."""
-        try:
-            parsed = keys.parse(key)
-        except keys.InvalidKeyExprError as e:
-            self._reject("key", str(e), "?")
-            return None
-        host = parsed.host
-        ok = parsed.deployment == self.layout.deployment
-        if ok and host not in self.layout.hosts:
-            # A person's session: anyone (security off), or only listed operators.
-            ok = self._operators is None or host in self._operators
-        if ok and host == self.name:
-            ok = False  # this host's own messages never come back from the network
-        if not ok:
-            self._reject("role", f"{key}: {host!r} may not send here", host)
-            return None
-        if len(self._senders) < 4096:
-            self._senders[key] = host
-        return host
 
     def _accept(self, msg: M.Message, size: int = 0, digest: int = 0) -> None:
         """File a message whose sender was checked (from the network, or this host's own)."""
@@ -504,27 +472,12 @@ class Host:
         """Count a refused message, log the first of each kind, and keep it for the
         record (the clock's own; other hosts send theirs with their next message to
         the clock)."""
-        self._rejected[kind] += 1
-        if self._rejected[kind] == 1:
+        if self._refusals.refuse(kind, detail, sender):
             log.warning("host %s: rejected a message (%s): %s", self.name, kind, detail)
-        entry = self._refused.get((kind, sender))
-        if entry is not None:
-            entry[0] += 1
-        elif len(self._refused) < 64:
-            self._refused[(kind, sender)] = [1, detail[:200]]
-        else:  # a flood of distinct senders: counted under one entry
-            self._refused.setdefault((kind, "*"), [0, "(more senders)"])[0] += 1
 
     def _take_refused(self) -> list[M.RefusalItem]:
         """The refusals since the last message to the clock, as its ``refused`` items."""
-        if not self._refused:
-            return []
-        out: list[M.RefusalItem] = [
-            {"reason": k, "sender": snd, "count": n, "detail": d}
-            for (k, snd), (n, d) in sorted(self._refused.items())
-        ]
-        self._refused.clear()
-        return out
+        return self._refusals.take()
 
     # -- people's goal changes (clock) -----------------------------------------------
     def _on_control(self, ctl: M.Control) -> None:
@@ -766,20 +719,20 @@ class Host:
         """Whether the newest tick tells this host (this epoch) to rejoin anew."""
         box = self._box
         cycles = box.cycles("tick")
-        if not cycles:
-            return False
-        tick = box.of("tick", cycles[-1]).get(self.layout.clock)
-        return isinstance(tick, M.Tick) and tick.anew.get(self.name) == self.epoch
+        tick = box.of("tick", cycles[-1]).get(self.layout.clock) if cycles else None
+        return told_anew(tick.anew if isinstance(tick, M.Tick) else None, self.name, self.epoch)
 
     def _admitted(self) -> int | None:
         """The first received tick that lists this host (this epoch) as a member."""
         box = self._box
-        for c in box.cycles("tick"):
-            tick = box.of("tick", c).get(self.layout.clock)
-            if isinstance(tick, M.Tick) and tick.members.get(self.name) == self.epoch:
-                box.drop("tick", c)
-                return c
-        return None
+        clock = self.layout.clock
+        ticks = [(c, box.of("tick", c).get(clock)) for c in box.cycles("tick")]
+        first = admitted(
+            ((c, t.members) for c, t in ticks if isinstance(t, M.Tick)), self.name, self.epoch
+        )
+        if first is not None:
+            box.drop("tick", first)
+        return first
 
     def _all_safe(self, why: str) -> None:
         """Every actuator of this host to its safe state (no owner, or no clock)."""

@@ -135,3 +135,15 @@ def test_the_clock_may_close_once_every_other_host_is_dead() -> None:
     assert not mem.all_others_gone()
     mem.token_went("nav2", now=0.0)
     assert mem.all_others_gone()
+
+
+def test_a_joining_host_starts_at_the_first_tick_that_lists_its_epoch() -> None:
+    from distarch.runtime.protocol.members import admitted, told_anew
+
+    ticks = [(7, {"robot": 1}), (8, {"robot": 1, "nav": 4}), (9, {"robot": 1, "nav": 5})]
+    assert admitted(ticks, "nav", 5) == 9
+    assert admitted(ticks, "nav", 4) == 8
+    assert admitted(ticks, "nav", 6) is None
+    assert told_anew({"nav": 4}, "nav", 4)
+    assert not told_anew({"nav": 4}, "nav", 5)  # already a new epoch
+    assert not told_anew(None, "nav", 4)

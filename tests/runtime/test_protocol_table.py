@@ -172,3 +172,13 @@ def test_the_acl_puts_are_the_tables_publishers() -> None:
         assert S.allowed_kinds(lay, h) == K.published_kinds(lay, h)
         for kind in K.published_kinds(lay, h):
             assert h in K.publishers(lay, kind)
+
+
+def test_the_protocol_doc_lists_every_protocol_module() -> None:
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    doc = (root / "docs" / "protocol.md").read_text()
+    modules = sorted(p.name for p in (root / "distarch/runtime/protocol").glob("*.py"))
+    missing = [m for m in modules if m != "__init__.py" and f"| `{m}` |" not in doc]
+    assert not missing, missing

@@ -25,12 +25,12 @@ The rules (``docs/protocol.md``, "Start-up and membership"; ``docs/faults.md``):
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Iterable, Set
+from collections.abc import Iterable, Mapping, Set
 from dataclasses import dataclass, field
 
 from ..layout import CycleMode, Layout
 
-__all__ = ["LAST_WORDS", "Changes", "Membership"]
+__all__ = ["LAST_WORDS", "Changes", "Membership", "admitted", "told_anew"]
 
 LAST_WORDS = 0.1
 """Seconds after a token went in which a message of that host is not proof of life."""
@@ -46,6 +46,21 @@ class Changes:
     """Members declared gone (their token went, or they missed too many phases)."""
     anew: dict[str, int] = field(default_factory=dict)
     """Host -> the gone epoch it still says hello under: it must draw a new one."""
+
+
+def admitted(ticks: Iterable[tuple[int, Mapping[str, int]]], me: str, epoch: int) -> int | None:
+    """A joining host: the first cycle whose tick (``(cycle, its members)``, in cycle
+    order) lists it under this epoch, if any: it takes part from there."""
+    for cycle, members in ticks:
+        if members.get(me) == epoch:
+            return cycle
+    return None
+
+
+def told_anew(anew: Mapping[str, int] | None, me: str, epoch: int) -> bool:
+    """Whether the newest tick's ``anew`` tells this host (this epoch) that it was
+    declared gone: it must draw a new epoch and say hello again."""
+    return anew is not None and anew.get(me) == epoch
 
 
 class Membership:
