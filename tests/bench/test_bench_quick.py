@@ -109,11 +109,13 @@ def bench_all(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str | Non
     args = ["-m", "bench.all", "--quick", "--cycles", "30", "--warmup", "5", "--out", str(out)]
     if why:
         args += ["--skip", "dora"]
-    _run(args, timeout=170)
+    # About 1.5 min on an idle 2-core machine; 272 s measured with other suites
+    # running: the timeout guards against a hang, not a slow machine.
+    _run(args, timeout=600)
     return out, why
 
 
-@pytest.mark.timeout(200)
+@pytest.mark.timeout(660)
 def test_all_quick_writes_json_and_pngs(bench_all: tuple[Path, str | None]) -> None:
     out, _ = bench_all
     doc = json.loads((out / "bench.json").read_text())
@@ -153,7 +155,7 @@ def test_all_quick_writes_json_and_pngs(bench_all: tuple[Path, str | None]) -> N
         assert (out / png).stat().st_size > 0
 
 
-@pytest.mark.timeout(200)
+@pytest.mark.timeout(660)
 def test_all_quick_dora_peer(bench_all: tuple[Path, str | None]) -> None:
     out, why = bench_all
     if why:

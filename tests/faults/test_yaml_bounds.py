@@ -142,7 +142,9 @@ def test_a_generated_document_is_refused_exactly_when_over_a_bound(
 ) -> None:
     doc = generate(random.Random(seed), budget, depth, alias_rate)
     text = render(doc.root)
-    t0 = time.perf_counter()
+    # CPU seconds, not wall: the bound is on the parser's work, and a loaded machine
+    # (the suite shares 2 cores) once stalled this process 7.5 s of wall time.
+    t0 = time.process_time()
     try:
         got = parse_yaml(text, "gen.yaml")
     except FileConfigError as e:
@@ -152,7 +154,7 @@ def test_a_generated_document_is_refused_exactly_when_over_a_bound(
     else:
         assert not over_bounds(doc)
         assert got == value(doc.root)
-    assert time.perf_counter() - t0 < 5.0
+    assert time.process_time() - t0 < 5.0
 
 
 @settings(max_examples=60, deadline=None)
@@ -256,10 +258,10 @@ def test_a_world_in_range_steps_in_bounded_time(
     assert 1e-4 <= cfg.physics.dt <= 1 and cfg.physics.substeps <= 100
     assert all(math.isfinite(v) for v in (cfg.arena.width, cfg.robot.radius))
     w = World(cfg)
-    t0 = time.perf_counter()
+    t0 = time.process_time()  # the world's work (CPU seconds), not the machine's load
     w.step()
     w.snapshot()
-    assert time.perf_counter() - t0 < 2.0
+    assert time.process_time() - t0 < 2.0
 
 
 # -- a few generated documents as processes under the cap ---------------------------------
