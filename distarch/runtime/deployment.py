@@ -51,7 +51,6 @@ it builds.
 from __future__ import annotations
 
 import dataclasses
-import json
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -852,59 +851,6 @@ class Plan:
 
     def describe(self) -> str:
         """The plan in words: which host runs what, which mutex lives where."""
-        lay = self.layout()
-        out = [
-            f"deployment {self.name!r} ({self.source}): {len(lay.hosts)} hosts,"
-            f" mode {lay.cycle.mode.value}, maxima {lay.maxima.value},"
-            f" act {lay.cycle.act.value}"
-        ]
-        for h in self.spec.hosts:
-            roles = []
-            if h.name == lay.clock:
-                roles.append("clock")
-            if h.simulator:
-                roles.append(f"simulator ({self.spec.world})")
-            if h.devices is not None:
-                roles.append(f"devices {h.devices.type}")
-            if h.mutexes:
-                roles.append("mutexes " + ", ".join(h.mutexes))
-            if self.guards(h):
-                roles.append("drives " + ", ".join(self.guards(h)))
-            out.append(f"  host {h.name}: " + ("; ".join(roles) or "behaviors"))
-            for g in h.goals:
-                if g.factory is not None:
-                    out.append(
-                        f"    goal {g.name} = {g.factory.type} {json.dumps(g.factory.params)}"
-                    )
-                    out.extend("      " + line for line in _tree_lines(self.build_goal(g)))
-                else:
-                    out.extend("    " + line for line in _goal_lines(g))
-            for r in h.discovery:
-                out.append(f"    discovery {r.name} ({r.type} {json.dumps(r.params)})")
-        return "\n".join(out)
+        from .describe import describe
 
-
-def _goal_lines(g: GoalSpec, depth: int = 0) -> list[str]:
-    b = g.behavior.type if g.behavior else "?"
-    pad = "  " * depth
-    lines = [f"{pad}goal {g.name} -> {b}"]
-    for p in g.prerequisites:
-        lines += [f"{pad}  prerequisite:", *_goal_lines(p, depth + 2)]
-    for c in g.corequisites:
-        lines += [f"{pad}  co-requisite:", *_goal_lines(c, depth + 2)]
-    return lines
-
-
-def _tree_lines(g: Goal, depth: int = 0) -> list[str]:
-    """A built goal tree, as :func:`_goal_lines` prints a spec."""
-    pad = "  " * depth
-    met = "latched" if g.latch else ("standing" if g.condition is None else "")
-    lines = [
-        f"{pad}goal {g.name} -> {g.behavior.name} ({type(g.behavior).__name__}"
-        f"{', ' + met if met else ''}; mutexes {', '.join(g.behavior.mutexes) or '-'})"
-    ]
-    for p in g.prerequisites:
-        lines += [f"{pad}  prerequisite:", *_tree_lines(p, depth + 2)]
-    for c in g.corequisites:
-        lines += [f"{pad}  co-requisite:", *_tree_lines(c, depth + 2)]
-    return lines
+        return describe(self)

@@ -156,7 +156,7 @@ BOUNDS: dict[tuple[str, str], Bound] = {
         Bound(0, 15, "the robot drives again", "the test gives it 15 s"),
     ("test_netns::test_a_link_cut_longer_than_the_phase_timeout_stalls_no_healthy_host",
      "longest cycle while cut (period 0.25 s)"):
-        Bound(0.2, 0.5, "longest cycle while cut 0.27-0.30 s (period 0.25 s)", "every cycle "
+        Bound(0.2, 0.5, "longest cycle while cut 0.27-0.31 s", "every cycle "
               "opens on time: under two periods (a blocked publisher showed as a lease)"),
     ("test_netns::test_a_link_cut_longer_than_the_phase_timeout_stalls_no_healthy_host",
      "cycles nav was late while cut"):
