@@ -157,11 +157,6 @@ RULES = (
         "the runtime imports no host module, no simulator, no example",
         ("runtime",),
         ("distarch.hosts", "distarch.cli", "sim", "distarch.examples"),
-        # The wire codec registers the corridor example's value types by name. Device
-        # sets registering their own wire types is the device-set registry's change
-        # (the ROS 2 work); until it lands this is the one arrow allowed.
-        exceptions=frozenset({("distarch.runtime.codec", "distarch.examples"),
-                              ("distarch.runtime.codec", "distarch.examples.corridor")}),
     ),
     Rule(
         "the record imports no host module (it reads the reports, not the host)",
