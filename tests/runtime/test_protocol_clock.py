@@ -74,6 +74,9 @@ def test_the_tick_is_asked_for_unless_the_clock_is_gone_and_the_wait_gives_up() 
     assert w.poll(0.1, clock_dead=False).ask == ("robot",)
     p = w.poll(0.15, clock_dead=True)
     assert p.ask == () and p.wake_in <= C.TickWait.CLOCK_GONE_POLL
+    # Long past the time to ask, the clock still gone: a poll's wait, never a spin.
+    gone = [w.poll(t, clock_dead=True).wake_in for t in (3.0, 3.0, 3.1)]
+    assert gone == [C.TickWait.CLOCK_GONE_POLL] * 3
     assert not w.poll(14.9, clock_dead=False).expired
     assert w.poll(15.0, clock_dead=False).expired  # three phase timeouts
     manual = C.TickWait(CycleSettings(manual=True), "robot", 0, now=0.0)

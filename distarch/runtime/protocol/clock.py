@@ -205,7 +205,9 @@ class TickWait:
             return Poll(ask, True, 0.0)
         wait = self.asking.at - now
         if clock_dead:
-            wait = min(wait, self.CLOCK_GONE_POLL)
+            # Not asking while it is gone, so the asking time does not move on: past
+            # it, a wait of zero would spin the loop until the clock came back.
+            wait = self.CLOCK_GONE_POLL if wait <= 0 else min(wait, self.CLOCK_GONE_POLL)
         if remaining is not None:
             wait = min(wait, remaining)
         return Poll(ask, False, max(wait, 0.0))
