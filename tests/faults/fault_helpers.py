@@ -126,7 +126,14 @@ BOUNDS: dict[tuple[str, str], Bound] = {
         Bound(0, 0, "others ride it out (none fails)", "the freeze is under the phase timeout"),
     ("test_host_endings::test_device_step_raises_the_launcher_names_the_host",
      "token gone to launcher exit"):
-        Bound(0, 10, "token gone to launcher exit 1.77 s", "the launcher stops every host"),
+        Bound(0, 20, "token gone to launcher exit 1.77 s", "the launcher stops every host: "
+              "its SIGTERM grace is 5 s, then it kills; with two suites beside it the "
+              "robot's own exit after its token went took up to 5 s more (10.0 s seen)"),
+    ("test_ros2_robot::test_a_killed_behavior_host_stops_the_ros_robot",
+     "kill to a zero Twist received"):
+        Bound(0, 0.875, "kill to a zero Twist received 54-87 ms", "the watchdog's max "
+              "age 0.3 s, one watchdog check, 0.5 s for a loaded machine (the test's own "
+              "bound)"),
     ("test_host_endings::test_goal_builder_fails_at_start", "launch to launcher exit"):
         Bound(0, 15, "0.65 s", "refused by the file check before any host starts: one "
               "interpreter's start"),
