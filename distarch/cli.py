@@ -19,6 +19,7 @@ Exit codes (every command):
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 from collections.abc import Sequence
@@ -278,5 +279,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_INTERRUPTED
 
 
+def _exit(code: int) -> None:
+    """Leave with ``code``; skipping the interpreter's teardown if a Zenoh session was
+    abandoned (its runtime, still running, can abort the process in that teardown and
+    turn a clean exit code into SIGABRT)."""
+    zt = sys.modules.get("distarch.runtime.zenoh_transport")
+    if zt is not None and zt.abandoned_sessions():
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(Exception):
+                stream.flush()
+        os._exit(code)
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    _exit(main())

@@ -8,9 +8,8 @@ the Zenoh callback appends to a deque and schedules one drain call only if none
 is pending, so a burst of samples costs one loop wake-up instead of one each.
 Measured between two processes on a 2-core machine: the ping-pong round trip is
 the same either way (about 340-380 us median, 480-500 us p99: a lone sample gains
-nothing), and a one-way flood of 64 B samples reaches the handlers at about
-46-52 k/s with batching against 31-32 k/s without (1.5x), with 7-50 % of the
-wake-ups.
+nothing), and a one-way flood of 64 B samples reaches the handlers at 46-52 k/s
+with batching against 31-32 k/s without (1.5x), with 7-50 % of the wake-ups.
 
 Exit hang: a Python callback that Zenoh runs "indirectly" lives on a non-daemon
 thread, so an uncaught exception or ``sys.exit`` leaves the process hanging with
@@ -96,9 +95,8 @@ class ZenohSettings:
     with liveliness tokens anyway (see ``transport.wait_for_tokens``). None keeps
     Zenoh's default."""
     lease_ms: int = 1000
-    """``transport/link/tx/lease``: a silent link is closed after this long.
-    Use the same value everywhere: a link expires on the lease the other side
-    announced. Measured: 100-500 ms never flapped, 50 ms did on a loaded machine."""
+    """``transport/link/tx/lease``: a silent link is closed after this long (the same
+    everywhere: a link expires on the other side's; 50 ms flapped under load)."""
     keep_alive: int = 4
     """``transport/link/tx/keep_alive``: keep-alives sent per lease."""
     namespace: str | None = None
@@ -109,9 +107,8 @@ class ZenohSettings:
     """At most this many samples per loop callback, so a flood cannot starve the loop."""
     connect_retry_ms: tuple[int, int] = (50, 1000)
     """``connect/retry``: first and longest wait (ms) before trying a ``connect``
-    endpoint again. Zenoh's default starts at 1 s: hosts started together try each
-    other before every listener is up, and a whole second went by before the first
-    cycle."""
+    endpoint again (Zenoh's default, 1 s, delayed the first cycle of hosts started
+    together by a whole second)."""
     open_timeout: float = 10.0
     """Seconds ``start()`` waits for ``zenoh.open``."""
     close_timeout: float = 2.0
@@ -122,11 +119,8 @@ class ZenohSettings:
     that link only, after Zenoh's short ``wait_before_drop``: no publisher, and no
     event loop, waits on a peer's link; distarch's hosts ask again for what they
     miss (``resend``). ``block`` waits until there is room: nothing is lost, but one
-    stalled link stalls every publication of the session."""
-    block_close_ms: int | None = None
-    """``transport/link/tx/queue/congestion_control/block/wait_before_close``: with
-    ``congestion="block"``, a link whose queue stays full this long is closed, so a
-    publication blocks at most this long (Zenoh's default: 5000 ms). None keeps it."""
+    stalled link stalls every publication of the session (Zenoh closes a link whose
+    queue stays full for ``.../block/wait_before_close``, 5 s by default)."""
     extra: Mapping[str, Any] = field(default_factory=dict)
     """More configuration, path -> JSON value, inserted last (TLS, access control,
     ``connect/retry`` as a whole object, ...)."""
@@ -168,10 +162,6 @@ def build_config(settings: ZenohSettings) -> zenoh.Config:
         "period_max_ms": longest,
         "period_increase_factor": 2,
     }
-    if settings.block_close_ms is not None:
-        values["transport/link/tx/queue/congestion_control/block/wait_before_close"] = (
-            settings.block_close_ms * 1000
-        )
     if settings.gossip is not None:
         values["scouting/gossip/enabled"] = settings.gossip
     if settings.scouting_delay_ms is not None:
@@ -372,6 +362,15 @@ class ZenohToken:
 _OPEN: weakref.WeakSet[ZenohTransport] = weakref.WeakSet()
 
 
+_ABANDONED: list[str] = []
+
+
+def abandoned_sessions() -> int:
+    """Sessions whose close() timed out: still run by Zenoh, they may abort the
+    interpreter's teardown (SIGABRT), so :mod:`distarch.cli` then leaves by os._exit."""
+    return len(_ABANDONED)
+
+
 @atexit.register
 def _close_forgotten_sessions() -> None:
     for t in list(_OPEN):
@@ -462,6 +461,7 @@ class ZenohTransport:
         try:
             await _in_daemon_thread(session.close, self._settings.close_timeout, "close")
         except TimeoutError:
+            _ABANDONED.append(self._name)
             _log.warning("%s: zenoh session.close() timed out; abandoning it", self._name)
 
     def _begin_close(self) -> zenoh.Session | None:
