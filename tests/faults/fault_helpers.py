@@ -94,7 +94,8 @@ BOUNDS: dict[tuple[str, str], Bound] = {
     ("test_kill_phases::test_clock_host_killed", "kill to the last token gone"):
         Bound(0, 5.5, "last token gone 2.01 s", "each token goes when its host exits"),
     ("test_kill_phases::test_clock_host_killed", "cycles in the record (cut short, readable)"):
-        Bound(20, INF, "record 20-30 cycles", "the kill comes at cycle 20"),
+        Bound(19, INF, "record 20-30 cycles", "the kill comes once cycle 20 is open; "
+              "the clock opens a cycle before it records the one before"),
     ("test_frozen::test_frozen_shorter_than_the_lease_is_only_slow",
      "longest cycle (the clock waits)"):
         Bound(0.1, 1.5, "longest cycle 0.213 s", "the clock waited for the 0.2 s freeze; far "

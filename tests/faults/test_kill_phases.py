@@ -229,7 +229,9 @@ async def test_clock_host_killed(phase: str, tmp_path: Path) -> None:
     rec = read_record(rec_path)
     assert not rec.complete and rec.cycles
     assert [c.cycle for c in rec.cycles] == list(range(len(rec.cycles)))
-    assert len(rec.cycles) >= 20
+    # The kill comes once cycle 20 is open; the clock sends a cycle's tick before it
+    # records the cycle before, so cycle 19 may be lost with it (a kill in between).
+    assert len(rec.cycles) >= 19
     fault = f"clock host SIGKILLed ({phase})"
     test = f"test_kill_phases::test_clock_host_killed[{phase}]"
     figure(
