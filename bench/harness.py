@@ -636,8 +636,8 @@ def summarise_profile(path: Path, top: int = 25) -> dict[str, Any]:
         "MutexAuction.run": ("run (distarch/auction.py",),
         "zenoh publish (put)": ("publish (distarch/runtime/zenoh_transport.py",),
         "event loop select (idle wait)": ("select (selectors.py",),
-        "Host._gather": ("_gather (distarch/runtime/host.py",),
-        "Host._on_message": ("_on_message (distarch/runtime/host.py",),
+        "waiting.gather": ("gather (distarch/runtime/waiting.py",),
+        "Endpoint.on_message": ("on_message (distarch/runtime/endpoint.py",),
     }
     shares: dict[str, float] = {}
     for g, pats in groups.items():

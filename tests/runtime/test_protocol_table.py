@@ -151,7 +151,7 @@ async def test_each_host_subscribes_to_its_roles_kinds_and_waits_for_their_publi
         wanted = sorted(keys.of_kind("d", k) for k in K.subscriptions(lay, h))
         assert sorted(tr.subscribed) == wanted
         # Whom it waits for, per kind, is who the table says publishes it.
-        for kind, senders in host._from.items():
+        for kind, senders in host.endpoint.senders_of.items():
             assert senders == K.publishers(lay, kind)
             assert all(K.may_publish(lay, s, kind) for s in senders)
 
