@@ -3,9 +3,10 @@
 A :class:`CycleMachine` is a tiny state machine (one transition table, in the
 manner of h2's connection states): the in-process engine steps one through each
 cycle, so a phase out of order is a :class:`PhaseError` at the place it happens
-instead of a wrong award later. The distributed runtime's hosts do not step one: each
-role's phases are the order of its waits in :mod:`distarch.runtime.host` (the
-messages of the table in :mod:`distarch.runtime.protocol.kinds`), and the maxima
+instead of a wrong award later. The distributed runtime's hosts do not step one: a
+host's phases are the order of ``Host._cycle`` in :mod:`distarch.runtime.host`,
+each role's in :mod:`distarch.runtime.roles` (the messages of the table in
+:mod:`distarch.runtime.protocol.kinds`), and the maxima
 phase costs no message there (every mutex host takes the maxima of all requests).
 """
 
