@@ -31,8 +31,9 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 #: The core: the paper's mechanism as pure code (``distarch/*.py`` minus the modules
-#: that are not the core: the CLI, the YAML file reader with its pydantic models, and
-#: ``distarch.testing``, which re-exports the runtime's pytest fixtures).
+#: that are not the core: the CLI, the YAML file reader with its pydantic models,
+#: ``distarch.testing``, which re-exports the runtime's pytest fixtures, and
+#: ``distarch.progress``, the long commands' progress on a terminal).
 CORE = frozenset(
     f"distarch.{m}"
     for m in (
@@ -40,7 +41,7 @@ CORE = frozenset(
         "errors", "goals", "plugins", "variables",
     )
 ) | {"distarch"}  # fmt: skip
-NOT_CORE = frozenset({"distarch.cli", "distarch.yamlfile", "distarch.testing"})
+NOT_CORE = frozenset({"distarch.cli", "distarch.yamlfile", "distarch.testing", "distarch.progress"})
 
 
 def module_name(path: Path) -> str:
