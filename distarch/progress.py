@@ -147,9 +147,10 @@ class Progress:
         if self._columns is not None:
             return self._columns
         try:
-            return os.get_terminal_size(self.stream.fileno()).columns
+            columns = os.get_terminal_size(self.stream.fileno()).columns
         except (AttributeError, ValueError, OSError):
-            return 80
+            columns = 0
+        return columns if columns > 0 else 80  # a pseudo-terminal may say 0
 
     def _draw(self, now: float) -> None:
         text = self.line(now)

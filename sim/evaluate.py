@@ -40,12 +40,14 @@ import sys
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass, field
+from multiprocessing import TimeoutError as MPTimeoutError
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
 import yaml
 
+from distarch.progress import Progress
 from sim.generate import DISCOVERY_RANGE, FAMILIES, RADIUS, Case, case_goals, generate
 from sim.geometry import Point
 from sim.loop import InProcessRun, run_in_process
@@ -411,17 +413,93 @@ def _one(args: tuple[str, int, int, int, dict[str, Any], dict[str, Any]]) -> dic
     return evaluate_case(*args)
 
 
+def _indexed(item: tuple[int, tuple[str, int, int, int, dict[str, Any], dict[str, Any]]]
+             ) -> tuple[int, dict[str, Any]]:
+    return item[0], evaluate_case(*item[1])
+
+
+class _Tally:
+    """The worlds done, for the progress (:mod:`distarch.progress`): a status line on a
+    terminal, a line per world done and per family done elsewhere."""
+
+    def __init__(self, progress: Progress | None, families: Sequence[str], worlds: int) -> None:
+        self.progress, self.families, self.worlds = progress, families, worlds
+        self.total = len(families) * worlds
+        self.done: dict[str, int] = dict.fromkeys(families, 0)
+        self.completed_in: dict[str, int] = dict.fromkeys(families, 0)
+        self.completed = 0
+
+    def _status(self) -> None:
+        if self.progress is None:
+            return
+        n = sum(self.done.values())
+        per = "  ".join(f"{f} {self.done[f]}/{self.worlds}" for f in self.families)
+        self.progress.status("worlds", f"{n}/{self.total}", per, f"completed {self.completed}/{n}",
+                             done=n, total=self.total)
+
+    def start(self, seed: int, jobs: int) -> None:
+        if self.progress is not None:
+            self.progress.event(f"evaluating {self.total} worlds ({', '.join(self.families)}:"
+                                f" {self.worlds} each, seed set {seed}) on {jobs} processes")
+            self._status()
+
+    def tick(self) -> None:
+        if self.progress is not None:
+            self.progress.tick()
+
+    def world(self, rec: dict[str, Any]) -> None:
+        fam, out = rec["family"], rec["outcome"]
+        self.done[fam] += 1
+        ok = bool(rec["judged"]["completed"])
+        self.completed += ok
+        self.completed_in[fam] += ok
+        if self.progress is None:
+            return
+        n = sum(self.done.values())
+        met = len(out["order"])
+        want = max(met, len(rec["expect"]["order"]))
+        self.progress.note(
+            f"world {rec['name']}: {'completed' if out['finished'] else 'NOT completed'},"
+            f" goals met {met}/{want} ({' > '.join(out['order']) or 'none'}),"
+            f" t={out['sim_s']:.1f} s simulated, {out['wall_s']:.1f} s;"
+            f" {fam} {self.done[fam]}/{self.worlds}, {n}/{self.total} done,"
+            f" {self.completed} completed")
+        if self.done[fam] == self.worlds:
+            self.progress.event(f"family {fam}: {self.worlds} worlds done,"
+                                f" {self.completed_in[fam]} completed")
+        self._status()
+
+
 def run_all(families: Sequence[str], worlds: int, seed: int, jobs: int = 2,
             max_cycles: int = MAX_CYCLES, first: int = 0, visit: dict[str, Any] | None = None,
-            center: dict[str, Any] | None = None) -> dict[str, list[dict[str, Any]]]:
-    """Evaluate ``worlds`` cases of each family (indices ``first`` on)."""
+            center: dict[str, Any] | None = None, progress: Progress | None = None
+            ) -> dict[str, list[dict[str, Any]]]:
+    """Evaluate ``worlds`` cases of each family (indices ``first`` on), telling
+    ``progress`` (if given) as each world is done; the records in the tasks' order."""
     tasks = [(f, seed, i, max_cycles, visit or {}, center or {})
              for f in families for i in range(first, first + worlds)]
+    tally = _Tally(progress, families, worlds)
+    tally.start(seed, jobs)
+    recs: list[dict[str, Any]] = [{}] * len(tasks)
     if jobs > 1:
         with get_context("spawn").Pool(jobs) as pool:
-            recs = pool.map(_one, tasks, chunksize=4)
+            # Unordered, to tell each world as it is done (the records are put back in
+            # the tasks' order); a timeout, to keep a terminal's elapsed time moving.
+            it = pool.imap_unordered(_indexed, enumerate(tasks))
+            while True:
+                try:
+                    n, r = it.next(0.1)
+                except StopIteration:
+                    break
+                except MPTimeoutError:
+                    tally.tick()
+                    continue
+                recs[n] = r
+                tally.world(r)
     else:
-        recs = [_one(t) for t in tasks]
+        for n, t in enumerate(tasks):
+            recs[n] = _one(t)
+            tally.world(recs[n])
     out: dict[str, list[dict[str, Any]]] = {f: [] for f in families}
     for r in recs:
         out[r["family"]].append(r)
@@ -456,6 +534,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="draw every world whose claims failed into DIR")
     ap.add_argument("--out", type=Path, default=None,
                     help="JSON lines file (default runs/worlds-seed<SEED>.jsonl)")
+    ap.add_argument("--no-progress", action="store_true",
+                    help="no progress on stderr (default: a status line on a terminal, a"
+                         " line per world done elsewhere)")
     args = ap.parse_args(argv)
     fams = list(FAMILIES) if args.family == "all" else [args.family]
     for f in fams:
@@ -463,8 +544,9 @@ def main(argv: list[str] | None = None) -> int:
             ap.error(f"unknown family {f!r}")
     visit, center = _pairs(ap, args.visit), _pairs(ap, args.center)
     t0 = time.perf_counter()
-    by = run_all(fams, args.worlds, args.seed, args.jobs, args.max_cycles, args.first,
-                 visit, center)
+    with Progress(sys.stderr, enabled=not args.no_progress) as progress:
+        by = run_all(fams, args.worlds, args.seed, args.jobs, args.max_cycles, args.first,
+                     visit, center, progress)
     out = args.out or Path("runs") / f"worlds-seed{args.seed}.jsonl"
     out.parent.mkdir(parents=True, exist_ok=True)
     with out.open("w", encoding="utf-8") as fh:

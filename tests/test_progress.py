@@ -85,6 +85,13 @@ def test_the_line_is_cut_to_the_terminals_width() -> None:
     assert max(len(s) for s in out.getvalue().split("\r")) <= 29
 
 
+def test_a_stream_with_no_size_is_taken_as_80_columns() -> None:
+    out = FakeTTY()  # fileno() raises: no terminal size to ask
+    p = Progress(out, clock=Clock())
+    p.status("worlds", "x" * 200)
+    assert len(out.getvalue().lstrip("\r")) == 79
+
+
 def test_redraws_are_throttled_by_the_clock() -> None:
     # Steps of 1/64 s and an interval of 8/64 s: exact in binary, no rounding at the edges.
     out, clock = FakeTTY(), Clock()
