@@ -241,6 +241,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     exp.add_argument("--deploy", default="deploy", help="the deployments' directory")
     exp.add_argument("--out", default="docs/results", help="where records and figures go")
+    exp.add_argument(
+        "--no-progress",
+        action="store_true",
+        help="no progress on stderr (default: a status line on a terminal, a line per"
+        " experiment started, goal met and run done elsewhere)",
+    )
     exp.set_defaults(func=_record_command("experiments"))
     return p
 

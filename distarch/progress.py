@@ -18,7 +18,7 @@ from collections.abc import Callable, Mapping
 from types import TracebackType
 from typing import Literal, TextIO
 
-__all__ = ["Mode", "Progress", "bar", "choose_mode"]
+__all__ = ["BAR_WIDTH", "Mode", "Progress", "bar", "choose_mode"]
 
 Mode = Literal["bar", "lines", "off"]
 
@@ -38,7 +38,11 @@ def choose_mode(
     return "bar" if tty and env.get("TERM", "") != "dumb" else "lines"
 
 
-def bar(done: int, total: int, width: int = 20) -> str:
+#: The bar's cells, on a terminal wide enough.
+BAR_WIDTH = 20
+
+
+def bar(done: int, total: int, width: int = BAR_WIDTH) -> str:
     """``[#####...............]``: ``done`` of ``total`` as ``width`` cells."""
     n = 0 if total <= 0 else max(0, min(width, done * width // total))
     return "[" + "#" * n + "." * (width - n) + "]"
@@ -135,13 +139,17 @@ class Progress:
     # -- drawing --------------------------------------------------------------------------
 
     def line(self, now: float | None = None) -> str:
-        """The status line as drawn (no ``\\r``), cut to the terminal's width."""
-        parts = [self._label, *self._fields]
-        if self._fraction is not None:
-            parts.append(bar(*self._fraction))
+        """The status line as drawn (no ``\\r``), cut to the terminal's width: the bar
+        narrows first (to 5 cells, then goes), then the line's end is cut."""
+        room = max(10, self._width() - 1)
         t = (self.clock() if now is None else now) - self._since
-        parts.append(f"{t:.1f} s")
-        return "  ".join(p for p in parts if p)[: max(10, self._width() - 1)]
+        head = "  ".join(p for p in (self._label, *self._fields) if p)
+        tail = f"{t:.1f} s"
+        if self._fraction is not None:
+            cells = min(BAR_WIDTH, room - len(head) - len(tail) - 6)  # 2 gaps, 2 brackets
+            if cells >= 5:
+                return f"{head}  {bar(*self._fraction, cells)}  {tail}"
+        return f"{head}  {tail}"[:room]
 
     def _width(self) -> int:
         if self._columns is not None:

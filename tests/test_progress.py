@@ -78,11 +78,22 @@ def test_a_shorter_line_covers_what_was_left_of_a_longer_one() -> None:
     assert _screen(out.getvalue()) == ["worlds  short  1.0 s"]
 
 
-def test_the_line_is_cut_to_the_terminals_width() -> None:
-    out, clock = FakeTTY(), Clock()
-    p = Progress(out, clock=clock, columns=30)
-    p.status("experiment C", "cycle 100/900", "goals met 1/3", done=1, total=3)
-    assert max(len(s) for s in out.getvalue().split("\r")) <= 29
+def test_the_bar_narrows_then_goes_then_the_line_is_cut_to_the_terminals_width() -> None:
+    clock = Clock()
+    fields = ("cycle 100/900", "goals met 1/3")
+    head = "experiment C  cycle 100/900  goals met 1/3"  # 42 characters, then "  0.0 s"
+    for columns, want in (
+        (200, f"{head}  [##..................]  0.0 s"),
+        (63, f"{head}  [#........]  0.0 s"),  # 62 characters: the bar narrowed
+        (59, f"{head}  [.....]  0.0 s"),
+        (58, f"{head}  0.0 s"),  # no room for 5 cells: no bar
+        (30, head[:29]),
+    ):
+        out = FakeTTY()
+        p = Progress(out, clock=clock, columns=columns)
+        p.status("experiment C", *fields, done=100, total=900)
+        assert out.getvalue() == "\r" + want, columns
+        assert len(want) <= columns - 1
 
 
 def test_a_stream_with_no_size_is_taken_as_80_columns() -> None:

@@ -9,6 +9,7 @@ and turns into exit code 2.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 __all__ = ["experiments", "plot", "replay", "report", "summary", "why"]
@@ -63,7 +64,12 @@ def summary(args: argparse.Namespace) -> int:
 
 
 def experiments(args: argparse.Namespace) -> int:
+    from distarch.progress import Progress
+
     from .paper import regenerate
 
-    print(regenerate(args.deploy, args.out))
+    # The progress on stderr: stdout is the results table, as before.
+    with Progress(sys.stderr, enabled=not args.no_progress) as progress:
+        text = regenerate(args.deploy, args.out, progress)
+    print(text)
     return 0
