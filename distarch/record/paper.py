@@ -143,11 +143,11 @@ def _run(e: Experiment, n: int, cmd: list[str], max_cycles: int | None, progress
             total=max_cycles,
         )
 
+    progress.status(label, "starting the hosts")  # first: drawn under the event
     progress.event(
         f"experiment {e.key} ({e.title}): started, {e.deployment}"
         + (f", at most {max_cycles} cycles" if max_cycles is not None else "")
     )
-    progress.status(label, "starting the hosts")
     lines: queue.Queue[str | None] = queue.Queue()
     with (
         tempfile.TemporaryFile("w+") as err,
@@ -238,10 +238,12 @@ def regenerate(
         rel = [p.relative_to(out).as_posix() for p in (path_png, timeline_png)]
         summary, differences = summarize(record), len(replay(record))
         rows.append(_row(e, summary, differences, f"[path]({rel[0]}), [timeline]({rel[1]})"))
+        took = progress.elapsed()
+        progress.close()  # this experiment's status line is done with
         progress.event(
             f"experiment {e.key}: done, same order as the paper:"
             f" {'yes' if _same_order(e, summary) else 'no'}, {differences} replay differences"
-            f" ({progress.elapsed():.1f} s)"
+            f" ({took:.1f} s)"
         )
     progress.close()
     text = (

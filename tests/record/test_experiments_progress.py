@@ -105,6 +105,7 @@ def test_on_a_terminal_the_status_line_follows_the_cycles() -> None:
     out = TTY()
     ticks = iter(range(10_000))
     progress = Progress(out, clock=lambda: float(next(ticks)), columns=200)  # no throttle
+    progress.status("the experiment before", "replaying")
     _run(EXPERIMENTS[0], 1, [sys.executable, "-c", FAKE_LAUNCHER, "0"], 900, progress)
     drawn = [s for s in out.getvalue().split("\r") if s.startswith("experiment A (1/3)  ")]
     fields = [s.split("  [")[0].removeprefix("experiment A (1/3)  ") for s in drawn]
@@ -118,6 +119,8 @@ def test_on_a_terminal_the_status_line_follows_the_cycles() -> None:
     ):
         assert any(f.startswith(want) for f in fields), (want, fields)
     # The line drawn under an event is never older than the event.
+    after_start = out.getvalue().split("at most 900 cycles\n", 1)[1]
+    assert after_start.startswith("\rexperiment A (1/3)  starting the hosts")
     screen_after_met = out.getvalue().split("goals met 1/2\n", 1)[1]
     assert screen_after_met.lstrip("\r").startswith("experiment A (1/3)  cycle 118/900")
 
