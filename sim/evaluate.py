@@ -52,6 +52,7 @@ from sim.generate import DISCOVERY_RANGE, FAMILIES, RADIUS, Case, case_goals, ge
 from sim.geometry import Point
 from sim.loop import InProcessRun, run_in_process
 from sim.oracle import Oracle
+from sim.tally import Tally
 from sim.world import World
 
 __all__ = [
@@ -418,58 +419,6 @@ def _indexed(item: tuple[int, tuple[str, int, int, int, dict[str, Any], dict[str
     return item[0], evaluate_case(*item[1])
 
 
-class _Tally:
-    """The worlds done, for the progress (:mod:`distarch.progress`): a status line on a
-    terminal, a line per world done and per family done elsewhere."""
-
-    def __init__(self, progress: Progress | None, families: Sequence[str], worlds: int) -> None:
-        self.progress, self.families, self.worlds = progress, families, worlds
-        self.total = len(families) * worlds
-        self.done: dict[str, int] = dict.fromkeys(families, 0)
-        self.completed_in: dict[str, int] = dict.fromkeys(families, 0)
-        self.completed = 0
-
-    def _status(self) -> None:
-        if self.progress is None:
-            return
-        n = sum(self.done.values())
-        per = "  ".join(f"{f} {self.done[f]}/{self.worlds}" for f in self.families)
-        self.progress.status("worlds", f"{n}/{self.total}", per, f"completed {self.completed}/{n}",
-                             done=n, total=self.total)
-
-    def start(self, seed: int, jobs: int) -> None:
-        if self.progress is not None:
-            self.progress.event(f"evaluating {self.total} worlds ({', '.join(self.families)}:"
-                                f" {self.worlds} each, seed set {seed}) on {jobs} processes")
-            self._status()
-
-    def tick(self) -> None:
-        if self.progress is not None:
-            self.progress.tick()
-
-    def world(self, rec: dict[str, Any]) -> None:
-        fam, out = rec["family"], rec["outcome"]
-        self.done[fam] += 1
-        ok = bool(rec["judged"]["completed"])
-        self.completed += ok
-        self.completed_in[fam] += ok
-        if self.progress is None:
-            return
-        n = sum(self.done.values())
-        met = len(out["order"])
-        want = max(met, len(rec["expect"]["order"]))
-        self.progress.note(
-            f"world {rec['name']}: {'completed' if out['finished'] else 'NOT completed'},"
-            f" goals met {met}/{want} ({' > '.join(out['order']) or 'none'}),"
-            f" t={out['sim_s']:.1f} s simulated, {out['wall_s']:.1f} s;"
-            f" {fam} {self.done[fam]}/{self.worlds}, {n}/{self.total} done,"
-            f" {self.completed} completed")
-        if self.done[fam] == self.worlds:
-            self.progress.event(f"family {fam}: {self.worlds} worlds done,"
-                                f" {self.completed_in[fam]} completed")
-        self._status()
-
-
 def run_all(families: Sequence[str], worlds: int, seed: int, jobs: int = 2,
             max_cycles: int = MAX_CYCLES, first: int = 0, visit: dict[str, Any] | None = None,
             center: dict[str, Any] | None = None, progress: Progress | None = None
@@ -478,7 +427,7 @@ def run_all(families: Sequence[str], worlds: int, seed: int, jobs: int = 2,
     ``progress`` (if given) as each world is done; the records in the tasks' order."""
     tasks = [(f, seed, i, max_cycles, visit or {}, center or {})
              for f in families for i in range(first, first + worlds)]
-    tally = _Tally(progress, families, worlds)
+    tally = Tally(progress, families, worlds)
     tally.start(seed, jobs)
     recs: list[dict[str, Any]] = [{}] * len(tasks)
     if jobs > 1:
