@@ -612,6 +612,8 @@ def summarise_profile(path: Path, top: int = 25) -> dict[str, Any]:
             continue
         total += count
         frames = [_short(f) for f in stack.split(";")]
+        if frames and frames[-1].startswith("Runner.run ("):
+            frames.append("<uvloop>")  # the native loop: its select and C callbacks
         if frames:
             selfc[frames[-1]] += count
         stacks.append((";".join(frames), count))
@@ -635,7 +637,7 @@ def summarise_profile(path: Path, top: int = 25) -> dict[str, Any]:
         "GoalSet.act": ("act (distarch/goals.py",),
         "MutexAuction.run": ("run (distarch/auction.py",),
         "zenoh publish (put)": ("publish (distarch/runtime/zenoh_transport.py",),
-        "event loop select (idle wait)": ("select (selectors.py",),
+        "event loop select (idle wait)": ("select (selectors.py", "<uvloop>"),
         "waiting.gather": ("gather (distarch/runtime/waiting.py",),
         "Endpoint.on_message": ("on_message (distarch/runtime/endpoint.py",),
     }
@@ -653,7 +655,9 @@ def summarise_profile(path: Path, top: int = 25) -> dict[str, Any]:
 
 
 def _in_cycles(stack: str) -> bool:
-    if "run_forever" not in stack:
+    # asyncio's loop is run_forever; uvloop's is native code under asyncio's Runner.run
+    # (a sample that ends there is uvloop itself: its select, its C callbacks).
+    if "run_forever" not in stack and "Runner.run (" not in stack:
         return False
     # The host's task: only inside Host.run; other loop callbacks (the transport's
     # drains, select) are the cycle's too.
