@@ -242,6 +242,5 @@ KNOWN_LONG: dict[str, int] = {
     "distarch.goals": 739,  # (+8: the switch the two-paths property test turns)
     "distarch.runtime.deployment": 903,
     "distarch.runtime.host": 1227,  # was 1686: the decisions went to runtime.protocol
-    "distarch.runtime.messages": 820,
     "distarch.runtime.zenoh_transport": 590,
 }
