@@ -240,7 +240,6 @@ def test_no_module_is_over_about_500_lines() -> None:
 KNOWN_LONG: dict[str, int] = {
     "distarch.auction": 589,  # (+25: Bid.deriving, the rows' fields documented)
     "distarch.goals": 739,  # (+8: the switch the two-paths property test turns)
-    "distarch.runtime.deployment": 903,
     "distarch.runtime.host": 1227,  # was 1686: the decisions went to runtime.protocol
     "distarch.runtime.zenoh_transport": 590,
 }
