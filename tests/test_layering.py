@@ -37,7 +37,7 @@ CORE = frozenset(
     f"distarch.{m}"
     for m in (
         "activation", "auction", "behavior", "commands", "cycle", "devices", "engine",
-        "errors", "goals", "plugins", "variables",
+        "errors", "goal", "goals", "plugins", "running", "variables",
     )
 ) | {"distarch"}  # fmt: skip
 NOT_CORE = frozenset({"distarch.cli", "distarch.yamlfile", "distarch.testing"})
@@ -239,7 +239,6 @@ def test_no_module_is_over_about_500_lines() -> None:
 #: per kind) are long lists of declarations; host.py is being split into the protocol.
 KNOWN_LONG: dict[str, int] = {
     "distarch.auction": 589,  # (+25: Bid.deriving, the rows' fields documented)
-    "distarch.goals": 739,  # (+8: the switch the two-paths property test turns)
     "distarch.runtime.host": 1227,  # was 1686: the decisions went to runtime.protocol
     "distarch.runtime.zenoh_transport": 590,
 }
