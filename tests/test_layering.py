@@ -36,8 +36,8 @@ ROOT = Path(__file__).resolve().parents[1]
 CORE = frozenset(
     f"distarch.{m}"
     for m in (
-        "activation", "auction", "behavior", "commands", "cycle", "devices", "engine",
-        "errors", "goal", "goals", "plugins", "running", "variables",
+        "activation", "auction", "behavior", "bids", "commands", "cycle", "devices",
+        "engine", "errors", "goal", "goals", "plugins", "running", "variables",
     )
 ) | {"distarch"}  # fmt: skip
 NOT_CORE = frozenset({"distarch.cli", "distarch.yamlfile", "distarch.testing"})
@@ -238,7 +238,6 @@ def test_no_module_is_over_about_500_lines() -> None:
 #: deployment.py (file loading, the ROS 2 work's) and messages.py (one pydantic model
 #: per kind) are long lists of declarations; host.py is being split into the protocol.
 KNOWN_LONG: dict[str, int] = {
-    "distarch.auction": 589,  # (+25: Bid.deriving, the rows' fields documented)
     "distarch.runtime.host": 1227,  # was 1686: the decisions went to runtime.protocol
     "distarch.runtime.zenoh_transport": 590,
 }
