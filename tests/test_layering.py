@@ -239,5 +239,4 @@ def test_no_module_is_over_about_500_lines() -> None:
 #: per kind) are long lists of declarations; host.py is being split into the protocol.
 KNOWN_LONG: dict[str, int] = {
     "distarch.runtime.host": 1227,  # was 1686: the decisions went to runtime.protocol
-    "distarch.runtime.zenoh_transport": 590,
 }
