@@ -31,8 +31,9 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 #: The core: the paper's mechanism as pure code (``distarch/*.py`` minus the modules
-#: that are not the core: the CLI, the YAML file reader with its pydantic models, and
-#: ``distarch.testing``, which re-exports the runtime's pytest fixtures).
+#: that are not the core: the CLI, the YAML file reader with its pydantic models and its
+#: bounded PyYAML loader, and ``distarch.testing``, which re-exports the runtime's pytest
+#: fixtures).
 CORE = frozenset(
     f"distarch.{m}"
     for m in (
@@ -40,7 +41,9 @@ CORE = frozenset(
         "engine", "errors", "goal", "goals", "plugins", "running", "variables",
     )
 ) | {"distarch"}  # fmt: skip
-NOT_CORE = frozenset({"distarch.cli", "distarch.yamlfile", "distarch.testing"})
+NOT_CORE = frozenset(
+    {"distarch.cli", "distarch.yamlfile", "distarch.yamlloader", "distarch.testing"}
+)
 
 
 def module_name(path: Path) -> str:
@@ -95,7 +98,7 @@ def layer(name: str) -> str:
     for prefix in (
         "distarch.behaviors", "distarch.runtime.protocol", "distarch.runtime",
         "distarch.record", "distarch.hosts", "distarch.examples", "distarch.cli",
-        "distarch.yamlfile", "distarch.testing", "sim",
+        "distarch.yamlfile", "distarch.yamlloader", "distarch.testing", "sim",
     ):  # fmt: skip
         if _within(name, prefix):
             return prefix.removeprefix("distarch.")
@@ -145,8 +148,19 @@ RULES = (
     Rule(
         "the core does no I/O and knows no runtime",
         ("core", "behaviors"),
-        ("distarch.runtime", "distarch.record", "distarch.hosts", "distarch.cli",
-         "distarch.examples", "distarch.yamlfile", "distarch.testing", "sim", "yaml", *IO),
+        (
+            "distarch.runtime",
+            "distarch.record",
+            "distarch.hosts",
+            "distarch.cli",
+            "distarch.examples",
+            "distarch.yamlfile",
+            "distarch.yamlloader",
+            "distarch.testing",
+            "sim",
+            "yaml",
+            *IO,
+        ),
     ),
     Rule(
         "the protocol's decisions are pure",
@@ -176,8 +190,7 @@ def test_the_layers(rule: Rule) -> None:
     assert list(rule.modules()), f"{rule.name}: the rule selects no module"
     bad = rule.violations()
     assert not bad, (
-        f"{rule.name}:\n  " + "\n  ".join(bad) + "\n\nthe house as the imports draw it:\n"
-        + house()
+        f"{rule.name}:\n  " + "\n  ".join(bad) + "\n\nthe house as the imports draw it:\n" + house()
     )
 
 
