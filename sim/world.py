@@ -21,13 +21,13 @@ Physics: the robot is a dynamic disc driven through a kinematic control body by 
 pivot joint (linear velocity) and a gear joint (turn rate), as in pymunk's
 ``examples/tank.py``. The joints' forces are limited (like tyre grip), while wall
 contacts are not, so a wall always wins: the robot stops at it and never passes.
+The bodies and joints themselves are built in :mod:`sim.bodies`.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal, NamedTuple
 
@@ -54,6 +54,7 @@ from distarch.devices import (
     Reading,
     VelocityCommand,
 )
+from sim.bodies import SIGHT_FILTER, PuckBody, add_obstacles, add_puck, add_robot, hold, release
 from sim.config import (
     WorldConfig,
     WorldConfigError,
@@ -64,15 +65,6 @@ from sim.geometry import wrap_angle
 from sim.laser import SpaceLaser, VectorLaser, ray_angles
 
 __all__ = ["Pose", "TrailPoint", "World"]
-
-# Collision categories. Laser and line of sight see walls and solid objects only.
-_CAT_WALL = 0b0001
-_CAT_OBJECT = 0b0010
-_CAT_ROBOT = 0b0100
-_CAT_PUCK = 0b1000
-_ROBOT_GROUP = 1  # the robot and a held puck do not collide with each other
-_SIGHT_FILTER = pymunk.ShapeFilter(mask=_CAT_WALL | _CAT_OBJECT)
-_GRAVITY = 9.81  # only to scale the floor friction of pucks
 
 
 class Pose(NamedTuple):
@@ -90,17 +82,6 @@ class TrailPoint(NamedTuple):
     x: float
     y: float
     yaw: float
-
-
-@dataclass
-class _PuckBody:
-    name: str
-    color: str
-    radius: float
-    body: pymunk.Body
-    shape: pymunk.Circle
-    floor: tuple[pymunk.PivotJoint, pymunk.GearJoint]
-    floor_force: tuple[float, float]
 
 
 def _ramp(current: float, target: float, max_delta: float) -> float:
@@ -142,44 +123,10 @@ class World:
         space.collision_slop = 0.001
         self._space = space
 
-        polys: list[list[tuple[float, float]]] = []
-        for _, poly in config.obstacle_polygons():
-            shape = pymunk.Poly(space.static_body, list(poly), radius=0.0)
-            shape.friction = 0.5
-            shape.filter = pymunk.ShapeFilter(categories=_CAT_WALL)
-            space.add(shape)
-            # Pymunk keeps its own (hull) order of the vertices; the vectorised laser
-            # uses that very order to do the same arithmetic.
-            polys.append([(v.x, v.y) for v in shape.get_vertices()])
-        self._object_shapes: dict[str, pymunk.Circle] = {}
-        circles: list[tuple[float, float, float]] = []
-        for obj in config.objects:
-            circle = pymunk.Circle(space.static_body, obj.radius, offset=(obj.x, obj.y))
-            circle.friction = 0.5
-            circle.filter = pymunk.ShapeFilter(categories=_CAT_OBJECT)
-            space.add(circle)
-            self._object_shapes[obj.name] = circle
-            circles.append((obj.x, obj.y, obj.radius))
-
-        # Robot: a dynamic disc that follows a kinematic control body.
+        polys, self._object_shapes, circles = add_obstacles(space, config)
         r = config.robot
         self._robot_cfg = r
-        self._body = pymunk.Body(r.mass, pymunk.moment_for_circle(r.mass, 0.0, r.radius))
-        self._body.position = (r.x, r.y)
-        self._body.angle = math.radians(r.yaw_deg)
-        robot_shape = pymunk.Circle(self._body, r.radius)
-        robot_shape.friction = 0.3
-        robot_shape.filter = pymunk.ShapeFilter(group=_ROBOT_GROUP, categories=_CAT_ROBOT)
-        self._control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
-        self._control.position = self._body.position
-        self._control.angle = self._body.angle
-        pivot = pymunk.PivotJoint(self._control, self._body, (0, 0), (0, 0))
-        pivot.max_bias = 0.0  # track velocity only; no positional correction
-        pivot.max_force = r.mass * 10.0  # grip: ~1 g of acceleration, then the wheels slip
-        gear = pymunk.GearJoint(self._control, self._body, 0.0, 1.0)
-        gear.max_bias = 0.0
-        gear.max_force = self._body.moment * 50.0
-        space.add(self._body, robot_shape, self._control, pivot, gear)
+        self._body, self._control = add_robot(space, r)
         self._max_v = r.max_speed
         self._max_w = math.radians(r.max_turn_rate_deg)
         self._acc_v = r.max_accel
@@ -187,24 +134,7 @@ class World:
         self._cmd = VelocityCommand(0.0, 0.0)
         self._v = 0.0  # the motor controller's ramped set point
         self._w = 0.0
-
-        self._pucks: dict[str, _PuckBody] = {}
-        for p in config.pucks:
-            body = pymunk.Body(p.mass, pymunk.moment_for_circle(p.mass, 0.0, p.radius))
-            body.position = (p.x, p.y)
-            pshape = pymunk.Circle(body, p.radius)
-            pshape.friction = 0.3
-            pshape.filter = pymunk.ShapeFilter(categories=_CAT_PUCK)
-            # Floor friction as in tank.py: velocity joints to the static body.
-            fp = pymunk.PivotJoint(space.static_body, body, (0, 0), (0, 0))
-            fp.max_bias = 0.0
-            fg = pymunk.GearJoint(space.static_body, body, 0.0, 1.0)
-            fg.max_bias = 0.0
-            forces = (p.mass * _GRAVITY * 0.5, body.moment * 20.0)
-            fp.max_force, fg.max_force = forces
-            space.add(body, pshape, fp, fg)
-            self._pucks[p.name] = _PuckBody(p.name, p.color, p.radius, body, pshape,
-                                            (fp, fg), forces)
+        self._pucks: dict[str, PuckBody] = {p.name: add_puck(space, p) for p in config.pucks}
 
         cam = config.sensors.camera
         self._pan_limit = math.radians(cam.pan_limit_deg)
@@ -224,7 +154,7 @@ class World:
         las = config.sensors.laser
         self._angles = ray_angles(las.rays, math.radians(las.fov_deg))
         self._laser_inc = math.radians(las.fov_deg) / (las.rays - 1)
-        self._space_laser = SpaceLaser(space, _SIGHT_FILTER)
+        self._space_laser = SpaceLaser(space, SIGHT_FILTER)
         self._vector_laser = VectorLaser(polys, circles)
 
         self._cache: dict[str, Reading] = {}
@@ -307,8 +237,9 @@ class World:
         if device not in COMMAND_TYPES:
             raise KeyError(f"{device!r} is not an actuator")
         if not isinstance(command, COMMAND_TYPES[device]):
-            raise TypeError(f"{device} takes a {COMMAND_TYPES[device].__name__}, "
-                            f"not a {type(command).__name__}")
+            raise TypeError(
+                f"{device} takes a {COMMAND_TYPES[device].__name__}, not a {type(command).__name__}"
+            )
         if isinstance(command, VelocityCommand):
             if not (math.isfinite(command.v) and math.isfinite(command.w)):
                 raise ValueError(f"velocity command not finite: {command}")
@@ -334,8 +265,9 @@ class World:
         """
         n = 1 if dt is None else round(dt / self.dt)
         if n < 1 or (dt is not None and abs(n * self.dt - dt) > 1e-9 * max(1.0, dt)):
-            raise ValueError(f"step {dt} s is not a positive multiple of the physics step "
-                             f"{self.dt} s")
+            raise ValueError(
+                f"step {dt} s is not a positive multiple of the physics step {self.dt} s"
+            )
         for _ in range(n):
             self._step_once()
 
@@ -367,8 +299,10 @@ class World:
     def _note_visits(self) -> None:
         p = self._body.position
         for target in self.config.targets:
-            if target.name not in self._visits and \
-                    math.hypot(p.x - target.x, p.y - target.y) <= target.radius:
+            if (
+                target.name not in self._visits
+                and math.hypot(p.x - target.x, p.y - target.y) <= target.radius
+            ):
                 self._visits[target.name] = self.t
 
     def _update_gripper(self) -> None:
@@ -390,32 +324,23 @@ class World:
         for name, pb in self._pucks.items():
             dx, dy = pb.body.position.x - x, pb.body.position.y - y
             fwd, side = c * dx + s * dy, -s * dx + c * dy
-            if 0.0 < fwd <= self._robot_cfg.radius + g.reach and abs(side) <= g.half_width \
-                    and (best is None or fwd < best[0]):
+            if (
+                0.0 < fwd <= self._robot_cfg.radius + g.reach
+                and abs(side) <= g.half_width
+                and (best is None or fwd < best[0])
+            ):
                 best = (fwd, name)
         return None if best is None else best[1]
 
     def _hold(self, name: str) -> None:
-        pb = self._pucks[name]
-        # Rigidly attached where it is: no teleport, so a puck caught near a wall is
-        # not pushed into it. It still collides with walls (and so does the robot, through it).
-        pb.shape.filter = pymunk.ShapeFilter(group=_ROBOT_GROUP, categories=_CAT_PUCK)
-        for joint in pb.floor:
-            joint.max_force = 0.0
-        pivot = pymunk.PivotJoint(self._body, pb.body, pb.body.position)
-        gear = pymunk.GearJoint(self._body, pb.body, pb.body.angle - self._body.angle, 1.0)
-        self._space.add(pivot, gear)
-        self._hold_joints = (pivot, gear)
+        self._hold_joints = hold(self._space, self._body, self._pucks[name])
         self._held = name
 
     def _release(self) -> None:
         if self._held is None:
             return
-        pb = self._pucks[self._held]
-        self._space.remove(*self._hold_joints)
+        release(self._space, self._hold_joints, self._pucks[self._held])
         self._hold_joints = ()
-        pb.shape.filter = pymunk.ShapeFilter(categories=_CAT_PUCK)
-        pb.floor[0].max_force, pb.floor[1].max_force = pb.floor_force
         self._held = None
 
     # ------------------------------------------------------------------ readings
@@ -467,8 +392,9 @@ class World:
             yaw = wrap_angle(yaw + math.radians(odo.yaw_noise_std_deg) * nyaw)
         return Odometry(x, y, yaw, v, w)
 
-    def laser_ranges(self, x: float, y: float, yaw: float,
-                     method: Literal["vector", "space"] = "vector") -> list[float]:
+    def laser_ranges(
+        self, x: float, y: float, yaw: float, method: Literal["vector", "space"] = "vector"
+    ) -> list[float]:
         """Noise-free laser ranges from an arbitrary pose, by either implementation
         (:mod:`sim.laser`); for tests and benchmarks."""
         rmax = self.config.sensors.laser.range_max
@@ -482,15 +408,16 @@ class World:
         if las.noise_std > 0:
             noisy = ranges + las.noise_std * self._rng(LASER).standard_normal(len(ranges))
             # A ray with no return stays at range_max, as a real scanner reports it.
-            ranges = np.where(ranges < las.range_max, np.clip(noisy, 0.0, las.range_max),
-                              las.range_max)
-        return LaserScan(float(self._angles[0]), self._laser_inc, las.range_max,
-                         tuple(ranges.tolist()))
+            ranges = np.where(
+                ranges < las.range_max, np.clip(noisy, 0.0, las.range_max), las.range_max
+            )
+        return LaserScan(
+            float(self._angles[0]), self._laser_inc, las.range_max, tuple(ranges.tolist())
+        )
 
     def _blob_candidates(self) -> Sequence[tuple[str, str, float, float, float]]:
         out = [(o.name, o.color, o.x, o.y, o.radius) for o in self.config.objects]
-        out.extend((t.name, t.color, t.x, t.y, t.radius)
-                   for t in self.config.targets if t.visible)
+        out.extend((t.name, t.color, t.x, t.y, t.radius) for t in self.config.targets if t.visible)
         for name, pb in self._pucks.items():
             if name == self._held:
                 continue  # the gripper reports it; the paddles hide it from the camera
@@ -512,16 +439,30 @@ class World:
                 continue
             # Line of sight to the object's centre: anything solid on the way hides it,
             # except the object itself (a solid object is first hit on its own surface).
-            hit = self._space.segment_query_first((x, y), (ox, oy), 0.0, _SIGHT_FILTER)
+            hit = self._space.segment_query_first((x, y), (ox, oy), 0.0, SIGHT_FILTER)
             if hit is not None and hit.shape is not self._object_shapes.get(name):
                 continue
-            found.append(Blob(color, wrap_angle(world_bearing - yaw), dist,
-                              2.0 * math.asin(min(1.0, radius / dist)), name))
+            found.append(
+                Blob(
+                    color,
+                    wrap_angle(world_bearing - yaw),
+                    dist,
+                    2.0 * math.asin(min(1.0, radius / dist)),
+                    name,
+                )
+            )
         if found and (cam.bearing_noise_std_deg > 0 or cam.range_noise_std > 0):
             noise = self._rng(BLOBFINDER).standard_normal((len(found), 2)).tolist()
             sb = math.radians(cam.bearing_noise_std_deg)
-            found = [Blob(b.color, wrap_angle(b.bearing + sb * nb),
-                          max(0.0, b.range + cam.range_noise_std * nr), b.size, b.object_id)
-                     for b, (nb, nr) in zip(found, noise, strict=True)]
+            found = [
+                Blob(
+                    b.color,
+                    wrap_angle(b.bearing + sb * nb),
+                    max(0.0, b.range + cam.range_noise_std * nr),
+                    b.size,
+                    b.object_id,
+                )
+                for b, (nb, nr) in zip(found, noise, strict=True)
+            ]
         found.sort(key=lambda b: (b.range, b.object_id))
         return Blobs(tuple(found))
