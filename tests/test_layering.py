@@ -235,7 +235,7 @@ def test_every_command_is_defined_in_cli_py() -> None:
 
 def test_no_module_is_over_about_500_lines() -> None:
     # Tests and benchmarks aside, a module a newcomer opens should fit in one read.
-    limit = 560
+    limit = 500
     long = {
         module_name(f): n
         for f in [*ROOT.joinpath("distarch").rglob("*.py"), *ROOT.joinpath("sim").rglob("*.py")]
@@ -248,8 +248,7 @@ def test_no_module_is_over_about_500_lines() -> None:
 
 
 #: Modules still over the limit, with the size they may not exceed (they only shrink).
-#: deployment.py (file loading, the ROS 2 work's) and messages.py (one pydantic model
-#: per kind) are long lists of declarations; host.py is being split into the protocol.
+#: host.py is being split into the protocol.
 KNOWN_LONG: dict[str, int] = {
     "distarch.runtime.host": 1227,  # was 1686: the decisions went to runtime.protocol
 }
