@@ -31,17 +31,25 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 #: The core: the paper's mechanism as pure code (``distarch/*.py`` minus the modules
-#: that are not the core: the CLI, the YAML file reader with its pydantic models,
-#: ``distarch.testing``, which re-exports the runtime's pytest fixtures, and
-#: ``distarch.progress``, the long commands' progress on a terminal).
+#: that are not the core: the CLI, the YAML file reader with its pydantic models and its
+#: bounded PyYAML loader, ``distarch.testing``, which re-exports the runtime's pytest
+#: fixtures, and ``distarch.progress``, the long commands' progress on a terminal).
 CORE = frozenset(
     f"distarch.{m}"
     for m in (
-        "activation", "auction", "behavior", "commands", "cycle", "devices", "engine",
-        "errors", "goals", "plugins", "variables",
+        "activation", "auction", "behavior", "bids", "commands", "cycle", "devices",
+        "engine", "errors", "goal", "goals", "plugins", "running", "variables",
     )
 ) | {"distarch"}  # fmt: skip
-NOT_CORE = frozenset({"distarch.cli", "distarch.yamlfile", "distarch.testing", "distarch.progress"})
+NOT_CORE = frozenset(
+    {
+        "distarch.cli",
+        "distarch.yamlfile",
+        "distarch.yamlloader",
+        "distarch.testing",
+        "distarch.progress",
+    }
+)
 
 
 def module_name(path: Path) -> str:
@@ -96,7 +104,8 @@ def layer(name: str) -> str:
     for prefix in (
         "distarch.behaviors", "distarch.runtime.protocol", "distarch.runtime",
         "distarch.record", "distarch.hosts", "distarch.examples", "distarch.cli",
-        "distarch.yamlfile", "distarch.testing", "sim",
+        "distarch.yamlfile", "distarch.yamlloader", "distarch.testing", "distarch.progress",
+        "sim",
     ):  # fmt: skip
         if _within(name, prefix):
             return prefix.removeprefix("distarch.")
@@ -146,8 +155,20 @@ RULES = (
     Rule(
         "the core does no I/O and knows no runtime",
         ("core", "behaviors"),
-        ("distarch.runtime", "distarch.record", "distarch.hosts", "distarch.cli",
-         "distarch.examples", "distarch.yamlfile", "distarch.testing", "sim", "yaml", *IO),
+        (
+            "distarch.runtime",
+            "distarch.record",
+            "distarch.hosts",
+            "distarch.cli",
+            "distarch.examples",
+            "distarch.yamlfile",
+            "distarch.yamlloader",
+            "distarch.testing",
+            "distarch.progress",
+            "sim",
+            "yaml",
+            *IO,
+        ),
     ),
     Rule(
         "the protocol's decisions are pure",
@@ -177,8 +198,7 @@ def test_the_layers(rule: Rule) -> None:
     assert list(rule.modules()), f"{rule.name}: the rule selects no module"
     bad = rule.violations()
     assert not bad, (
-        f"{rule.name}:\n  " + "\n  ".join(bad) + "\n\nthe house as the imports draw it:\n"
-        + house()
+        f"{rule.name}:\n  " + "\n  ".join(bad) + "\n\nthe house as the imports draw it:\n" + house()
     )
 
 
@@ -223,7 +243,7 @@ def test_every_command_is_defined_in_cli_py() -> None:
 
 def test_no_module_is_over_about_500_lines() -> None:
     # Tests and benchmarks aside, a module a newcomer opens should fit in one read.
-    limit = 560
+    limit = 500
     long = {
         module_name(f): n
         for f in [*ROOT.joinpath("distarch").rglob("*.py"), *ROOT.joinpath("sim").rglob("*.py")]
@@ -235,13 +255,6 @@ def test_no_module_is_over_about_500_lines() -> None:
     assert not grown, f"modules over {limit} lines that grew: {grown} (were {known})"
 
 
-#: Modules still over the limit, with the size they may not exceed (they only shrink).
-#: deployment.py (file loading, the ROS 2 work's) and messages.py (one pydantic model
-#: per kind) are long lists of declarations; host.py is being split into the protocol.
-KNOWN_LONG: dict[str, int] = {
-    "distarch.auction": 589,  # (+25: Bid.deriving, the rows' fields documented)
-    "distarch.goals": 739,  # (+8: the switch the two-paths property test turns)
-    "distarch.runtime.deployment": 903,
-    "distarch.runtime.messages": 820,
-    "distarch.runtime.zenoh_transport": 590,
-}
+#: Modules still over the limit, with the size they may not exceed (they only shrink):
+#: none now; a module that must grow past it is split by meaning first.
+KNOWN_LONG: dict[str, int] = {}
