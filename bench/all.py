@@ -32,6 +32,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import statistics
 import sys
 import time
@@ -70,7 +71,7 @@ def section_cycle(cfg: dict[str, Any]) -> dict[str, Any]:
     processes, mutexes, behaviors = 4, 3, 10
     per_round: list[dict[str, Any]] = []
     for _ in range(rounds):
-        r: dict[str, Any] = {"bare": {}}
+        r: dict[str, Any] = {"bare": {}, "load_before": list(os.getloadavg())}
         for a2a in (False, True):
             for v in ("asyncio", "callback"):
                 name = f"{v}{' a2a' if a2a else ''}"
@@ -82,6 +83,15 @@ def section_cycle(cfg: dict[str, Any]) -> dict[str, Any]:
         for name, act in RUNTIME_ACTS.items():
             rt, _ = run_runtime(processes, mutexes, behaviors, cycles, warmup, act=act)
             r[name] = figures_of(rt, "stages")
+        r["load_after"] = list(os.getloadavg())
+        # The headline ratios of this round: each runtime against the bare cycles of
+        # the same round (so a burst of load hits both sides of a ratio).
+        r["ratios"] = {
+            _ratio_name(rt, n): r[rt]["cycles_per_s"] / b["cycles_per_s"]
+            for rt in RUNTIME_ACTS
+            for n, b in r["bare"].items()
+            if not b.get("error") and b.get("cycles_per_s")
+        }
         per_round.append(r)
     rows: dict[str, dict[str, float]] = {}
     names = [*RUNTIME_ACTS, *per_round[0]["bare"]]
@@ -94,16 +104,16 @@ def section_cycle(cfg: dict[str, Any]) -> dict[str, Any]:
         if got:
             rows[n] = {
                 k: statistics.median(g[k] for g in got)
-                for k in ("cycles_per_s", "median_us", "p99_us")
+                for k in ("cycles_per_s", "median_us", "p99_us", "cpu_us_per_cycle_total")
+                if all(g.get(k) is not None for g in got)
             }
+    # Median over rounds of each round's ratio, and the worst round.
+    keys = sorted({k for r in per_round for k in r["ratios"]})
     ratios = {
-        f"{rt.replace(' ', '_')}_over_bare_{n.replace(' ', '_')}": rows[rt]["cycles_per_s"]
-        / rows[n]["cycles_per_s"]
-        for rt in RUNTIME_ACTS
-        if rt in rows
-        for n in rows
-        if n not in RUNTIME_ACTS and rows[n]["cycles_per_s"]
+        k: statistics.median(r["ratios"][k] for r in per_round if k in r["ratios"]) for k in keys
     }
+    worst = {k: min(r["ratios"][k] for r in per_round if k in r["ratios"]) for k in keys}
+    load = [x for r in per_round for x in (r["load_before"][0], r["load_after"][0])]
     return {
         "config": {
             "processes": processes,
@@ -117,8 +127,14 @@ def section_cycle(cfg: dict[str, Any]) -> dict[str, Any]:
         },
         "summary": rows,
         "ratios": ratios,
+        "worst_ratios": worst,
+        "load_1min": {"min": min(load), "max": max(load)},
         "rounds": per_round,
     }
+
+
+def _ratio_name(runtime: str, bare: str) -> str:
+    return f"{runtime.replace(' ', '_')}_over_bare_{bare.replace(' ', '_')}"
 
 
 def _loglog_slope(xs: list[float], ys: list[float]) -> float | None:
@@ -283,17 +299,27 @@ def table(doc: dict[str, Any]) -> list[tuple[str, str, str, str]]:
                 (
                     f"cycle: {n + ' (4p 3m 10b)' if n in RUNTIME_ACTS else 'bare ' + n}",
                     f"{r['cycles_per_s']:.0f} c/s, med {r['median_us']:.0f} us,"
-                    f" p99 {r['p99_us']:.0f} us",
+                    f" p99 {r['p99_us']:.0f} us"
+                    + (
+                        f", CPU {r['cpu_us_per_cycle_total']:.0f} us/cycle"
+                        if r.get("cpu_us_per_cycle_total") is not None
+                        else ""
+                    ),
                     "",
                     "",
                 )
             )
         for n in RUNTIME_ACTS:
-            rat = s["cycle"]["result"]["ratios"].get(f"{n.replace(' ', '_')}_over_bare_asyncio")
+            res = s["cycle"]["result"]
+            rat = res["ratios"].get(_ratio_name(n, "asyncio"))
+            low = res.get("worst_ratios", {}).get(_ratio_name(n, "asyncio"))
+            load = res.get("load_1min")
             rows.append(
                 (
                     f"cycle: {n} / bare asyncio",
-                    _f(rat, ".1%"),
+                    f"{_f(rat, '.1%')} median of {len(res['rounds'])} rounds,"
+                    f" worst {_f(low, '.1%')}"
+                    + (f"; load {load['min']:.1f}-{load['max']:.1f}" if load else ""),
                     ">= 70 % (issue 4), >= 90 % (issue 7)",
                     "-"
                     if rat is None
@@ -592,7 +618,8 @@ def main(argv: list[str] | None = None) -> int:
         "quick": a.quick,
         "cycles": cycles,
         "warmup": a.warmup if a.warmup is not None else (50 if a.quick else 200),
-        "rounds": a.rounds or (1 if a.quick else 3),
+        # The full run's headline comparison: the median of 5 rounds and the worst.
+        "rounds": a.rounds or (1 if a.quick else 5),
         "scaling_cycles": min(cycles, 200) if a.quick else 600,
         "scaling_cycles_min": min(cycles, 50 if a.quick else 150),
         "pytrees_cycles": min(10 * cycles, 2000) if a.quick else 4000,

@@ -149,9 +149,16 @@ class CoordLogic:
         self.bids = self.acks = 0
         self.t0 = 0.0
         self.latencies: list[float] = []
+        # CPU of all the cycle's processes (this one and the workers), read when the
+        # first measured cycle starts and when the last ends (see cpu_of).
+        self.probe: Callable[[], float] | None = None
+        self.measure_from = 0
+        self.cpu_at: list[float] = []
 
     def start_cycle(self) -> None:
         self.cycle += 1
+        if self.probe is not None and self.cycle == self.measure_from:
+            self.cpu_at.append(self.probe())
         self.bids = self.acks = 0
         self.t0 = time.perf_counter()
         self.put(self.k.tick(), _U32.pack(self.cycle))
@@ -173,6 +180,8 @@ class CoordLogic:
             if self.cycle + 1 < self.cycles:
                 self.start_cycle()
             else:
+                if self.probe is not None:
+                    self.cpu_at.append(self.probe())
                 self.on_done()
 
 
@@ -388,7 +397,37 @@ class Result:
     median_us: float
     p99_us: float
     setup_s: float
+    cpu_us_per_cycle_total: float | None = None
+    """CPU (user + system, all threads) of the coordinator and every worker per
+    measured cycle, as the runtime's figure of the same name."""
     error: str | None = None
+
+
+def _cpu_s(pid: int) -> float:
+    """CPU seconds (user + system, all threads) of process ``pid`` so far (Linux)."""
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def cpu_of(logic: CoordLogic, procs: list[subprocess.Popen[bytes]], warmup: int) -> None:
+    """Have ``logic`` read the CPU of this process and ``procs`` over its measured
+    cycles (nothing where /proc is not there)."""
+    if not os.path.exists(f"/proc/{os.getpid()}/stat"):
+        return
+    pids = [os.getpid()]
+
+    def probe() -> float:
+        return sum(_cpu_s(p) for p in [*pids, *(q.pid for q in procs)])
+
+    logic.probe = probe
+    logic.measure_from = warmup
+
+
+def _with_cpu(res: Result, logic: CoordLogic) -> Result:
+    if len(logic.cpu_at) == 2 and res.cycles:
+        res.cpu_us_per_cycle_total = (logic.cpu_at[1] - logic.cpu_at[0]) / res.cycles * 1e6
+    return res
 
 
 def _spawn_workers(
@@ -511,6 +550,7 @@ def _callback_coord(
         ),
     ]
     procs.extend(_spawn_workers("callback", n, a2a, k.p, ep))
+    cpu_of(logic, procs, warmup)
     if not all_ready.wait(10.0):
         raise TimeoutError("workers not ready within 10 s")
     setup = time.perf_counter() - t_setup
@@ -526,7 +566,7 @@ def _callback_coord(
     total = time.perf_counter() - t0
     for s in subs:
         s.undeclare()
-    return _measured("callback", a2a, n, logic.latencies, warmup, total, setup)
+    return _with_cpu(_measured("callback", a2a, n, logic.latencies, warmup, total, setup), logic)
 
 
 def _measured(
@@ -572,6 +612,7 @@ async def _async_coord(
         session.declare_subscriber(k.ack("*"), bridge.callback(logic.on_ack)),
     ]
     procs.extend(_spawn_workers(variant, n, a2a, k.p, ep))
+    cpu_of(logic, procs, warmup)
     if not await asyncio.to_thread(all_ready.wait, 10.0):
         raise TimeoutError("workers not ready within 10 s")
     setup = time.perf_counter() - t_setup
@@ -581,7 +622,7 @@ async def _async_coord(
     total = time.perf_counter() - t0
     for s in subs:
         s.undeclare()
-    return _measured(variant, a2a, n, logic.latencies, warmup, total, setup)
+    return _with_cpu(_measured(variant, a2a, n, logic.latencies, warmup, total, setup), logic)
 
 
 async def _transport_coord(
@@ -601,13 +642,15 @@ async def _transport_coord(
         t.subscribe(k.ack("*"), lambda key, p: logic.on_ack(p))
         t.declare_token(k.coord())
         procs.extend(_spawn_workers("transport", n, a2a, k.p, ep))
+        cpu_of(logic, procs, warmup)
         await wait_for_tokens(t, k.ready("*"), [k.ready(i) for i in range(n)], 10.0)
         setup = time.perf_counter() - t_setup
         t0 = time.perf_counter()
         logic.start_cycle()
         await _wait_cycles(done, logic)
         total = time.perf_counter() - t0
-        return _measured("transport", a2a, n, logic.latencies, warmup, total, setup)
+        res = _measured("transport", a2a, n, logic.latencies, warmup, total, setup)
+        return _with_cpu(res, logic)
     finally:
         await t.close()
         await asyncio.to_thread(_stop, procs)

@@ -130,9 +130,9 @@ async def _host_main(args: argparse.Namespace) -> int:
     import signal
 
     from distarch.hosts.process import host_parts, settle_memory
-    from distarch.runtime.sessions import zenoh_settings
     from distarch.runtime.deployment import load_deployment
     from distarch.runtime.host import CycleReport, Host
+    from distarch.runtime.sessions import zenoh_settings
     from distarch.runtime.zenoh_transport import ZenohTransport
 
     plan = load_deployment(args.deployment)
