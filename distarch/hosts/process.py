@@ -180,6 +180,13 @@ EXIT_GOALS_UNMET = 3
 _STOP_SIGNAL: list[int] = []  # the signal that stopped this process's run, if any
 
 
+def _leave_at_once(sig: int, frame: object) -> None:
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(130)
+
+
 def _stopped_by(sig: int, task: asyncio.Task[Any]) -> None:
     _STOP_SIGNAL.append(sig)
     task.cancel()
@@ -228,7 +235,14 @@ def main(
         format=f"{prefix}%(levelname)s %(message)s",
     )
     try:
-        return run_event_loop(run_host(path, host, endpoints, record=record))
+        try:
+            return run_event_loop(run_host(path, host, endpoints, record=record))
+        finally:
+            # The run is over (its loop closed, and with it the loop's SIGINT handler):
+            # a Ctrl-C from now on (a second one, or the launcher's beside the
+            # terminal's) ends the process at once instead of raising
+            # KeyboardInterrupt in whatever teardown is under way.
+            signal.signal(signal.SIGINT, _leave_at_once)
     except (DistarchError, TransportError) as e:
         text = str(e)
         prefix = "" if text.startswith(f"host {host}:") else f"host {host}: "
