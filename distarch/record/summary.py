@@ -148,9 +148,7 @@ def format_summary(s: Summary) -> str:
         lines.append(f"completion time: {s.completion_time:.2f} s (last goal met)")
     lines.append(f"faults: {s.faults}, rejected commands: {s.rejected}, missed phases: {s.missed}")
     if s.refused:
-        lines.append(
-            "refused messages: " + ", ".join(f"{k} {n}" for k, n in s.refused.items())
-        )
+        lines.append("refused messages: " + ", ".join(f"{k} {n}" for k, n in s.refused.items()))
     if s.end_reason:
         lines.append(f"ended: {s.end_reason}")
     return "\n".join(lines)

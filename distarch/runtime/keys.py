@@ -96,6 +96,8 @@ class Kind(enum.StrEnum):
     """A person's goal change or listing, to the clock."""
     REPLY = "reply"
     """The clock's answer to a control message."""
+    OBSERVE = "observe"
+    """The clock's report of a cycle, for observers (viewers) outside the deployment."""
     HOST = "host"
     """Liveliness token of a host (declared once its subscribers are ready)."""
 

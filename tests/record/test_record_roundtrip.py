@@ -10,6 +10,7 @@ import pytest
 from distarch.goals import GoalEventKind
 from distarch.record import TOPICS, RecordError, RunRecorder, read_record
 from distarch.record.schema import AuctionRecord
+from distarch.record.scene import SCENE_TOPICS
 from distarch.runtime.codec import encode_value
 
 from .helpers import CORRIDOR, record_corridor
@@ -60,16 +61,24 @@ def test_channels_are_json_with_a_json_schema_each(tmp_path: Path) -> None:
         summary = reader.get_summary()
         assert summary is not None
         topics = {c.topic: c for c in summary.channels.values()}
-        assert set(topics) == set(TOPICS)
+        assert set(topics) == set(TOPICS) | set(SCENE_TOPICS)
         for c in topics.values():
             assert c.message_encoding == "json"
             schema = summary.schemas[c.schema_id]
             assert schema.encoding == "jsonschema"
-            assert json.loads(schema.data)["title"] == TOPICS[c.topic].__name__
+            if c.topic in TOPICS:
+                assert json.loads(schema.data)["title"] == TOPICS[c.topic].__name__
+                assert schema.name == TOPICS[c.topic].__name__
+            else:  # the scene, in Foxglove's own schemas
+                assert schema.name == json.loads(schema.data)["title"]
+                assert schema.name.startswith("foxglove.")
         counts = summary.statistics.channel_message_counts if summary.statistics else {}
         by_topic = {t: counts.get(c.id, 0) for t, c in topics.items()}
         assert by_topic["/meta"] == by_topic["/end"] == 1
         assert by_topic["/cycle"] == by_topic["/pose"] == CORRIDOR.cycles
+        assert by_topic["/scene/pose"] == by_topic["/tf"] == CORRIDOR.cycles
+        assert 1 <= by_topic["/scene/robot"] < CORRIDOR.cycles  # when the motor's owner changes
+        assert by_topic["/scene/world"] == 0  # the corridor has no world file
         assert by_topic["/auction"] == 2 * CORRIDOR.cycles  # motor and camera, every cycle
         meta = [m for m in reader.iter_metadata() if m.name == "distarch"]
         assert meta and meta[0].metadata["deployment"] == "corridor"

@@ -28,6 +28,7 @@ role                who
 ``mutex-other``     a mutex host that is not the clock
 ``behavior``        a host with goals or discovery rules
 ``operator``        a person's ``distarch goal`` session (not a host)
+``observer``        a viewer (``distarch view``): it only subscribes; not a host
 ==================  ===============================================================
 """
 
@@ -68,6 +69,7 @@ class Role(enum.StrEnum):
     MUTEX_OTHER = "mutex-other"
     BEHAVIOR = "behavior"
     OPERATOR = "operator"
+    OBSERVER = "observer"
 
 
 R = Role
@@ -143,6 +145,8 @@ TABLE: tuple[KindRule, ...] = (
          ([R.CLOCK], _BOTH), cycle=False),
     _row(Kind.REPLY, [R.CLOCK], "the clock's answer to a control message",
          ([R.OPERATOR], _BOTH), cycle=False),
+    _row(Kind.OBSERVE, [R.CLOCK], "the cycle's record (what the run record gets), for viewers;"
+         " put only while one subscribes, never waited for", ([R.OBSERVER], _BOTH)),
 )  # fmt: skip
 """Every message kind, in the order of a cycle."""
 
