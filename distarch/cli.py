@@ -63,7 +63,7 @@ def _host(args: argparse.Namespace) -> int:
     except ValueError:
         print("distarch host: --endpoints must be a JSON object", file=sys.stderr)
         return EXIT_BAD_INPUT
-    return host_main(args.deployment, args.host, endpoints, args.record)
+    return host_main(args.deployment, args.host, endpoints, args.record, args.wait_viewer)
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -71,7 +71,44 @@ def _run(args: argparse.Namespace) -> int:
     from .runtime.deployment import load_deployment
 
     load_deployment(args.deployment)  # a bad file: one line, exit code 2
-    return launcher_main(args.deployment, args.record, out=args.out, no_record=args.no_record)
+    view = None
+    if args.view:
+        from .view.server import foxglove_available
+
+        if not foxglove_available():
+            print("distarch run --view: needs the Foxglove SDK: pip install 'distarch[view]'",
+                  file=sys.stderr)  # fmt: skip
+            return EXIT_BAD_INPUT
+        view = {"port": args.view_port, "wait_client": args.view_wait}
+    return launcher_main(
+        args.deployment, args.record, out=args.out, no_record=args.no_record, view=view
+    )
+
+
+def _view(args: argparse.Namespace) -> int:
+    import json
+
+    from .runtime.operator import OperatorCredentials
+    from .view.main import main as view_main
+
+    try:
+        endpoints = json.loads(args.endpoints) if args.endpoints else None
+    except ValueError:
+        print("distarch view: --endpoints must be a JSON object", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    return view_main(
+        args.deployment,
+        connect=args.connect,
+        endpoints=endpoints,
+        host=args.bind,
+        port=args.port,
+        history=args.history,
+        timeout=args.timeout,
+        name=args.observer,
+        credentials=OperatorCredentials(
+            certificate=args.cert, private_key=args.tls_key, password=args.password
+        ),
+    )
 
 
 def _goal(args: argparse.Namespace) -> int:
@@ -167,6 +204,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--out", help="directory for the record and its figures")
     run.add_argument("--no-record", action="store_true", help="write no record and no figures")
+    run.add_argument(
+        "--view",
+        action="store_true",
+        help="also serve the live view on a Foxglove WebSocket (as `distarch view`)",
+    )
+    run.add_argument(
+        "--view-port", type=int, default=8765, help="the live view's port (0: a free one)"
+    )
+    run.add_argument(
+        "--view-wait",
+        action="store_true",
+        help="start the run once a client (Foxglove) has subscribed to the live view",
+    )
     run.set_defaults(func=_run)
 
     host = sub.add_parser("host", help="run one host of a deployment")
@@ -174,7 +224,34 @@ def build_parser() -> argparse.ArgumentParser:
     host.add_argument("--host", required=True, help="the host's name in the file")
     host.add_argument("--endpoints", help=argparse.SUPPRESS)  # set by `distarch run`
     host.add_argument("--record", help="(clock host) write the run record (MCAP) here")
+    host.add_argument("--wait-viewer", type=float, help=argparse.SUPPRESS)  # `run --view`
     host.set_defaults(func=_host)
+
+    view = sub.add_parser(
+        "view",
+        help="serve a running deployment's live view on a Foxglove WebSocket (an observer:"
+        " it takes no part in the cycles)",
+    )
+    view.add_argument("deployment")
+    view.add_argument("--connect", action="append", help="a Zenoh endpoint of the deployment")
+    view.add_argument("--port", type=int, default=8765, help="the WebSocket's port (0: free)")
+    view.add_argument(
+        "--host", dest="bind", default="127.0.0.1", help="the address the WebSocket binds"
+    )
+    view.add_argument(
+        "--history", type=int, default=3000, help="cycles a client that connects late is sent"
+    )
+    view.add_argument(
+        "--timeout", type=float, default=30.0, help="seconds to wait for the deployment"
+    )
+    view.add_argument(
+        "--as", dest="observer", metavar="NAME", help="the viewer's name (secured: an observer)"
+    )
+    view.add_argument("--cert", help="the viewer's TLS certificate (default: the file's)")
+    view.add_argument("--tls-key", help="the viewer's TLS private key (default: the file's)")
+    view.add_argument("--password", help="a file with the viewer's login password")
+    view.add_argument("--endpoints", help=argparse.SUPPRESS)  # set by `distarch run --view`
+    view.set_defaults(func=_view)
 
     goal = sub.add_parser("goal", help="add, remove or list the goals of a running deployment")
     gsub = goal.add_subparsers(dest="op", required=True)

@@ -15,6 +15,7 @@ Layers::
       <- hosts (OS processes, the launcher)
       <- cli (every command)
     record: core and the runtime's messages, never hosts
+    view: an observer on the runtime and the record, never a host
     sim, examples: device sets on the core, never imported by the runtime
 """
 
@@ -94,7 +95,7 @@ def layer(name: str) -> str:
         return "core"
     for prefix in (
         "distarch.behaviors", "distarch.runtime.protocol", "distarch.runtime",
-        "distarch.record", "distarch.hosts", "distarch.examples", "distarch.cli",
+        "distarch.record", "distarch.view", "distarch.hosts", "distarch.examples", "distarch.cli",
         "distarch.yamlfile", "distarch.testing", "sim",
     ):  # fmt: skip
         if _within(name, prefix):
@@ -145,8 +146,18 @@ RULES = (
     Rule(
         "the core does no I/O and knows no runtime",
         ("core", "behaviors"),
-        ("distarch.runtime", "distarch.record", "distarch.hosts", "distarch.cli",
-         "distarch.examples", "distarch.yamlfile", "distarch.testing", "sim", "yaml", *IO),
+        (
+            "distarch.runtime",
+            "distarch.record",
+            "distarch.hosts",
+            "distarch.cli",
+            "distarch.examples",
+            "distarch.yamlfile",
+            "distarch.testing",
+            "sim",
+            "yaml",
+            *IO,
+        ),
     ),
     Rule(
         "the protocol's decisions are pure",
@@ -164,6 +175,16 @@ RULES = (
         ("distarch.hosts", "distarch.cli", "distarch.runtime.host"),
     ),
     Rule(
+        "the view is an observer: no host module, no host (it takes no part in a cycle)",
+        ("view",),
+        ("distarch.hosts", "distarch.cli", "distarch.runtime.host", "sim"),
+    ),
+    Rule(
+        "nothing but the CLI and the launcher's process reach the view (an optional extra)",
+        ("core", "behaviors", "runtime", "record", "sim"),
+        ("distarch.view", "foxglove"),
+    ),
+    Rule(
         "sim is a device set on the core: no runtime, no hosts",
         ("sim",),
         ("distarch.hosts", "distarch.cli", "distarch.runtime.host"),
@@ -176,8 +197,7 @@ def test_the_layers(rule: Rule) -> None:
     assert list(rule.modules()), f"{rule.name}: the rule selects no module"
     bad = rule.violations()
     assert not bad, (
-        f"{rule.name}:\n  " + "\n  ".join(bad) + "\n\nthe house as the imports draw it:\n"
-        + house()
+        f"{rule.name}:\n  " + "\n  ".join(bad) + "\n\nthe house as the imports draw it:\n" + house()
     )
 
 

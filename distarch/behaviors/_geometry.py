@@ -85,7 +85,12 @@ def corridor_free(
 
 
 def obstacle_ends(
-    scan: LaserScan, dist: float, bearing: float, clearance: float, *, jump: float = 0.6,
+    scan: LaserScan,
+    dist: float,
+    bearing: float,
+    clearance: float,
+    *,
+    jump: float = 0.6,
     unseen: float = 3.0,
 ) -> dict[int, tuple[float, float, float]]:
     """Where the obstacle across the way to a target ends, on each side (Tangent Bug).

@@ -163,8 +163,9 @@ class GoToTarget(Behavior):
         self.target = target_ref(target, x, y)
         super().__init__(name or f"go_to_{self.target.label}")
         if yaw not in YAW_MODES:
-            raise ConfigError(f"go-to {self.name!r}: yaw must be one of {', '.join(YAW_MODES)},"
-                              f" not {yaw!r}")
+            raise ConfigError(
+                f"go-to {self.name!r}: yaw must be one of {', '.join(YAW_MODES)}, not {yaw!r}"
+            )
         self.yaw_mode = yaw
         self.detour = bool(detour)
         self.margin = float(margin)
@@ -317,8 +318,10 @@ class SmartWander(Behavior):
 
     def _remember(self, pose: Odometry, dist: float, t: float) -> None:
         """Keep, drop or revise the side (rule 4), from the pose and the time alone."""
-        if self._anchor is not None and \
-                math.hypot(pose.x - self._anchor[0], pose.y - self._anchor[1]) > self.roam:
+        if (
+            self._anchor is not None
+            and math.hypot(pose.x - self._anchor[0], pose.y - self._anchor[1]) > self.roam
+        ):
             self.side = 0
             self._anchor = None
         if self.side == 0:
@@ -333,8 +336,9 @@ class SmartWander(Behavior):
             self._since = t
             self._anchor = (pose.x, pose.y)
 
-    def _free(self, pose: Odometry, scan: LaserScan, dist: float, bearing: float
-              ) -> list[tuple[float, float]]:
+    def _free(
+        self, pose: Odometry, scan: LaserScan, dist: float, bearing: float
+    ) -> list[tuple[float, float]]:
         """The free directions (rule 1) as ``(direction, penalty)``: a direction free
         only with half the margin costs a turn of 20 degrees more, one free only with
         ``min_margin`` 45 degrees more, so the robot squeezes only where that saves a
@@ -344,9 +348,11 @@ class SmartWander(Behavior):
         candidates = [lo + k * (hi - lo) / n for k in range(n + 1)]
         if lo <= bearing <= hi:
             candidates.append(bearing)
-        levels = ((self.margin, self.lookahead, 0.0),
-                  (self.margin / 2, self.lookahead, math.radians(20.0)),
-                  (self.min_margin, 0.6 * self.lookahead, math.radians(45.0)))
+        levels = (
+            (self.margin, self.lookahead, 0.0),
+            (self.margin / 2, self.lookahead, math.radians(20.0)),
+            (self.min_margin, 0.6 * self.lookahead, math.radians(45.0)),
+        )
         out: dict[float, float] = {}
         for margin, ahead, penalty in levels:
             length = min(ahead, dist)

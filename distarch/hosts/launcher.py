@@ -22,11 +22,14 @@ import signal
 import sys
 import threading
 from collections import deque
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, TextIO
 
 from distarch.runtime.deployment import load_deployment
 from distarch.runtime.ports import free_tcp_port, loopback_endpoint
+
+from .viewer import VIEWER_WAIT, Viewer
 
 __all__ = ["launch", "main"]
 
@@ -106,13 +109,19 @@ async def _stop(procs: dict[str, asyncio.subprocess.Process], grace: float = 5.0
 PORT_ATTEMPTS = 3
 
 
-async def launch(path: str | Path, record: str | Path | None = None) -> int:
+async def launch(
+    path: str | Path, record: str | Path | None = None, view: Mapping[str, Any] | None = None
+) -> int:
     """Run every host of the deployment at ``path``; 0 when all ended cleanly.
 
     ``record``: the clock host writes the run record there (MCAP, a cycle at a time).
+    ``view``: also run the live view (``distarch view``, :mod:`.viewer`) with these
+    settings (``port``, ``wait_client``).
     """
     for attempt in range(1, PORT_ATTEMPTS + 1):
-        code, port_taken = await _launch_once(path, record, last=attempt == PORT_ATTEMPTS)
+        code, port_taken = await _launch_once(
+            path, record, last=attempt == PORT_ATTEMPTS, view=view
+        )
         if not port_taken:
             return code
         print(
@@ -124,7 +133,11 @@ async def launch(path: str | Path, record: str | Path | None = None) -> int:
 
 
 async def _launch_once(
-    path: str | Path, record: str | Path | None, *, last: bool
+    path: str | Path,
+    record: str | Path | None,
+    *,
+    last: bool,
+    view: Mapping[str, Any] | None = None,
 ) -> tuple[int, bool]:
     """One launch; the exit code, and whether it failed only for a port taken."""
     plan = load_deployment(path)
@@ -134,6 +147,14 @@ async def _launch_once(
     console_out, console_err = _Console(sys.stdout), _Console(sys.stderr)
     pumps: list[asyncio.Task[None]] = []
     clock = plan.layout().clock
+    viewer: Viewer | None = None
+    if view is not None:
+        # The viewer first, so that it sees cycle 0 (the clock waits for it, a while).
+        viewer = Viewer(path, endpoints, port=int(view.get("port", 8765)))
+        if not await viewer.start(console_out, console_err, bool(view.get("wait_client"))):
+            console_out.close()
+            console_err.close()
+            return 1, False
     for h in plan.host_names:
         procs[h] = await asyncio.create_subprocess_exec(
             sys.executable,
@@ -146,6 +167,7 @@ async def _launch_once(
             "--endpoints",
             json.dumps(endpoints),
             *(["--record", str(record)] if record and h == clock else []),
+            *(["--wait-viewer", str(VIEWER_WAIT)] if viewer is not None and h == clock else []),
             stdout=asyncio.subprocess.PIPE,
             stderr=asyncio.subprocess.PIPE,
         )
@@ -196,6 +218,8 @@ async def _launch_once(
         loop.remove_signal_handler(signal.SIGINT)
         ctrl_c.cancel()
         await _stop(procs)
+        if viewer is not None:
+            await viewer.stop()
         await asyncio.gather(*pumps, return_exceptions=True)
         endpoints_file(plan.name).unlink(missing_ok=True)
         console_out.close()
@@ -266,6 +290,7 @@ def main(
     *,
     out: str | Path | None = None,
     no_record: bool = False,
+    view: Mapping[str, Any] | None = None,
 ) -> int:
     """Blocking entry point of ``distarch run``; 130 on Ctrl-C.
 
@@ -278,7 +303,7 @@ def main(
         rec, figs = record_path(load_deployment(path).name, record, out)
         rec.parent.mkdir(parents=True, exist_ok=True)
     try:
-        code = asyncio.run(launch(path, rec))
+        code = asyncio.run(launch(path, rec, view))
     except KeyboardInterrupt:
         code = 130
     if rec is not None and figs is not None and rec.exists():

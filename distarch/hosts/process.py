@@ -26,6 +26,8 @@ from distarch.runtime.sessions import zenoh_settings
 from distarch.runtime.transport import TransportError
 from distarch.runtime.zenoh_transport import ZenohTransport
 
+from .view_feed import ViewFeed
+
 if TYPE_CHECKING:
     from distarch.record.writer import RunRecorder
 
@@ -102,17 +104,27 @@ async def run_host(
     *,
     progress_every: int = 50,
     record: str | Path | None = None,
+    wait_viewer: float | None = None,
 ) -> int:
-    """Run ``host`` of the deployment at ``path`` until the run stops; the exit code."""
+    """Run ``host`` of the deployment at ``path`` until the run stops; the exit code.
+
+    The clock host also publishes each cycle's record to viewers while one subscribes
+    (:class:`~distarch.hosts.view_feed.ViewFeed`); ``wait_viewer``: seconds it waits,
+    once, before joining the run, for a viewer's subscriber (``distarch run --view``).
+    """
     plan = load_deployment(path)
     layout = plan.layout()
     recorder = open_recorder(plan, record) if record and layout.clock == host else None
     transport = ZenohTransport(zenoh_settings(plan, host, endpoints), name=host)
+    feed: ViewFeed | None = None
 
     def on_cycle(r: CycleReport) -> None:
         _progress(r, progress_every, node.user_goals)
+        written = None
         if recorder is not None:  # each cycle is on disk when write() returns
-            recorder.write(r)
+            written = recorder.write(r)
+        if feed is not None:
+            feed(r, written)
         if report is not None:
             report(r)
 
@@ -140,6 +152,10 @@ async def run_host(
     with recorder if recorder is not None else contextlib.nullcontext():
         try:
             await transport.start()
+            if layout.clock == host:
+                feed = ViewFeed(plan, host, transport, recorder)
+                if wait_viewer:
+                    await feed.wait(wait_viewer)
             if ready is not None:
                 await ready()
             settle_memory()
@@ -147,6 +163,8 @@ async def run_host(
         finally:
             if close is not None:
                 close()
+            if feed is not None:
+                feed.close()
             await transport.close()
         if recorder is not None:
             recorder.close(node.stop_reason)  # /end says why the run ended
@@ -215,7 +233,11 @@ def run_event_loop(main: Coroutine[Any, Any, int]) -> int:
 
 
 def main(
-    path: str, host: str, endpoints: Mapping[str, str] | None, record: str | None = None
+    path: str,
+    host: str,
+    endpoints: Mapping[str, str] | None,
+    record: str | None = None,
+    wait_viewer: float | None = None,
 ) -> int:
     """Blocking entry point: run the host, turn errors into a message and exit code 1."""
     # Under `distarch run` (which alone passes the endpoints) the launcher prefixes each
@@ -228,7 +250,9 @@ def main(
         format=f"{prefix}%(levelname)s %(message)s",
     )
     try:
-        return run_event_loop(run_host(path, host, endpoints, record=record))
+        return run_event_loop(
+            run_host(path, host, endpoints, record=record, wait_viewer=wait_viewer)
+        )
     except (DistarchError, TransportError) as e:
         text = str(e)
         prefix = "" if text.startswith(f"host {host}:") else f"host {host}: "

@@ -7,8 +7,9 @@ schemas, the messages are JSON in the schemas' field names (times as
 ``{sec, nsec}``, enums as integers; https://docs.foxglove.dev/docs/sdk/schemas).
 The models (:mod:`distarch.record.scene_schema`) are the parts of those schemas
 distarch fills, so that the record (written without the Foxglove SDK) and the live
-view (``distarch view``) carry the very same messages. ``tests/view/test_scene.py`` builds each message again with the
-SDK's own types (``foxglove.messages``), which checks the field names and types.
+view (``distarch view``) carry the very same messages. ``tests/view/test_scene.py``
+builds each message again with the SDK's own types (``foxglove.messages``), which
+checks the field names and types.
 
 Channels (``SCENE_TOPICS``). The fixed frame is ``world`` (the odometry frame, z up);
 the robot has its own frame, ``base_link``, and the camera ``camera`` (``base_link``

@@ -151,9 +151,7 @@ class FixedLevelVelocity(VelocityFromInput):
     """:class:`VelocityFromInput` with a fixed activation level instead of the equation."""
 
     def __init__(self, name: str, *, input: str, timeout: float, level: float) -> None:
-        super().__init__(
-            name, input=input, timeout=timeout, distances={}, counters={}, denial=None
-        )
+        super().__init__(name, input=input, timeout=timeout, distances={}, counters={}, denial=None)
         self.level = level
 
     def activation(

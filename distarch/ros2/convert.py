@@ -113,7 +113,12 @@ def clip(x: float, limit: float) -> float:
 
 
 def fill_twist(
-    msg: Any, v: float, w: float, *, limits: tuple[float, float], frame_id: str | None = None,
+    msg: Any,
+    v: float,
+    w: float,
+    *,
+    limits: tuple[float, float],
+    frame_id: str | None = None,
     stamp: Any = None,
 ) -> Any:
     """Set a new ``Twist`` (or, with ``frame_id``, ``TwistStamped``) message to drive at

@@ -283,7 +283,11 @@ class Ros2Devices:
         limits = (p.max_speed, p.max_turn_rate)
         if p.stamped:
             msg = convert.fill_twist(
-                t.TwistStamped(), v, w, limits=limits, frame_id=p.base_frame,
+                t.TwistStamped(),
+                v,
+                w,
+                limits=limits,
+                frame_id=p.base_frame,
                 stamp=self.link.node.get_clock().now().to_msg(),
             )
         else:

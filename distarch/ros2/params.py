@@ -32,14 +32,10 @@ TopicName = Annotated[
         pattern=r"^(~/?|/)?[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*$",
     ),
 ]
-Namespace = Annotated[
-    str, Field(max_length=200, pattern=r"^(/[A-Za-z_][A-Za-z0-9_]*)*/?$")
-]
+Namespace = Annotated[str, Field(max_length=200, pattern=r"^(/[A-Za-z_][A-Za-z0-9_]*)*/?$")]
 NodeName = Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[A-Za-z_][A-Za-z0-9_]*$")]
 FrameId = Annotated[str, Field(min_length=1, max_length=200, pattern=r"^[^\s]+$")]
-InputName = Annotated[
-    str, Field(min_length=1, max_length=100, pattern=r"^[A-Za-z_][A-Za-z0-9_]*$")
-]
+InputName = Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[A-Za-z_][A-Za-z0-9_]*$")]
 Seconds = Annotated[float, Field(gt=0.0, le=3600.0)]
 
 

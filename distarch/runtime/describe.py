@@ -37,9 +37,7 @@ def describe(plan: Plan) -> str:
         out.append(f"  host {h.name}: " + ("; ".join(roles) or "behaviors"))
         for g in h.goals:
             if g.factory is not None:
-                out.append(
-                    f"    goal {g.name} = {g.factory.type} {json.dumps(g.factory.params)}"
-                )
+                out.append(f"    goal {g.name} = {g.factory.type} {json.dumps(g.factory.params)}")
                 out.extend("      " + line for line in _tree_lines(plan.build_goal(g)))
             else:
                 out.extend("    " + line for line in _goal_lines(g))

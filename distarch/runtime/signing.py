@@ -102,9 +102,7 @@ def load_private_key(path: str | Path) -> PrivateKey:
     raise ConfigError(f"private key {path}: signing takes Ed25519 or EC P-256 keys")
 
 
-def load_public_key(
-    path: str | Path, name: str, root_ca: str | Path | None = None
-) -> PublicKey:
+def load_public_key(path: str | Path, name: str, root_ca: str | Path | None = None) -> PublicKey:
     """The public key of party ``name``: a PEM public key, or a certificate.
 
     A certificate's common name must be ``name``, and with ``root_ca`` it must be

@@ -9,8 +9,8 @@ import pytest
 
 from distarch.goals import GoalEventKind
 from distarch.record import TOPICS, RecordError, RunRecorder, read_record
-from distarch.record.schema import AuctionRecord
 from distarch.record.scene import SCENE_TOPICS
+from distarch.record.schema import AuctionRecord
 from distarch.runtime.codec import encode_value
 
 from .helpers import CORRIDOR, record_corridor
@@ -88,8 +88,17 @@ def test_channels_are_json_with_a_json_schema_each(tmp_path: Path) -> None:
             AuctionRecord.model_validate(data)
             assert set(data) == {"cycle", "t", "mutex", "maxima", "requests", "winner", "reason"}
             for r in data["requests"]:
-                assert {"behavior", "distances", "counters", "activation", "ratios",
-                        "counter_terms", "run_start", "rank", "custom"} <= set(r)
+                assert {
+                    "behavior",
+                    "distances",
+                    "counters",
+                    "activation",
+                    "ratios",
+                    "counter_terms",
+                    "run_start",
+                    "rank",
+                    "custom",
+                } <= set(r)
 
 
 def test_a_distance_of_minus_one_is_kept(tmp_path: Path) -> None:
@@ -97,8 +106,10 @@ def test_a_distance_of_minus_one_is_kept(tmp_path: Path) -> None:
 
     a = MutexAuction("motor").run(
         0,
-        [Request("b1", "motor", {"distance_m": -1.0, "yaw_rad": 0.5}),
-         Request("b2", "motor", {"distance_m": 2.0, "yaw_rad": 1.0})],
+        [
+            Request("b1", "motor", {"distance_m": -1.0, "yaw_rad": 0.5}),
+            Request("b2", "motor", {"distance_m": 2.0, "yaw_rad": 1.0}),
+        ],
         {"distance_m": 2.0, "yaw_rad": 1.0},
     )
     from distarch.engine import CycleResult

@@ -66,9 +66,7 @@ class GoalBook:
             return done
         ok, detail, cycle = self._decide(ctl)
         goals = sorted(self.states.values(), key=lambda g: g.goal) if ctl.op == "list" else []
-        reply = M.Reply(
-            **head, request=ctl.request, ok=ok, detail=detail, cycle=cycle, goals=goals
-        )
+        reply = M.Reply(**head, request=ctl.request, ok=ok, detail=detail, cycle=cycle, goals=goals)
         if ctl.op != "list":
             self.replies[f"{ctl.host}/{ctl.request}"] = reply
             while len(self.replies) > KEPT_REPLIES:

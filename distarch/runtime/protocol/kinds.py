@@ -249,7 +249,6 @@ def table_markdown() -> str:
         offered = roles(r.receivers_in(ActMode.WITH_REQUESTS))
         per = "a cycle" if r.cycle else "-"
         lines.append(
-            f"| `{r.kind.value}` | {roles(r.publishers)} | {after} | {offered} | {per} |"
-            f" {r.text} |"
+            f"| `{r.kind.value}` | {roles(r.publishers)} | {after} | {offered} | {per} | {r.text} |"
         )
     return "\n".join(lines)

@@ -179,9 +179,7 @@ class Membership:
         members, run = self.members, self.miss_run
         for h in members:
             run[h] = run[h] + 1 if h in missed else 0
-        gone = sorted(
-            h for h in members if h != self.me and (h in self.dead or run[h] >= limit)
-        )
+        gone = sorted(h for h in members if h != self.me and (h in self.dead or run[h] >= limit))
         for h in gone:
             self.gone_epoch[h] = members.pop(h)
             run[h] = 0

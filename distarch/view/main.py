@@ -1,0 +1,236 @@
+"""``distarch view DEPLOYMENT``: watch a running deployment in Foxglove or Lichtblick.
+
+The process, in order: it starts the Foxglove WebSocket server and prints its address
+(``view: ws://HOST:PORT``), sends the run's opening (``/meta`` and the world, built
+from the deployment file as the record builds them), opens a Zenoh client session to
+the deployment (waiting up to ``timeout`` seconds for it to listen), subscribes to the
+clock's ``observe`` key and serves every cycle it receives, until SIGINT or SIGTERM.
+
+Lines it prints, for people and for ``distarch run --view`` (which reads them):
+
+* ``view: ws://HOST:PORT ...``: the server is up;
+* ``view: a client subscribed``: the first subscription of a client (once);
+* ``view: observing DEPLOYMENT (clock HOST) ...``: the Zenoh subscriber is declared;
+* ``view: new run``: the clock's cycles began anew (the run was started again).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+import datetime as _dt
+import json
+import signal
+import sys
+import threading
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from distarch.record.channels import RecordChannels
+from distarch.record.live import Observed
+from distarch.record.schema import MetaRecord
+from distarch.record.writer import meta_from_plan
+from distarch.runtime import signing
+from distarch.runtime.operator import (
+    OperatorCredentials,
+    OperatorError,
+    endpoints_file,
+    find_endpoints,
+    operator_settings,
+)
+from distarch.runtime.transport import TransportError
+from distarch.runtime.trust import trust_of
+
+from .observer import Observer
+from .server import FoxgloveView
+
+if TYPE_CHECKING:
+    from distarch.runtime.deployment import Plan
+    from distarch.runtime.zenoh_transport import ZenohSettings
+
+__all__ = ["main", "run_view", "viewer_endpoints", "viewer_settings"]
+
+DEFAULT_PORT = 8765
+"""Foxglove's usual WebSocket port."""
+
+
+def _say(text: str) -> None:
+    print(f"view: {text}", flush=True)
+
+
+def viewer_endpoints(
+    plan: Plan, connect: Sequence[str] | None, endpoints: Mapping[str, str] | None = None
+) -> tuple[str, ...]:
+    """Where the viewer connects: ``connect`` if given; else the clock's endpoint
+    (``endpoints``: host -> endpoint, from ``distarch run``, or the file ``distarch run``
+    leaves for this deployment); else every endpoint known (:func:`find_endpoints`)."""
+    if connect:
+        return tuple(connect)
+    known = dict(endpoints or {})
+    if not known:
+        path = endpoints_file(plan.name)
+        try:
+            data = json.loads(path.read_text()) if path.exists() else {}
+        except (OSError, ValueError):
+            data = {}
+        if isinstance(data, dict):
+            known = {str(k): str(v) for k, v in data.items()}
+    if plan.clock in known:
+        return (known[plan.clock],)
+    if known:
+        return tuple(known.values())
+    return tuple(find_endpoints(plan))
+
+
+def viewer_settings(
+    plan: Plan,
+    endpoints: tuple[str, ...],
+    *,
+    name: str | None = None,
+    credentials: OperatorCredentials | None = None,
+    timeout: float = 30.0,
+) -> ZenohSettings:
+    """The viewer's Zenoh session: a client of ``endpoints`` (over TLS with its own
+    certificate when the deployment is secured: ``name`` is one of the file's
+    ``observers``), trying again every 20-200 ms for ``timeout`` seconds, so that a
+    viewer started before the deployment links to it as soon as it listens."""
+    sec = plan.spec.zenoh.security
+    if sec is not None and name is None:
+        listed = ", ".join(getattr(sec, "observers", ())) or "none"
+        raise OperatorError(
+            f"this deployment is secured: give the viewer's name (--as NAME; the file's"
+            f" observers: {listed})"
+        )
+    settings = operator_settings(
+        plan, name or "viewer", endpoints, credentials or OperatorCredentials(), timeout
+    )
+    return dataclasses.replace(settings, connect_retry_ms=(20, 200))
+
+
+def _verifier(plan: Plan) -> signing.Verifier | None:
+    """The clock's public key, when the deployment signs its messages."""
+    trust = trust_of(plan)
+    if trust is None:
+        return None
+    clock = plan.clock
+    key = signing.load_public_key(trust.path(trust.public_key, clock), clock, trust.root_ca)
+    return signing.Verifier({clock: key})
+
+
+async def run_view(
+    plan: Plan,
+    *,
+    connect: Sequence[str] | None = None,
+    endpoints: Mapping[str, str] | None = None,
+    host: str = "127.0.0.1",
+    port: int = DEFAULT_PORT,
+    history: int = 3000,
+    timeout: float = 30.0,
+    name: str | None = None,
+    credentials: OperatorCredentials | None = None,
+    stop: asyncio.Event | None = None,
+) -> int:
+    """Serve the deployment's live view until ``stop`` is set (or the task is
+    cancelled); the exit code."""
+    from distarch.runtime.zenoh_transport import ZenohTransport
+
+    reach = viewer_endpoints(plan, connect, endpoints)
+    settings = viewer_settings(plan, reach, name=name, credentials=credentials, timeout=timeout)
+    verifier = _verifier(plan)
+    said = threading.Event()
+
+    def subscribed(topic: str) -> None:
+        if not said.is_set():
+            said.set()
+            _say("a client subscribed")
+
+    view = FoxgloveView(host=host, port=port, history=history, on_subscribe=subscribed)
+    try:
+        _say(
+            f"ws://{host}:{view.port} (Foxglove or Lichtblick: Open connection > Foxglove"
+            " WebSocket; layout: docs/foxglove-layout.json)"
+        )
+        created = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+        meta = MetaRecord(deployment=plan.name, created=created, **meta_from_plan(plan))
+        view.opening(RecordChannels(meta).opening())
+
+        def on_cycle(o: Observed) -> None:
+            view.cycle(o.t, o.messages)
+
+        def on_new_run() -> None:
+            _say("new run")
+            view.new_run()
+
+        transport = ZenohTransport(settings, name="viewer")
+        try:
+            await transport.start()
+        except (TransportError, TimeoutError) as e:
+            print(
+                f"distarch view: deployment {plan.name!r} not reachable at {', '.join(reach)}: {e}",
+                file=sys.stderr,
+                flush=True,
+            )
+            return 1
+        try:
+            observer = Observer(
+                transport, plan.name, plan.clock, on_cycle, verifier=verifier,
+                on_new_run=on_new_run,
+            )  # fmt: skip
+            _say(f"observing {plan.name} (clock {plan.clock}) at {', '.join(reach)}")
+            try:
+                await (stop or asyncio.Event()).wait()
+            finally:
+                observer.close()
+                st = observer.statistics
+                _say(
+                    f"{st.cycles} cycles received, {st.missed} missed, {st.refused} refused,"
+                    f" {view.subscriptions} subscriptions"
+                )
+        finally:
+            await transport.close()
+    finally:
+        view.stop()
+    return 0
+
+
+def main(
+    deployment: str | Path,
+    *,
+    connect: Sequence[str] | None = None,
+    endpoints: Mapping[str, str] | None = None,
+    host: str = "127.0.0.1",
+    port: int = DEFAULT_PORT,
+    history: int = 3000,
+    timeout: float = 30.0,
+    name: str | None = None,
+    credentials: OperatorCredentials | None = None,
+) -> int:
+    """Blocking entry point of ``distarch view``: 0 when stopped by a signal."""
+    from distarch.runtime.deployment import load_deployment
+
+    plan = load_deployment(deployment)
+
+    async def go() -> int:
+        stop = asyncio.Event()
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.add_signal_handler(sig, stop.set)
+        return await run_view(
+            plan,
+            connect=connect,
+            endpoints=endpoints,
+            host=host,
+            port=port,
+            history=history,
+            timeout=timeout,
+            name=name,
+            credentials=credentials,
+            stop=stop,
+        )
+
+    try:
+        return asyncio.run(go())
+    except OperatorError as e:
+        print(f"distarch view: {e}", file=sys.stderr)
+        return 1
