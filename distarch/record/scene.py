@@ -60,6 +60,7 @@ from .scene_schema import (
     CylinderPrimitive,
     KeyValuePair,
     LinePrimitive,
+    Point3,
     Pose,
     Quaternion,
     SceneEntity,
@@ -165,7 +166,7 @@ def _polygon(i: int, label: str, poly: Iterable[tuple[float, float]], stamp: Tim
         )
         meta = [KeyValuePair(key="kind", value=label)]
         return SceneEntity(timestamp=stamp, id=ident, cubes=[cube], metadata=meta)
-    ring = [Vector3(x=x, y=y, z=_WALL_HEIGHT) for x, y in pts]
+    ring = [Point3(x=x, y=y, z=_WALL_HEIGHT) for x, y in pts]
     line = LinePrimitive(type=1, thickness=0.03, points=ring, color=_WALL)
     meta = [KeyValuePair(key="kind", value=label)]
     return SceneEntity(timestamp=stamp, id=ident, lines=[line], metadata=meta)

@@ -59,6 +59,13 @@ class Vector3(_F):
     z: float = 0.0
 
 
+class Point3(_F):
+    model_config = _named("foxglove.Point3")
+    x: float = 0.0
+    y: float = 0.0
+    z: float = 0.0
+
+
 class Quaternion(_F):
     model_config = _named("foxglove.Quaternion")
     x: float = 0.0
@@ -114,7 +121,7 @@ class LinePrimitive(_F):
     pose: Pose = Pose()
     thickness: float
     scale_invariant: bool = False
-    points: list[Vector3]
+    points: list[Point3]
     color: Color
     colors: list[Color] = []
     indices: list[int] = []
