@@ -229,7 +229,7 @@ def main(argv: list[str] | None = None) -> int:
         "config": {
             "deployment": str(dep.relative_to(ROOT) if dep.is_relative_to(ROOT) else dep),
             "rounds": rounds_n,
-        },  # fmt: skip
+        },
         "rounds": [{k: v for k, v in r.items()} for r in rounds],
         "summary": summarise(rounds),
     }
