@@ -91,6 +91,13 @@ def _view(args: argparse.Namespace) -> int:
     from .runtime.operator import OperatorCredentials
     from .view.main import main as view_main
 
+    if args.layout:
+        from .runtime.deployment import load_deployment
+        from .view.layout import write_layout
+
+        print(f"layout: {write_layout([load_deployment(args.deployment)], args.layout)}")
+        return 0
+
     try:
         endpoints = json.loads(args.endpoints) if args.endpoints else None
     except ValueError:
@@ -250,6 +257,11 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument("--cert", help="the viewer's TLS certificate (default: the file's)")
     view.add_argument("--tls-key", help="the viewer's TLS private key (default: the file's)")
     view.add_argument("--password", help="a file with the viewer's login password")
+    view.add_argument(
+        "--layout",
+        metavar="OUT.json",
+        help="write a Foxglove/Lichtblick layout for this deployment to OUT.json and exit",
+    )
     view.add_argument("--endpoints", help=argparse.SUPPRESS)  # set by `distarch run --view`
     view.set_defaults(func=_view)
 

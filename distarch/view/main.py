@@ -147,9 +147,11 @@ async def run_view(
 
     view = FoxgloveView(host=host, port=port, history=history, on_subscribe=subscribed)
     try:
+        from .layout import LAYOUT_FILE
+
         _say(
-            f"ws://{host}:{view.port} (Foxglove or Lichtblick: Open connection > Foxglove"
-            " WebSocket; layout: docs/foxglove-layout.json)"
+            f"ws://{host}:{view.port} (Foxglove or Lichtblick: open a Foxglove WebSocket"
+            f" connection; a layout: {LAYOUT_FILE}, or `distarch view FILE --layout OUT`)"
         )
         created = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
         meta = MetaRecord(deployment=plan.name, created=created, **meta_from_plan(plan))
