@@ -177,6 +177,9 @@ class SecuritySpec(_Model):
     """Listening hosts carry the policy generated from the deployment's layout."""
     operators: list[Name] = []
     """Certificate common names of people's sessions allowed to send goal changes."""
+    observers: list[Name] = []
+    """Certificate common names of viewers (``distarch view --as NAME``), allowed to
+    receive the clock's ``observe`` key only."""
 
 
 class SigningSpec(_Model):

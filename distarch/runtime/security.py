@@ -171,6 +171,7 @@ def access_control(
     modes: Mapping[str, Mode],
     *,
     operators: Iterable[str] = (),
+    observers: Iterable[str] = (),
     usernames: bool = False,
 ) -> dict[str, Any]:
     """The value of ``access_control`` for every listening node of the deployment.
@@ -189,6 +190,10 @@ def access_control(
     * subscribing, watching and querying liveliness in, anywhere in the deployment;
     * everything of the deployment out, to members only.
 
+    ``observers``: certificate common names of viewers (``distarch view --as NAME``),
+    no members: each may declare a subscriber on the clock's ``observe`` key and be
+    sent its puts, and nothing else (it hears no other message, and may say none).
+
     Anything else, and anything from a party that is no member, is denied.
     """
     dep = layout.deployment
@@ -199,6 +204,11 @@ def access_control(
         if op in layout.hosts:
             raise ValueError(f"operator {op!r} has the name of a host")
     members = (*layout.hosts, *ops)
+    views = tuple(dict.fromkeys(observers))
+    for v in views:
+        keys.validate_name(v, "observer")
+        if v in members:
+            raise ValueError(f"observer {v!r} has the name of a host or an operator")
     rules: list[dict[str, Any]] = [
         {
             "id": "listen",
@@ -259,6 +269,38 @@ def access_control(
             subject["usernames"] = [m]
         subjects.append(subject)
         policies.append({"id": f"policy:{m}", "rules": member_rules, "subjects": [f"member:{m}"]})
+    if views:
+        observe = keys.key(dep, Kind.OBSERVE, layout.clock)
+        rules.append(
+            {
+                "id": "observe:subscribe",
+                "messages": ["declare_subscriber"],
+                "flows": ["ingress"],
+                "permission": "allow",
+                "key_exprs": [observe],
+            }
+        )
+        rules.append(
+            {
+                "id": "observe:deliver",
+                "messages": ["put"],
+                "flows": ["egress"],
+                "permission": "allow",
+                "key_exprs": [observe],
+            }
+        )
+        for v in views:
+            subject = {"id": f"observer:{v}", "cert_common_names": [v]}
+            if usernames:
+                subject["usernames"] = [v]
+            subjects.append(subject)
+            policies.append(
+                {
+                    "id": f"policy:observer:{v}",
+                    "rules": ["observe:subscribe", "observe:deliver"],
+                    "subjects": [f"observer:{v}"],
+                }
+            )
     return {
         "enabled": True,
         "default_permission": "deny",
@@ -276,6 +318,7 @@ def security_extra(
     *,
     acl: bool = True,
     operators: Iterable[str] = (),
+    observers: Iterable[str] = (),
     connect_timeout_ms: int = 8000,
 ) -> dict[str, Any]:
     """Everything ``host``'s session inserts (``ZenohSettings.extra``) when secured.
@@ -302,6 +345,10 @@ def security_extra(
         }
     elif acl:
         out["access_control"] = access_control(
-            layout, modes, operators=operators, usernames=creds.password is not None
+            layout,
+            modes,
+            operators=operators,
+            observers=observers,
+            usernames=creds.password is not None,
         )
     return out

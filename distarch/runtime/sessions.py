@@ -86,7 +86,13 @@ def zenoh_settings(plan: Plan, host: str, endpoints: Mapping[str, str] | None) -
         dictionary_file=dictionary,
     )
     extra = security.security_extra(
-        layout, host, creds, modes, acl=sec.access_control, operators=sec.operators
+        layout,
+        host,
+        creds,
+        modes,
+        acl=sec.access_control,
+        operators=sec.operators,
+        observers=sec.observers,
     )
     return ZenohSettings(
         mode=modes[host],

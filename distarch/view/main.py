@@ -96,11 +96,16 @@ def viewer_settings(
     ``observers``), trying again every 20-200 ms for ``timeout`` seconds, so that a
     viewer started before the deployment links to it as soon as it listens."""
     sec = plan.spec.zenoh.security
-    if sec is not None and name is None:
-        listed = ", ".join(getattr(sec, "observers", ())) or "none"
+    if sec is not None and name not in sec.observers:
+        listed = ", ".join(sec.observers) or "none"
+        if name is None:
+            raise OperatorError(
+                f"this deployment is secured: give the viewer's name (--as NAME; the"
+                f" file's observers: {listed})"
+            )
         raise OperatorError(
-            f"this deployment is secured: give the viewer's name (--as NAME; the file's"
-            f" observers: {listed})"
+            f"viewer {name!r} is not listed in the deployment's observers ({listed}):"
+            " its subscription would be refused"
         )
     settings = operator_settings(
         plan, name or "viewer", endpoints, credentials or OperatorCredentials(), timeout

@@ -11,7 +11,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 MAKE_CERTS = ROOT / "deploy" / "secured" / "make_certs.py"
 
-HOSTS = ("robot", "arm", "nav", "nav2", "vision", "intruder", "ops")
+HOSTS = ("robot", "arm", "nav", "nav2", "vision", "intruder", "ops", "viewer")
 """Certificates signed by the deployment's CA (``intruder`` is signed but no member)."""
 STRANGER = "evil"
 """A certificate under a CA of its own."""

@@ -49,9 +49,10 @@ def _may_put(acl: dict[str, Any], subject: str, key: str) -> bool:
 
 def test_kinds_follow_the_roles() -> None:
     # The clock sends no sense, done or auctions (its own readings travel in the tick,
-    # its own auctions go straight into its record), so it may not put them either.
+    # its own auctions go straight into its record), so it may not put them either;
+    # it alone puts the cycle's record for viewers (observe).
     assert {k.value for k in S.allowed_kinds(LAYOUT, "robot")} == {
-        "hello", "resend", "tick", "stop", "reply", "scoring", "awards",
+        "hello", "resend", "tick", "stop", "reply", "scoring", "awards", "observe",
     }  # fmt: skip
     assert {k.value for k in S.allowed_kinds(LAYOUT, "arm")} == {
         "hello", "resend", "scoring", "awards", "auctions",

@@ -144,3 +144,29 @@ def test_the_observer_takes_the_clocks_signed_cycles_only(tmp_path) -> None:  # 
     assert runs == [3]
     st = obs.statistics
     assert (st.cycles, st.refused, st.missed, st.runs, st.last) == (4, 2, 2, 2, 0)
+
+
+def test_an_observer_may_subscribe_to_the_clocks_observe_key_and_nothing_else() -> None:
+    lay = layout()
+    modes: dict[str, S.Mode] = {"robot": "peer", "nav": "client"}
+    acl = S.access_control(lay, modes, operators=["ops"], observers=["viewer"])
+    (policy,) = [p for p in acl["policies"] if p["subjects"] == ["observer:viewer"]]
+    rules = {r["id"]: r for r in acl["rules"] if r["id"] in policy["rules"]}
+    observe = keys.key("d", Kind.OBSERVE, "robot")
+    assert {(tuple(r["messages"]), tuple(r["flows"]), tuple(r["key_exprs"]))
+            for r in rules.values()} == {
+        (("declare_subscriber",), ("ingress",), (observe,)),
+        (("put",), ("egress",), (observe,)),
+    }  # fmt: skip
+    (subject,) = [s for s in acl["subjects"] if s["id"] == "observer:viewer"]
+    assert subject["cert_common_names"] == ["viewer"]
+    # Members keep their own rules; an observer is no member.
+    assert not any("viewer" in p["id"] and p["id"].startswith("policy:viewer") for p in
+                   acl["policies"])  # fmt: skip
+    with pytest.raises(ValueError, match="name of a host or an operator"):
+        S.access_control(lay, modes, operators=["ops"], observers=["ops"])
+    with pytest.raises(ValueError, match="name of a host"):
+        S.access_control(lay, modes, observers=["nav"])
+    # Without observers, the policy is what it was.
+    plain = S.access_control(lay, modes)
+    assert not any(r["id"].startswith("observe:") for r in plain["rules"])
