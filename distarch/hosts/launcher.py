@@ -150,7 +150,10 @@ async def _launch_once(
     viewer: Viewer | None = None
     if view is not None:
         # The viewer first, so that it sees cycle 0 (the clock waits for it, a while).
-        viewer = Viewer(path, endpoints, port=int(view.get("port", 8765)))
+        # A secured deployment's viewer is its first listed observer (its own files).
+        sec = plan.spec.zenoh.security
+        name = sec.observers[0] if sec is not None and sec.observers else None
+        viewer = Viewer(path, endpoints, port=int(view.get("port", 8765)), name=name)
         if not await viewer.start(console_out, console_err, bool(view.get("wait_client"))):
             console_out.close()
             console_err.close()

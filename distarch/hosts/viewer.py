@@ -35,10 +35,18 @@ class _Out(Protocol):
 class Viewer:
     """The ``distarch view`` process of a launch."""
 
-    def __init__(self, path: str | Path, endpoints: Mapping[str, str], *, port: int) -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        endpoints: Mapping[str, str],
+        *,
+        port: int,
+        name: str | None = None,
+    ) -> None:
         self._path = path
         self._endpoints = dict(endpoints)
         self._port = port
+        self._name = name
         self._proc: asyncio.subprocess.Process | None = None
         self._tasks: list[asyncio.Task[None]] = []
         self._ready = asyncio.Event()
@@ -59,6 +67,7 @@ class Viewer:
             json.dumps(self._endpoints),
             "--port",
             str(self._port),
+            *(["--as", self._name] if self._name else []),
             stdout=asyncio.subprocess.PIPE,
             stderr=asyncio.subprocess.PIPE,
         )

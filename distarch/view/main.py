@@ -184,7 +184,7 @@ async def run_view(
                 transport, plan.name, plan.clock, on_cycle, verifier=verifier,
                 on_new_run=on_new_run,
             )  # fmt: skip
-            _say(f"observing {plan.name} (clock {plan.clock}) at {', '.join(reach)}")
+            _say(f"observing {plan.name} (clock {plan.clock}) at {', '.join(settings.connect)}")
             try:
                 await (stop or asyncio.Event()).wait()
             finally:
