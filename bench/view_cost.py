@@ -25,6 +25,7 @@ import itertools
 import json
 import os
 import platform
+import re
 import statistics
 import struct
 import subprocess
@@ -41,6 +42,8 @@ if str(ROOT) not in sys.path:  # run as a script from a checkout
     sys.path.insert(0, str(ROOT))
 
 EXPERIMENT_C = ROOT / "deploy" / "goal-discovery.yaml"
+# The clock's own account of what sending to viewers cost it (distarch host prints it).
+_FEED = re.compile(r"viewers: (\d+) cycles sent, ([0-9.]+) us per cycle on the clock")
 VARIANTS = ("none", "viewer")
 TARGET = 0.95  # the robot with a viewer at >= 95 % of its rate without (noise: a few %)
 
@@ -141,6 +144,10 @@ def run_once(variant: str, deployment: Path, timeout: float = 600.0) -> dict[str
             out["error"] = f"exit code {code}:\n" + "\n".join(lines[-15:])
             return out
         out.update(_walls(rec))
+        feed = _FEED.search("\n".join(lines))
+        if feed is not None:
+            out["feed_cycles"] = int(feed.group(1))
+            out["feed_us_per_cycle"] = float(feed.group(2))
         if client is not None:
             client.thread.join(60)
             out["client"] = {
@@ -169,6 +176,13 @@ def summarise(rounds: list[dict[str, dict[str, Any]]]) -> dict[str, Any]:
             if "error" not in r["viewer"] and "error" not in r["none"]
         ]
         s["ratio_per_round"] = per_round
+    feeds = [r["viewer"]["feed_us_per_cycle"] for r in rounds if "feed_us_per_cycle" in r["viewer"]]
+    if feeds:
+        s["feed_us_per_cycle_on_the_clock"] = statistics.median(feeds)
+        if "none_cycles_per_s" in s:
+            s["feed_share_of_a_cycle"] = (
+                s["feed_us_per_cycle_on_the_clock"] * 1e-6 * s["none_cycles_per_s"]
+            )
     awards = [r[v]["awards"] for r in rounds for v in VARIANTS if "error" not in r[v]]
     s["same_awards_every_run"] = all(a == awards[0] for a in awards)
     clients = [r["viewer"].get("client", {}) for r in rounds if "error" not in r["viewer"]]
@@ -189,7 +203,8 @@ def print_table(doc: dict[str, Any]) -> None:
             c = x.get("client")
             extra = (
                 f"{c['cycles']} cycles, {c['messages']} messages, in order:"
-                f" {c['every_cycle_in_order']}"
+                f" {c['every_cycle_in_order']}; clock's feed {x.get('feed_us_per_cycle', 0):.0f}"
+                " us/cycle"
                 if c
                 else ""
             )
@@ -202,6 +217,11 @@ def print_table(doc: dict[str, Any]) -> None:
             f" {s['viewer_cycles_per_s']:.1f} cycles/s: ratio {s['ratio_viewer_vs_none']:.3f}"
             f" (target >= {TARGET}: {'met' if s['meets_target'] else 'missed'}); per round"
             f" {', '.join(f'{x:.3f}' for x in s['ratio_per_round'])}"
+        )
+    if "feed_us_per_cycle_on_the_clock" in s:
+        print(
+            f"the clock's time sending to the viewer: {s['feed_us_per_cycle_on_the_clock']:.0f}"
+            f" us per cycle (median), {100 * s.get('feed_share_of_a_cycle', 0):.2f} % of a cycle"
         )
     print(f"same awards in every run: {s['same_awards_every_run']}; the viewer saw every cycle"
           f" in order: {s['viewer_saw_every_cycle']}")  # fmt: skip

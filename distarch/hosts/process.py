@@ -175,6 +175,8 @@ async def run_host(
         print(f"run ended after {stats.cycles} cycles (t={last.t:.2f}s)")
         for goal, cycle, t in met:
             print(f"  goal {goal} met at cycle {cycle}, t={t:.2f}s")
+        if feed is not None and (line := feed.summary()) is not None:
+            print(line)
         if stats.rejected_messages or stats.rejected_commands:
             print(
                 f"  rejected messages: {dict(stats.rejected_messages)},"

@@ -10,7 +10,9 @@ run: a fault here is logged once and the robot goes on.
 
 from __future__ import annotations
 
+import functools
 import logging
+import time
 from typing import TYPE_CHECKING
 
 from distarch.record.channels import Message, RecordChannels
@@ -47,12 +49,18 @@ class ViewFeed:
         self._host = host
         self._channels = recorder.messages if recorder is not None else None
         self._failed = False
+        self.cycles = 0
+        """Cycles sent to viewers."""
+        self.seconds = 0.0
+        """Time the clock's loop spent on them (building them without a record, and
+        queueing them: packing, signing and putting are on the publisher's thread)."""
 
     def __call__(self, report: CycleReport, written: list[Message] | None = None) -> None:
         """Send cycle ``report`` if a viewer subscribes (``written``: its messages as
         the record just got them, else they are built here)."""
         if not self.publisher.wanted:
             return
+        t0 = time.perf_counter()
         try:
             messages = written
             if messages is None:
@@ -60,8 +68,12 @@ class ViewFeed:
                     meta = MetaRecord(deployment=self._plan.name, **meta_from_plan(self._plan))
                     self._channels = RecordChannels(meta)
                 messages = self._channels.report(report)
-            payload = encode_observed(self._host, report.cycle, report.t, messages)
-            self.publisher.publish(payload)
+            # Packed (and signed) on the publisher's thread, not the clock's loop.
+            self.publisher.publish(
+                functools.partial(encode_observed, self._host, report.cycle, report.t, messages)
+            )
+            self.cycles += 1
+            self.seconds += time.perf_counter() - t0
         except Exception as e:  # a viewer's feed must never stop the robot
             if not self._failed:
                 self._failed = True
@@ -76,6 +88,19 @@ class ViewFeed:
             print(f"no viewer subscribed within {timeout:g} s; running without", flush=True)
         return ok
 
-    def close(self) -> None:
-        """Undeclare the publisher."""
+    def summary(self) -> str | None:
+        """A line on what the viewers cost the clock (``None``: no viewer listened)."""
+        if not self.cycles:
+            return None
+        us = 1e6 * self.seconds / self.cycles
+        pub = self.publisher
+        return (
+            f"  viewers: {self.cycles} cycles sent, {us:.0f} us per cycle on the clock"
+            f" ({pub.dropped} dropped, sender behind; {pub.failed} failed)"
+        )
+
+    def close(self, flush: float = 2.0) -> None:
+        """Send what is queued (for ``flush`` seconds at most: the run's last cycles)
+        and undeclare the publisher."""
+        self.publisher.flush(flush)
         self.publisher.close()

@@ -13,6 +13,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import os
 import signal
 import sys
 from collections import deque
@@ -20,10 +21,12 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Protocol
 
-__all__ = ["VIEWER_WAIT", "Viewer"]
+__all__ = ["VIEWER_NICE", "VIEWER_WAIT", "Viewer"]
 
 VIEWER_WAIT = 10.0
 """Seconds the clock waits, once before the run, for the viewer's subscriber."""
+VIEWER_NICE = 10
+"""The viewer's niceness (``nice``): the hosts have the CPU first."""
 _READY = "view: ws://"
 _CLIENT = "view: a client subscribed"
 
@@ -72,6 +75,10 @@ class Viewer:
             stderr=asyncio.subprocess.PIPE,
         )
         assert proc.stdout is not None and proc.stderr is not None
+        # Below the hosts: on a busy machine the robot's processes go first (threads the
+        # viewer starts later inherit it).
+        with contextlib.suppress(OSError):
+            os.setpriority(os.PRIO_PROCESS, proc.pid, VIEWER_NICE)
         self._tasks = [
             asyncio.create_task(self._pump(proc.stdout, out)),
             asyncio.create_task(self._pump(proc.stderr, err)),

@@ -11,7 +11,14 @@ token, says no hello, and is in nobody's audience; it only subscribes to
 * drops rather than blocks (``CongestionControl.DROP``), at a low priority
   (``DATA_LOW``: behind every protocol message on a shared link), to remote
   subscribers only: a slow viewer loses cycles, it never holds the robot; a viewer
-  that dies takes its link with it (its subscriber goes, the clock stops sending).
+  that dies takes its link with it (its subscriber goes, the clock stops sending);
+* puts from a thread of its own: the clock's loop only appends the cycle to a short
+  queue (:data:`QUEUE` cycles; the oldest goes when the sender is behind). Measured
+  under load, a put of a cycle's record (5 KB) took the calling thread 0.35-1.2 ms: with
+  ``DROP``, Zenoh waits up to its ``wait_before_drop`` (1 ms) for room in the link's
+  low-priority queue while its own threads are slow to empty it; Zenoh releases the
+  GIL meanwhile, so on a thread of its own that wait costs the loop nothing. The
+  payload (packing, signing) is made on that thread too.
 
 Only a Zenoh transport has matching status; on another transport (the in-memory one
 of the tests) nothing is published.
@@ -21,6 +28,9 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import threading
+from collections import deque
+from collections.abc import Callable
 from typing import Any
 
 import zenoh
@@ -30,7 +40,10 @@ from .keys import Kind
 from .signing import Signer
 from .transport import Transport
 
-__all__ = ["ObservePublisher"]
+__all__ = ["QUEUE", "ObservePublisher"]
+
+QUEUE = 8
+"""Cycles waiting for the sender thread at most (then the oldest is dropped)."""
 
 
 class ObservePublisher:
@@ -56,8 +69,15 @@ class ObservePublisher:
         """Cycles published (while a viewer subscribed)."""
         self.failed = 0
         """Puts that Zenoh refused (a session closing under us): counted, not raised."""
+        self.dropped = 0
+        """Cycles dropped before the put because the sender thread was behind."""
         self._pub: Any = None
         self._listener: Any = None
+        self._queue: deque[Callable[[], bytes]] = deque()
+        self._ready = threading.Condition()
+        self._closed = False
+        self._busy = False
+        self._thread: threading.Thread | None = None
         session = getattr(transport, "session", None)
         if not isinstance(session, zenoh.Session):
             return
@@ -75,6 +95,8 @@ class ObservePublisher:
             zenoh.handlers.Callback(self._on_matching, indirect=False)
         )
         self._matched = bool(self._pub.matching_status.matching)
+        self._thread = threading.Thread(target=self._send, name="distarch-observe", daemon=True)
+        self._thread.start()
 
     def _on_matching(self, status: Any) -> None:
         # Zenoh's thread: a bool store, and a wake-up for wait_matched.
@@ -88,18 +110,48 @@ class ObservePublisher:
         """A viewer subscribes now: a cycle's record is worth building."""
         return self._matched
 
-    def publish(self, payload: bytes) -> None:
-        """Put ``payload`` (signed when signing is on) if a viewer subscribes; never
-        raises and never waits for a viewer."""
+    def publish(self, payload: bytes | Callable[[], bytes]) -> None:
+        """Put ``payload`` (or what it makes, on the sender thread), signed when signing
+        is on, if a viewer subscribes; never raises and never waits for a viewer."""
         if self._pub is None or not self._matched:
             return
-        body = payload if self._signer is None else self._signer.sign(self.key, payload)
-        try:
-            self._pub.put(body)
-        except zenoh.ZError:
-            self.failed += 1
-            return
-        self.published += 1
+        make = payload if callable(payload) else (lambda: payload)
+        with self._ready:
+            if len(self._queue) >= QUEUE:
+                self._queue.popleft()
+                self.dropped += 1
+            self._queue.append(make)
+            self._ready.notify()
+
+    def flush(self, timeout: float = 5.0) -> bool:
+        """Wait until every cycle published so far is put; whether they are."""
+        with self._ready:
+            return self._ready.wait_for(
+                lambda: (not self._queue and not self._busy) or self._closed, timeout
+            )
+
+    def _send(self) -> None:
+        # The sender thread: make, sign and put each queued cycle, in order.
+        while True:
+            with self._ready:
+                self._ready.wait_for(lambda: self._queue or self._closed)
+                if self._closed:
+                    return
+                make = self._queue.popleft()
+                self._busy = True
+            try:
+                payload = make()
+                if self._signer is not None:
+                    payload = self._signer.sign(self.key, payload)
+                pub = self._pub
+                if pub is not None:
+                    pub.put(payload)
+                    self.published += 1
+            except Exception:  # zenoh's refusal (a closing session), a payload that failed
+                self.failed += 1
+            with self._ready:
+                self._busy = False
+                self._ready.notify_all()
 
     async def wait_matched(self, timeout: float) -> bool:
         """Wait up to ``timeout`` seconds for a viewer's subscriber; whether one came.
@@ -121,8 +173,14 @@ class ObservePublisher:
         return True
 
     def close(self) -> None:
-        """Undeclare the listener and the publisher (idempotent; the session's close
-        does it too)."""
+        """Stop the sender thread and undeclare the listener and the publisher
+        (idempotent; the session's close undeclares them too)."""
+        with self._ready:
+            self._closed = True
+            self._queue.clear()
+            self._ready.notify_all()
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join(2.0)
         listener, pub = self._listener, self._pub
         self._listener = self._pub = None
         self._matched = False

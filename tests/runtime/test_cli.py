@@ -62,9 +62,11 @@ def test_every_command_is_defined_once_in_the_cli() -> None:
         "replay",
         "summary",
         "experiments",
+        "view",
     }
     run = build_parser().parse_args(["run", "d.yaml", "--out", "o", "--record", "r.mcap"])
     assert (run.out, run.record, run.no_record) == ("o", "r.mcap", False)
+    assert (run.view, run.view_port, run.view_wait) == (False, 8765, False)
     assert not hasattr(commands, "add_commands")
 
 

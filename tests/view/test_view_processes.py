@@ -5,8 +5,8 @@ WebSocket client speaking the Foxglove protocol to it.
 * ``distarch run --view``: the channels advertised are the record's (topics, schemas,
   encodings), every cycle arrives, in order, and each message is byte for byte the
   one the record holds; the awards are those of a run without a viewer;
-* a viewer killed mid-run (a manual clock, so "mid-run" is a cycle number, not a
-  race): the run goes on, and no award differs from a run that never had a viewer.
+* a viewer killed or frozen mid-run (a manual clock, so "mid-run" is a cycle number,
+  not a race): the run goes on, and no award differs from a run that never had one.
 """
 
 from __future__ import annotations
@@ -95,10 +95,13 @@ def test_run_view_serves_every_cycle_as_the_record_has_it(tmp_path: Path) -> Non
     assert len(awards(plain)) == CYCLES
 
 
-async def _manual_run(dep: Path, *, viewer: bool) -> tuple[list[object], list[int]]:
+async def _manual_run(
+    dep: Path, *, viewer: signal.Signals | None
+) -> tuple[list[object], list[int]]:
     """Run ``dep`` with a manual clock (the clock in this process, the other hosts as
-    processes); with ``viewer``, a viewer process watches until it is killed at cycle
-    20. The awards of every cycle, and the cycles the viewer's client received."""
+    processes); with ``viewer``, a viewer process watches until it gets that signal at
+    cycle 20 (SIGKILL: it dies; SIGSTOP: it freezes, its link stays up until the lease
+    ends). The awards of every cycle, and the cycles the viewer's client received."""
     from distarch.hosts.view_feed import ViewFeed
     from distarch.runtime.testing import start_deployment
 
@@ -122,12 +125,17 @@ async def _manual_run(dep: Path, *, viewer: bool) -> tuple[list[object], list[in
             assert await feed.publisher.wait_matched(60), "the viewer never subscribed"
             await run.step(20)
             await asyncio.to_thread(client.wait_cycle, 19)
-            proc.send_signal(signal.SIGKILL)
-            assert await proc.wait() == -signal.SIGKILL
+            proc.send_signal(viewer)
+            if viewer is signal.SIGKILL:
+                assert await proc.wait() == -signal.SIGKILL
+                await asyncio.to_thread(client.closed.wait, 60)
             seen = list(client.cycles)
-            await asyncio.to_thread(client.closed.wait, 60)
             await run.step(CYCLES - 20)
             assert feed.publisher.published >= 20
+            if viewer is signal.SIGSTOP:
+                proc.send_signal(signal.SIGCONT)
+                proc.send_signal(signal.SIGKILL)
+                await proc.wait()
         else:
             await run.step(CYCLES)
         out = [
@@ -141,11 +149,15 @@ async def _manual_run(dep: Path, *, viewer: bool) -> tuple[list[object], list[in
 
 
 @pytest.mark.asyncio
-async def test_a_viewer_killed_mid_run_changes_no_award(tmp_path: Path) -> None:
+@pytest.mark.parametrize("how", [signal.SIGKILL, signal.SIGSTOP], ids=["killed", "frozen"])
+async def test_a_viewer_killed_or_frozen_mid_run_changes_no_award(
+    tmp_path: Path, how: signal.Signals
+) -> None:
     dep = short_run(tmp_path, CYCLES, name="view-kill")
-    viewed, seen = await _manual_run(dep, viewer=True)
-    assert seen == list(range(len(seen))) and seen[-1] >= 19
-    plain, _ = await _manual_run(dep, viewer=False)
+    viewed, seen = await _manual_run(dep, viewer=how)
+    assert seen[:20] == list(range(20))
+    assert seen == list(range(len(seen)))
+    plain, _ = await _manual_run(dep, viewer=None)
     assert len(viewed) == len(plain) == CYCLES
     assert viewed == plain
 
