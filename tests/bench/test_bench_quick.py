@@ -170,3 +170,17 @@ def test_all_quick_dora_peer(bench_all: tuple[Path, str | None]) -> None:
     assert summary["distarch-offered"]["cycles_per_s"] > 0
     assert d["result"]["distarch_over_dora"] is not None
     assert d["result"]["distarch_offered_over_dora"] is not None
+
+
+@pytest.mark.timeout(300)
+def test_view_cost_quick_writes_json(tmp_path: Path) -> None:
+    pytest.importorskip("foxglove")
+    pytest.importorskip("websocket")
+    out = tmp_path / "view.json"
+    _run(["-m", "bench.view_cost", "--quick", "--out", str(out)], timeout=280)
+    doc = json.loads(out.read_text())
+    assert doc["bench"] == "view_cost"
+    s = doc["summary"]
+    assert {"none_cycles_per_s", "viewer_cycles_per_s", "ratio_viewer_vs_none"} <= s.keys()
+    assert "feed_us_per_cycle_on_the_clock" in s
+    assert s["same_awards_every_run"] and s["viewer_saw_every_cycle"]
