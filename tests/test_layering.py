@@ -15,6 +15,7 @@ Layers::
       <- hosts (OS processes, the launcher)
       <- cli (every command)
     record: core and the runtime's messages, never hosts
+    view: an observer on the runtime and the record, never a host
     sim, examples: device sets on the core, never imported by the runtime
 """
 
@@ -103,7 +104,8 @@ def layer(name: str) -> str:
         return "core"
     for prefix in (
         "distarch.behaviors", "distarch.runtime.protocol", "distarch.runtime",
-        "distarch.record", "distarch.hosts", "distarch.examples", "distarch.cli",
+        "distarch.record", "distarch.view", "distarch.hosts", "distarch.examples",
+        "distarch.cli",
         "distarch.yamlfile", "distarch.yamlloader", "distarch.testing", "distarch.progress",
         "sim",
     ):  # fmt: skip
@@ -184,6 +186,16 @@ RULES = (
         "the record imports no host module (it reads the reports, not the host)",
         ("record",),
         ("distarch.hosts", "distarch.cli", "distarch.runtime.host"),
+    ),
+    Rule(
+        "the view is an observer: no host module, no host (it takes no part in a cycle)",
+        ("view",),
+        ("distarch.hosts", "distarch.cli", "distarch.runtime.host", "sim"),
+    ),
+    Rule(
+        "nothing but the CLI and the launcher's process reach the view (an optional extra)",
+        ("core", "behaviors", "runtime", "record", "sim"),
+        ("distarch.view", "foxglove"),
     ),
     Rule(
         "sim is a device set on the core: no runtime, no hosts",

@@ -9,6 +9,7 @@ import pytest
 
 from distarch.goals import GoalEventKind
 from distarch.record import TOPICS, RecordError, RunRecorder, read_record
+from distarch.record.scene import SCENE_TOPICS
 from distarch.record.schema import AuctionRecord
 from distarch.runtime.codec import encode_value
 
@@ -60,16 +61,24 @@ def test_channels_are_json_with_a_json_schema_each(tmp_path: Path) -> None:
         summary = reader.get_summary()
         assert summary is not None
         topics = {c.topic: c for c in summary.channels.values()}
-        assert set(topics) == set(TOPICS)
+        assert set(topics) == set(TOPICS) | set(SCENE_TOPICS)
         for c in topics.values():
             assert c.message_encoding == "json"
             schema = summary.schemas[c.schema_id]
             assert schema.encoding == "jsonschema"
-            assert json.loads(schema.data)["title"] == TOPICS[c.topic].__name__
+            if c.topic in TOPICS:
+                assert json.loads(schema.data)["title"] == TOPICS[c.topic].__name__
+                assert schema.name == TOPICS[c.topic].__name__
+            else:  # the scene, in Foxglove's own schemas
+                assert schema.name == json.loads(schema.data)["title"]
+                assert schema.name.startswith("foxglove.")
         counts = summary.statistics.channel_message_counts if summary.statistics else {}
         by_topic = {t: counts.get(c.id, 0) for t, c in topics.items()}
         assert by_topic["/meta"] == by_topic["/end"] == 1
         assert by_topic["/cycle"] == by_topic["/pose"] == CORRIDOR.cycles
+        assert by_topic["/scene/pose"] == by_topic["/tf"] == CORRIDOR.cycles
+        assert 1 <= by_topic["/scene/robot"] < CORRIDOR.cycles  # when the motor's owner changes
+        assert by_topic["/scene/world"] == 0  # the corridor has no world file
         assert by_topic["/auction"] == 2 * CORRIDOR.cycles  # motor and camera, every cycle
         meta = [m for m in reader.iter_metadata() if m.name == "distarch"]
         assert meta and meta[0].metadata["deployment"] == "corridor"
@@ -79,8 +88,17 @@ def test_channels_are_json_with_a_json_schema_each(tmp_path: Path) -> None:
             AuctionRecord.model_validate(data)
             assert set(data) == {"cycle", "t", "mutex", "maxima", "requests", "winner", "reason"}
             for r in data["requests"]:
-                assert {"behavior", "distances", "counters", "activation", "ratios",
-                        "counter_terms", "run_start", "rank", "custom"} <= set(r)
+                assert {
+                    "behavior",
+                    "distances",
+                    "counters",
+                    "activation",
+                    "ratios",
+                    "counter_terms",
+                    "run_start",
+                    "rank",
+                    "custom",
+                } <= set(r)
 
 
 def test_a_distance_of_minus_one_is_kept(tmp_path: Path) -> None:
@@ -88,8 +106,10 @@ def test_a_distance_of_minus_one_is_kept(tmp_path: Path) -> None:
 
     a = MutexAuction("motor").run(
         0,
-        [Request("b1", "motor", {"distance_m": -1.0, "yaw_rad": 0.5}),
-         Request("b2", "motor", {"distance_m": 2.0, "yaw_rad": 1.0})],
+        [
+            Request("b1", "motor", {"distance_m": -1.0, "yaw_rad": 0.5}),
+            Request("b2", "motor", {"distance_m": 2.0, "yaw_rad": 1.0}),
+        ],
         {"distance_m": 2.0, "yaw_rad": 1.0},
     )
     from distarch.engine import CycleResult
