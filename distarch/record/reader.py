@@ -43,7 +43,7 @@ from .schema import (
     RejectedRecord,
 )
 
-__all__ = ["CycleRecord", "Record", "RecordError", "read_record"]
+__all__ = ["CycleRecord", "Record", "RecordBuilder", "RecordError", "parse_message", "read_record"]
 
 _MAGIC = bytes((137, 77, 67, 65, 80, 48, 13, 10))
 _FOOTER = 0x02
@@ -236,6 +236,12 @@ def _records(data: bytes, frames: list[_Frame], path: Path) -> Iterator[Any]:
             raise RecordError(f"{path}: corrupt MCAP data at byte {f.start - 9} ({why})") from None
 
 
+def parse_message(topic: str, payload: bytes) -> BaseModel:
+    """One record message (``topic``'s JSON bytes) as its model; ``ValueError`` (or
+    pydantic's ``ValidationError``, one) if it is not one."""
+    return TOPICS[topic].model_validate(json.loads(payload))
+
+
 def _parse(path: Path, topic: str, payload: bytes) -> BaseModel:
     model = TOPICS[topic]
     try:
@@ -272,6 +278,79 @@ def _auction(rec: AuctionRecord) -> AuctionResult:
     )
 
 
+class RecordBuilder:
+    """Files a record's messages, in the order written, into cycles.
+
+    :func:`read_record` feeds it a file's messages; the live page
+    (:mod:`distarch.view.page`) feeds it the cycles a viewer receives. A cycle is
+    complete at its ``/cycle`` marker: :meth:`add` then returns it (and keeps it in
+    :attr:`cycles` unless ``keep`` is false). A bad ``/auction`` message raises
+    ``ValueError`` naming its cycle.
+    """
+
+    def __init__(self, *, keep: bool = True) -> None:
+        self.meta: MetaRecord | None = None
+        self.end: EndRecord | None = None
+        self.cycles: list[CycleRecord] = []
+        self._keep = keep
+        self._pending: dict[int, _Pending] = {}
+
+    def add(self, msg: BaseModel) -> CycleRecord | None:
+        """File one parsed message; the cycle it completes, if it is a ``/cycle``."""
+        if isinstance(msg, MetaRecord):
+            self.meta = msg
+            return None
+        if isinstance(msg, EndRecord):
+            self.end = msg
+            return None
+        n: int = getattr(msg, "cycle")  # noqa: B009 (every other model has one)
+        t: float = getattr(msg, "t")  # noqa: B009
+        box = self._pending.setdefault(n, _Pending())
+        if isinstance(msg, AuctionRecord):
+            try:
+                box.auctions[msg.mutex] = _auction(msg)
+            except (ValueError, ValidationError) as e:
+                raise ValueError(f"bad /auction message in cycle {n}: {e}") from None
+        elif isinstance(msg, GoalRecord):
+            box.events.append(GoalEvent(n, t, msg.goal, msg.event))
+        elif isinstance(msg, PoseRecord):
+            box.pose = msg
+        elif isinstance(msg, CommandRecord):
+            box.applied[msg.mutex] = msg
+        elif isinstance(msg, RejectedRecord):
+            box.rejected.append(msg)
+        elif isinstance(msg, FaultRecord):
+            box.faults.append(BehaviorFault(n, msg.behavior, msg.hook, msg.error))
+        elif isinstance(msg, RefusedRecord):
+            box.refused.append(msg)
+        elif isinstance(msg, MissedRecord):
+            box.missed[msg.phase] = tuple(msg.hosts)
+        elif isinstance(msg, MembershipRecord):
+            box.joined = tuple(msg.joined)
+            box.gone = tuple(msg.gone)
+        elif isinstance(msg, CycleMarker):
+            got = self._pending.pop(n)
+            done = CycleRecord(
+                cycle=n,
+                t=t,
+                auctions=got.auctions,
+                events=tuple(got.events),
+                pose=got.pose,
+                applied=got.applied,
+                rejected=tuple(got.rejected),
+                faults=tuple(got.faults),
+                missed=got.missed,
+                joined=got.joined,
+                gone=got.gone,
+                refused=tuple(got.refused),
+                marker=msg,
+            )
+            if self._keep:
+                self.cycles.append(done)
+            return done
+        return None
+
+
 def read_record(path: str | Path) -> Record:
     """Read the record at ``path``; see the module's docstring for what is tolerated."""
     from mcap.records import Channel, Message
@@ -297,10 +376,7 @@ def read_record(path: str | Path) -> Record:
         raise RecordError(f"{p}: not an MCAP file")
     frames, size, finished = _frames(data, p)
     topics: dict[int, str] = {}
-    meta: MetaRecord | None = None
-    end: EndRecord | None = None
-    pending: dict[int, _Pending] = {}
-    cycles: list[CycleRecord] = []
+    build = RecordBuilder()
     for r in _records(data, frames, p):
         if isinstance(r, Channel):
             topics[r.id] = r.topic
@@ -313,56 +389,11 @@ def read_record(path: str | Path) -> Record:
         if topic not in TOPICS:
             continue  # a channel of a later format: skipped
         msg = _parse(p, topic, r.data)
-        if isinstance(msg, MetaRecord):
-            meta = msg
-            continue
-        if isinstance(msg, EndRecord):
-            end = msg
-            continue
-        n: int = getattr(msg, "cycle")  # noqa: B009 (every other model has one)
-        t: float = getattr(msg, "t")  # noqa: B009
-        box = pending.setdefault(n, _Pending())
-        if isinstance(msg, AuctionRecord):
-            try:
-                box.auctions[msg.mutex] = _auction(msg)
-            except (ValueError, ValidationError) as e:
-                raise RecordError(f"{p}: bad /auction message in cycle {n}: {e}") from None
-        elif isinstance(msg, GoalRecord):
-            box.events.append(GoalEvent(n, t, msg.goal, msg.event))
-        elif isinstance(msg, PoseRecord):
-            box.pose = msg
-        elif isinstance(msg, CommandRecord):
-            box.applied[msg.mutex] = msg
-        elif isinstance(msg, RejectedRecord):
-            box.rejected.append(msg)
-        elif isinstance(msg, FaultRecord):
-            box.faults.append(BehaviorFault(n, msg.behavior, msg.hook, msg.error))
-        elif isinstance(msg, RefusedRecord):
-            box.refused.append(msg)
-        elif isinstance(msg, MissedRecord):
-            box.missed[msg.phase] = tuple(msg.hosts)
-        elif isinstance(msg, MembershipRecord):
-            box.joined = tuple(msg.joined)
-            box.gone = tuple(msg.gone)
-        elif isinstance(msg, CycleMarker):
-            got = pending.pop(n)
-            cycles.append(
-                CycleRecord(
-                    cycle=n,
-                    t=t,
-                    auctions=got.auctions,
-                    events=tuple(got.events),
-                    pose=got.pose,
-                    applied=got.applied,
-                    rejected=tuple(got.rejected),
-                    faults=tuple(got.faults),
-                    missed=got.missed,
-                    joined=got.joined,
-                    gone=got.gone,
-                    refused=tuple(got.refused),
-                    marker=msg,
-                )
-            )
+        try:
+            build.add(msg)
+        except ValueError as e:
+            raise RecordError(f"{p}: {e}") from None
+    meta, end, cycles = build.meta, build.end, build.cycles
     if meta is None:
         raise RecordError(f"{p}: not a distarch run record (no /meta message)")
     if meta.format > FORMAT_VERSION:

@@ -25,13 +25,22 @@ import io
 import json
 import math
 import re
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from .reader import Record
-from .why import why
+from .reader import CycleRecord, Record
+from .schema import MetaRecord
+from .why import explain_cycle
 
-__all__ = ["report_data", "write_report"]
+__all__ = [
+    "ReportModel",
+    "activation_plot",
+    "render_page",
+    "report_data",
+    "world_drawing",
+    "write_report",
+]
 
 # Behaviors get colours from this palette in order of first appearance (matplotlib's
 # tab10, so the page and the PNG figures read alike).
@@ -41,16 +50,16 @@ PALETTE = (
 )  # fmt: skip
 
 
-def _world(record: Record) -> dict[str, Any] | None:
-    """The world's geometry for drawing, or ``None`` (no world file, or unreadable)."""
-    if not record.meta.world or not Path(record.meta.world).is_file():
+def world_drawing(world: str | None) -> dict[str, Any] | None:
+    """A world file's geometry for drawing, or ``None`` (no world file, or unreadable)."""
+    if not world or not Path(world).is_file():
         return None
     try:
         from sim.config import load_world_config
     except ImportError:  # the simulator is not installed beside distarch
         return None
     try:
-        cfg = load_world_config(record.meta.world)
+        cfg = load_world_config(world)
     except Exception:  # a world file changed or broken since the run: draw no world
         return None
     return {
@@ -83,62 +92,96 @@ def _award(a: Any) -> dict[str, Any]:
     return out
 
 
-def _plot_mutex(record: Record) -> str | None:
-    mutexes = record.mutexes
-    if not mutexes:
-        return None
-    return "motor" if "motor" in mutexes else mutexes[0]
+class ReportModel:
+    """What the page draws, built one cycle at a time (the report's whole record, or the
+    live page's cycles as they come): each cycle's entry, and the page's head (every
+    mutex with the behaviors that bid there, their colours, the plotted mutex)."""
+
+    def __init__(self, meta: MetaRecord) -> None:
+        self.meta = meta
+        self.entries: list[dict[str, Any]] = []
+        self._bidders: dict[str, dict[str, None]] = {m: {} for m in meta.mutexes}
+        self._auctioned: dict[str, None] = {}
+        self._colours: dict[str, str] = {}
+
+    def add(self, c: CycleRecord, *, keep: bool = True) -> dict[str, Any]:
+        """Cycle ``c``'s entry (kept in :attr:`entries` unless ``keep`` is false)."""
+        for m, a in c.auctions.items():
+            self._auctioned[m] = None
+            self._bidders.setdefault(m, {}).update(dict.fromkeys(b.behavior for b in a.bids))
+        for m, cmd in c.applied.items():
+            self._bidders.setdefault(m, {})[cmd.behavior] = None
+        for bs in self._bidders.values():
+            for b in bs:
+                if b not in self._colours:
+                    self._colours[b] = PALETTE[len(self._colours) % len(PALETTE)]
+        entry = {
+            "cycle": c.cycle,
+            "t": c.t,
+            "pose": None if c.pose is None else [c.pose.x, c.pose.y, c.pose.yaw],
+            "applied": {m: cmd.behavior for m, cmd in c.applied.items()},
+            "awards": {m: _award(a) for m, a in c.auctions.items()},
+            "events": [f"{e.goal} {e.event.value}" for e in c.events],
+            "why": explain_cycle(self.meta.deployment, c),
+        }
+        if keep:
+            self.entries.append(entry)
+        return entry
+
+    @property
+    def mutexes(self) -> list[str]:
+        """Mutexes with an auction, the file's order first (as :attr:`Record.mutexes`)."""
+        order = dict.fromkeys(self.meta.mutexes)
+        order.update(self._auctioned)
+        return [m for m in order if m in self._auctioned]
+
+    @property
+    def plot_mutex(self) -> str | None:
+        ms = self.mutexes
+        return None if not ms else "motor" if "motor" in ms else ms[0]
+
+    def head(self) -> dict[str, Any]:
+        """The page's data beside the cycles."""
+        return {
+            "deployment": self.meta.deployment,
+            "world": world_drawing(self.meta.world),
+            "mutexes": {
+                m: list(bs) for m, bs in self._bidders.items() if bs or m in self._auctioned
+            },
+            "colours": dict(self._colours),
+            "plot_mutex": self.plot_mutex,
+        }
 
 
 def report_data(record: Record) -> dict[str, Any]:
     """Everything the page draws, as plain JSON-able data."""
-    cycles = []
-    bidders: dict[str, dict[str, None]] = {m: {} for m in record.mutexes}
+    model = ReportModel(record.meta)
     for c in record.cycles:
-        for m, a in c.auctions.items():
-            bidders.setdefault(m, {}).update(dict.fromkeys(b.behavior for b in a.bids))
-        for m, cmd in c.applied.items():
-            bidders.setdefault(m, {})[cmd.behavior] = None
-        cycles.append(
-            {
-                "cycle": c.cycle,
-                "t": c.t,
-                "pose": None if c.pose is None else [c.pose.x, c.pose.y, c.pose.yaw],
-                "applied": {m: cmd.behavior for m, cmd in c.applied.items()},
-                "awards": {m: _award(a) for m, a in c.auctions.items()},
-                "events": [f"{e.goal} {e.event.value}" for e in c.events],
-                "why": why(record, c.cycle),
-            }
-        )
-    names: dict[str, None] = {}
-    for bs in bidders.values():
-        names.update(bs)
-    colours = {b: PALETTE[i % len(PALETTE)] for i, b in enumerate(names)}
+        model.add(c)
     return {
-        "deployment": record.deployment,
+        **model.head(),
         "complete": record.complete,
         "end": None if record.end is None else record.end.model_dump(mode="json"),
-        "world": _world(record),
-        "mutexes": {m: list(bs) for m, bs in bidders.items()},
-        "colours": colours,
-        "plot_mutex": _plot_mutex(record),
-        "cycles": cycles,
+        "cycles": model.entries,
     }
 
 
-def _activation_svg(record: Record, mutex: str | None, colours: dict[str, str]) -> dict[str, Any]:
-    """The activation levels at ``mutex`` over time, as an inline SVG, and where its
-    axes lie (fractions of the figure), so the page can draw its cursor over it."""
-    if mutex is None or not record.cycles:
-        return {"svg": "", "axes": None}
+def activation_plot(
+    cycles: Sequence[CycleRecord], mutex: str | None, colours: dict[str, str]
+) -> dict[str, Any]:
+    """The activation levels at ``mutex`` over time, as an inline SVG (matplotlib), and
+    where its axes lie (fractions of the figure, and the time span), so the page can
+    draw its cursor over it."""
+    if mutex is None or not cycles:
+        return {"svg": "", "axes": None, "t": None}
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    ts = [c.t for c in record.cycles]
+    ts = [c.t for c in cycles]
     series: dict[str, list[float]] = {}
-    for i, c in enumerate(record.cycles):
+    for i, c in enumerate(cycles):
         a = c.auctions.get(mutex)
         for b in () if a is None else a.bids:
             series.setdefault(b.behavior, [math.nan] * len(ts))[i] = b.activation
@@ -163,21 +206,23 @@ def _activation_svg(record: Record, mutex: str | None, colours: dict[str, str]) 
     return {"svg": svg, "axes": [pos.x0, pos.y0, pos.x1, pos.y1], "t": [t0, t1]}
 
 
+def render_page(data: dict[str, Any], plot_svg: str, title: str) -> str:
+    """The page: ``data`` (see :func:`report_data`; with ``"live": true``, the page
+    connects to ``/live`` on the server it came from for its cycles) and the plot."""
+    # JSON inside <script>: "</" would end the element early, so it is escaped.
+    blob = json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
+    parts = {"TITLE": html.escape(title), "PLOT": plot_svg, "DATA": blob}
+    # One pass: text put in (a behavior's name in the plot, say) is never re-substituted.
+    template = (Path(__file__).parent / "report.html").read_text(encoding="utf-8")
+    return re.sub(r"@(TITLE|PLOT|DATA)@", lambda m: parts[m.group(1)], template)
+
+
 def write_report(record: Record, out: str | Path) -> Path:
     """Write the page for ``record`` to ``out``; returns its path."""
     data = report_data(record)
-    plot = _activation_svg(record, data["plot_mutex"], data["colours"])
-    data["plot"] = {"axes": plot["axes"], "t": plot.get("t")}
-    # JSON inside <script>: "</" would end the element early, so it is escaped.
-    blob = json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
-    parts = {
-        "TITLE": html.escape(f"distarch report: {record.deployment}"),
-        "PLOT": plot["svg"],
-        "DATA": blob,
-    }
-    # One pass: text put in (a behavior's name in the plot, say) is never re-substituted.
-    template = (Path(__file__).parent / "report.html").read_text(encoding="utf-8")
-    page = re.sub(r"@(TITLE|PLOT|DATA)@", lambda m: parts[m.group(1)], template)
+    plot = activation_plot(record.cycles, data["plot_mutex"], data["colours"])
+    data["plot"] = {"axes": plot["axes"], "t": plot["t"]}
+    page = render_page(data, plot["svg"], f"distarch report: {record.deployment}")
     path = Path(out)
     path.write_text(page, encoding="utf-8")
     return path

@@ -8,9 +8,9 @@ applied, delegation included) and the cycle's goal events.
 
 from __future__ import annotations
 
-from .reader import Record, RecordError
+from .reader import CycleRecord, Record, RecordError
 
-__all__ = ["why"]
+__all__ = ["explain_cycle", "why"]
 
 
 def why(record: Record, cycle: int, mutex: str | None = None) -> str:
@@ -23,8 +23,14 @@ def why(record: Record, cycle: int, mutex: str | None = None) -> str:
     if mutex is not None and mutex not in c.auctions:
         have = ", ".join(c.auctions) or "none"
         raise RecordError(f"{record.path}: no auction of mutex {mutex!r} in cycle {cycle} ({have})")
+    return explain_cycle(record.deployment, c, mutex)
+
+
+def explain_cycle(deployment: str, c: CycleRecord, mutex: str | None = None) -> str:
+    """:func:`why` for a cycle already at hand (the live page's, say); ``mutex`` must be
+    one of its auctions' (every one if ``None``)."""
     mutexes = [mutex] if mutex is not None else list(c.auctions)
-    blocks = [f"{record.deployment}: cycle {cycle}, t = {c.t:.3f} s"]
+    blocks = [f"{deployment}: cycle {c.cycle}, t = {c.t:.3f} s"]
     for m in mutexes:
         a = c.auctions[m]
         lines = [a.explain()]
