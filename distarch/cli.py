@@ -79,7 +79,11 @@ def _run(args: argparse.Namespace) -> int:
             print("distarch run --view: needs the Foxglove SDK: pip install 'distarch[view]'",
                   file=sys.stderr)  # fmt: skip
             return EXIT_BAD_INPUT
-        view = {"port": args.view_port, "wait_client": args.view_wait}
+        view = {
+            "port": args.view_port,
+            "page_port": args.view_page_port,
+            "wait_client": args.view_wait,
+        }
     return launcher_main(
         args.deployment, args.record, out=args.out, no_record=args.no_record, view=view
     )
@@ -109,6 +113,7 @@ def _view(args: argparse.Namespace) -> int:
         endpoints=endpoints,
         host=args.bind,
         port=args.port,
+        page_port=None if args.no_page else args.page_port,
         history=args.history,
         timeout=args.timeout,
         name=args.observer,
@@ -220,9 +225,15 @@ def build_parser() -> argparse.ArgumentParser:
         "--view-port", type=int, default=8765, help="the live view's port (0: a free one)"
     )
     run.add_argument(
+        "--view-page-port",
+        type=int,
+        default=8766,
+        help="the live report page's port (0: a free one; as `distarch view --page-port`)",
+    )
+    run.add_argument(
         "--view-wait",
         action="store_true",
-        help="start the run once a client (Foxglove) has subscribed to the live view",
+        help="start the run once a client (Foxglove, or the page) has connected to the live view",
     )
     run.set_defaults(func=_run)
 
@@ -242,6 +253,10 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument("deployment")
     view.add_argument("--connect", action="append", help="a Zenoh endpoint of the deployment")
     view.add_argument("--port", type=int, default=8765, help="the WebSocket's port (0: free)")
+    view.add_argument(
+        "--page-port", type=int, default=8766, help="the live report page's port (0: free)"
+    )
+    view.add_argument("--no-page", action="store_true", help="serve no live report page")
     view.add_argument(
         "--host", dest="bind", default="127.0.0.1", help="the address the WebSocket binds"
     )

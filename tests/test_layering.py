@@ -195,7 +195,7 @@ RULES = (
     Rule(
         "nothing but the CLI and the launcher's process reach the view (an optional extra)",
         ("core", "behaviors", "runtime", "record", "sim"),
-        ("distarch.view", "foxglove"),
+        ("distarch.view", "foxglove", "websockets"),
     ),
     Rule(
         "sim is a device set on the core: no runtime, no hosts",

@@ -153,7 +153,14 @@ async def _launch_once(
         # A secured deployment's viewer is its first listed observer (its own files).
         sec = plan.spec.zenoh.security
         name = sec.observers[0] if sec is not None and sec.observers else None
-        viewer = Viewer(path, endpoints, port=int(view.get("port", 8765)), name=name)
+        page = view.get("page_port", 8766)
+        viewer = Viewer(
+            path,
+            endpoints,
+            port=int(view.get("port", 8765)),
+            page_port=None if page is None else int(page),
+            name=name,
+        )
         if not await viewer.start(console_out, console_err, bool(view.get("wait_client"))):
             console_out.close()
             console_err.close()

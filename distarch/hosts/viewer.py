@@ -44,11 +44,13 @@ class Viewer:
         endpoints: Mapping[str, str],
         *,
         port: int,
+        page_port: int | None = None,
         name: str | None = None,
     ) -> None:
         self._path = path
         self._endpoints = dict(endpoints)
         self._port = port
+        self._page_port = page_port
         self._name = name
         self._proc: asyncio.subprocess.Process | None = None
         self._tasks: list[asyncio.Task[None]] = []
@@ -70,6 +72,7 @@ class Viewer:
             json.dumps(self._endpoints),
             "--port",
             str(self._port),
+            *(["--no-page"] if self._page_port is None else ["--page-port", str(self._page_port)]),
             *(["--as", self._name] if self._name else []),
             stdout=asyncio.subprocess.PIPE,
             stderr=asyncio.subprocess.PIPE,
@@ -122,8 +125,10 @@ class Viewer:
         if not self._stopping:
             out.put(f"[distarch run] the live view ended (exit code {code}); the run goes on")
 
-    async def stop(self, grace: float = 5.0) -> None:
-        """Stop the viewer (SIGTERM, then SIGKILL after ``grace`` seconds)."""
+    async def stop(self, grace: float = 30.0) -> None:
+        """Stop the viewer (SIGTERM, then SIGKILL after ``grace`` seconds). The viewer
+        runs below the hosts' priority: on a busy machine it may be many cycles behind
+        when the run ends, and is given time to show the run to its end."""
         self._stopping = True
         proc = self._proc
         if proc is not None and proc.returncode is None:

@@ -9,7 +9,9 @@ clock's ``observe`` key and serves every cycle it receives, until SIGINT or SIGT
 Lines it prints, for people and for ``distarch run --view`` (which reads them):
 
 * ``view: ws://HOST:PORT ...``: the server is up;
-* ``view: a client subscribed``: the first subscription of a client (once);
+* ``view: page http://HOST:PORT/``: the live report page is served (unless ``--no-page``);
+* ``view: a client subscribed``: the first subscription of a client, or the first page
+  that connected (once);
 * ``view: observing DEPLOYMENT (clock HOST) ...``: the Zenoh subscriber is declared;
 * ``view: new run``: the clock's cycles began anew (the run was started again).
 """
@@ -23,7 +25,7 @@ import json
 import signal
 import sys
 import threading
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -43,6 +45,7 @@ from distarch.runtime.transport import TransportError
 from distarch.runtime.trust import trust_of
 
 from .observer import Observer
+from .page import LivePage
 from .server import FoxgloveView
 
 if TYPE_CHECKING:
@@ -53,6 +56,12 @@ __all__ = ["main", "run_view", "viewer_endpoints", "viewer_settings"]
 
 DEFAULT_PORT = 8765
 """Foxglove's usual WebSocket port."""
+DEFAULT_PAGE_PORT = 8766
+"""The live report page's port (:mod:`.page`)."""
+DRAIN_QUIET = 1.5
+"""Seconds without a cycle after which a stopped viewer's drain ends."""
+DRAIN_LIMIT = 20.0
+"""The longest drain of a viewer stopped by SIGTERM (``distarch run`` gives it 30 s)."""
 
 
 def _say(text: str) -> None:
@@ -130,14 +139,19 @@ async def run_view(
     endpoints: Mapping[str, str] | None = None,
     host: str = "127.0.0.1",
     port: int = DEFAULT_PORT,
+    page_port: int | None = DEFAULT_PAGE_PORT,
     history: int = 3000,
     timeout: float = 30.0,
     name: str | None = None,
     credentials: OperatorCredentials | None = None,
     stop: asyncio.Event | None = None,
+    drain: Callable[[], float] | None = None,
 ) -> int:
-    """Serve the deployment's live view until ``stop`` is set (or the task is
-    cancelled); the exit code."""
+    """Serve the deployment's live view (and, unless ``page_port`` is ``None``, the live
+    report page) until ``stop`` is set (or the task is cancelled); the exit code.
+
+    ``drain``, called once stopped: the seconds to go on taking the cycles still on
+    their way (0: none) before closing."""
     from distarch.runtime.zenoh_transport import ZenohTransport
 
     reach = viewer_endpoints(plan, connect, endpoints)
@@ -151,6 +165,7 @@ async def run_view(
             _say("a client subscribed")
 
     view = FoxgloveView(host=host, port=port, history=history, on_subscribe=subscribed)
+    page: LivePage | None = None
     try:
         from .layout import LAYOUT_FILE
 
@@ -161,13 +176,24 @@ async def run_view(
         created = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
         meta = MetaRecord(deployment=plan.name, created=created, **meta_from_plan(plan))
         view.opening(RecordChannels(meta).opening())
+        if page_port is not None:
+            page = LivePage(
+                meta, host=host, port=page_port, history=history,
+                on_connect=lambda: subscribed("page"),
+            )  # fmt: skip
+            await page.start()
+            _say(f"page {page.url} (the report page, live)")
 
         def on_cycle(o: Observed) -> None:
             view.cycle(o.t, o.messages)
+            if page is not None:
+                page.cycle(o)
 
         def on_new_run() -> None:
             _say("new run")
             view.new_run()
+            if page is not None:
+                page.new_run()
 
         transport = ZenohTransport(settings, name="viewer")
         try:
@@ -187,16 +213,24 @@ async def run_view(
             _say(f"observing {plan.name} (clock {plan.clock}) at {', '.join(settings.connect)}")
             try:
                 await (stop or asyncio.Event()).wait()
+                if drain is not None and (seconds := drain()) > 0:
+                    # Stopped at the end of a run (distarch run's SIGTERM): below the
+                    # hosts' priority, the viewer may be cycles behind; what the clock
+                    # sent is still on its way. Taken until none has come for a while.
+                    await observer.quiet(DRAIN_QUIET, limit=seconds)
             finally:
                 observer.close()
                 st = observer.statistics
+                pages = "" if page is None else f", {page.pages} pages"
                 _say(
                     f"{st.cycles} cycles received, {st.missed} missed, {st.refused} refused,"
-                    f" {view.subscriptions} subscriptions"
+                    f" {view.subscriptions} subscriptions{pages}"
                 )
         finally:
             await transport.close()
     finally:
+        if page is not None:
+            await page.stop()
         view.stop()
     return 0
 
@@ -208,6 +242,7 @@ def main(
     endpoints: Mapping[str, str] | None = None,
     host: str = "127.0.0.1",
     port: int = DEFAULT_PORT,
+    page_port: int | None = DEFAULT_PAGE_PORT,
     history: int = 3000,
     timeout: float = 30.0,
     name: str | None = None,
@@ -221,19 +256,27 @@ def main(
     async def go() -> int:
         stop = asyncio.Event()
         loop = asyncio.get_running_loop()
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            loop.add_signal_handler(sig, stop.set)
+        drain: list[float] = []
+
+        def terminated() -> None:  # distarch run's end of a run: show it to its end
+            drain.append(DRAIN_LIMIT)
+            stop.set()
+
+        loop.add_signal_handler(signal.SIGINT, stop.set)  # a person's Ctrl-C: at once
+        loop.add_signal_handler(signal.SIGTERM, terminated)
         return await run_view(
             plan,
             connect=connect,
             endpoints=endpoints,
             host=host,
             port=port,
+            page_port=page_port,
             history=history,
             timeout=timeout,
             name=name,
             credentials=credentials,
             stop=stop,
+            drain=lambda: sum(drain),
         )
 
     try:

@@ -9,6 +9,8 @@ anything else is counted and dropped.
 
 from __future__ import annotations
 
+import asyncio
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -60,9 +62,11 @@ class Observer:
         self._verifier = verifier
         self._on_cycle = on_cycle
         self._on_new_run = on_new_run
+        self._last_arrival = time.monotonic()
         self._sub: Subscription = transport.subscribe(self.key, self._on_sample)
 
     def _on_sample(self, key: str, payload: bytes) -> None:
+        self._last_arrival = time.monotonic()
         st = self.statistics
         body = payload
         if self._verifier is not None:
@@ -89,6 +93,15 @@ class Observer:
         st.last = observed.cycle
         st.cycles += 1
         self._on_cycle(observed)
+
+    async def quiet(self, seconds: float, *, limit: float) -> None:
+        """Return once no payload has come for ``seconds`` (or after ``limit`` s)."""
+        end = time.monotonic() + limit
+        while (now := time.monotonic()) < end:
+            left = self._last_arrival + seconds - now
+            if left <= 0:
+                return
+            await asyncio.sleep(min(left, end - now))  # a deadline, not a wait for an event
 
     def close(self) -> None:
         """Stop listening."""

@@ -10,8 +10,6 @@ beside the test's files and, when ``DISTARCH_ARTIFACTS`` names a directory, ther
 
 from __future__ import annotations
 
-import os
-import shutil
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -20,50 +18,14 @@ import pytest
 
 from distarch.record.reader import Record, read_record
 
+from ..browser import chromium, console_errors, keep_screenshot, robot_on_screen
 from .helpers import cli
-
-CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
-DRIVER = shutil.which("chromedriver") or "/usr/bin/chromedriver"
-
-
-def _missing() -> str | None:
-    try:
-        import selenium  # noqa: F401
-    except ImportError:
-        return "selenium is not installed"
-    for p in (CHROMIUM, DRIVER):
-        if not Path(p).is_file():
-            return f"{p} is missing (apt-get install chromium chromium-driver)"
-    return None
 
 
 @pytest.fixture(scope="module")
 def browser(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Any]:
-    why = _missing()
-    if why is not None:
-        if os.environ.get("DISTARCH_REQUIRE_BROWSER") == "1":
-            pytest.fail(why)
-        pytest.skip(why)
-    from selenium import webdriver
-    from selenium.webdriver.chrome.service import Service
-
-    opts = webdriver.ChromeOptions()
-    opts.binary_location = CHROMIUM
-    # Headless and quiet: no sandbox (CI runs as root), no calls home (the machine's
-    # network is closed, and every refused connection would be a console line).
-    for a in (
-        "--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-        "--disable-background-networking", "--disable-component-update", "--disable-sync",
-        "--window-size=1300,1100",
-        f"--user-data-dir={tmp_path_factory.mktemp('chromium')}",
-    ):  # fmt: skip
-        opts.add_argument(a)
-    opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
-    driver = webdriver.Chrome(service=Service(executable_path=DRIVER), options=opts)
-    try:
+    with chromium(tmp_path_factory.mktemp("chromium")) as driver:
         yield driver
-    finally:
-        driver.quit()
 
 
 def _motor_bidders(rec: Record) -> set[str]:
@@ -74,15 +36,6 @@ def _motor_bidders(rec: Record) -> set[str]:
         if "motor" in c.applied:
             out.add(c.applied["motor"].behavior)
     return out
-
-
-def _robot_on_screen(driver: Any) -> tuple[float, float]:
-    """The robot's drawn centre, in the page's pixels."""
-    x, y = driver.execute_script(
-        "const r = document.querySelector('#robot circle').getBoundingClientRect();"
-        "return [r.left + r.width / 2, r.top + r.height / 2];"
-    )
-    return float(x), float(y)
 
 
 def test_the_page_plays_the_run_back(
@@ -104,7 +57,7 @@ def test_the_page_plays_the_run_back(
 
     browser.get(out.resolve().as_uri())
     assert browser.find_element(By.ID, "title").text == rec.deployment
-    errors = [e for e in browser.get_log("browser") if e["level"] == "SEVERE"]
+    errors = console_errors(browser)
     assert errors == [], errors
 
     box = browser.execute_script(
@@ -122,7 +75,7 @@ def test_the_page_plays_the_run_back(
         slider.send_keys(key)
         pose = rec.cycles[n].pose
         assert pose is not None
-        got = _robot_on_screen(browser)
+        got = robot_on_screen(browser)
         want = expected(pose.x, pose.y)
         assert abs(got[0] - want[0]) < 2 and abs(got[1] - want[1]) < 2, (n, got, want)
         assert f"cycle {rec.cycles[n].cycle}," in browser.find_element(By.ID, "label").text
@@ -149,11 +102,6 @@ def test_the_page_plays_the_run_back(
     rows = browser.find_elements(By.CSS_SELECTOR, ".tl-row[data-mutex='motor']")
     assert sorted(r.get_attribute("data-behavior") for r in rows) == sorted(_motor_bidders(rec))
 
-    shot = tmp_path / "report.png"
-    assert browser.save_screenshot(str(shot)) and shot.stat().st_size > 10_000
-    artifacts = os.environ.get("DISTARCH_ARTIFACTS")
-    if artifacts:
-        Path(artifacts).mkdir(parents=True, exist_ok=True)
-        shutil.copy(shot, Path(artifacts) / "report.png")
-    errors = [e for e in browser.get_log("browser") if e["level"] == "SEVERE"]
+    keep_screenshot(browser, tmp_path / "report.png")
+    errors = console_errors(browser)
     assert errors == [], errors

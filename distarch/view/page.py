@@ -1,0 +1,306 @@
+"""The report page, served live by the viewer: ``http://HOST:PORT/`` and its ``/live``.
+
+``distarch report RUN.mcap`` writes a page with the run's cycles inside it. The viewer
+serves the same page (:func:`~distarch.record.report.render_page`) with no cycles and
+``"live": true``; the page then opens a WebSocket to ``/live`` on the server it came
+from and receives JSON messages::
+
+    {"reset": true, "head": {...}, "cycles": [...], "plot": {...}}   # on connecting
+    {"head": {...}, "cycles": [...]}                                  # as cycles come
+    {"plot": {"svg": ..., "axes": [...], "t": [t0, t1]}}              # every few seconds
+    {"reset": true, "head": {...}}                                    # a new run began
+
+``head`` and each cycle's entry are the report's own
+(:class:`~distarch.record.report.ReportModel`), built from the very messages the
+record gets, so the live page and the record's page show the same. The activation plot
+is the report's matplotlib figure, drawn again in a worker thread at most every
+``plot_every`` seconds while cycles come.
+
+A page never holds the viewer: each page has a queue of its own; a page that lets
+``max_queued`` messages pile up is closed (code 1013) and can be loaded again. The
+server listens on the loopback by default and serves nothing but the page and ``/live``
+(read only: what a page sends is ignored).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import logging
+import threading
+from collections import deque
+from collections.abc import Callable
+from typing import Any
+
+from distarch.record.live import Observed
+from distarch.record.reader import CycleRecord, RecordBuilder, parse_message
+from distarch.record.report import ReportModel, activation_plot, render_page
+from distarch.record.schema import TOPICS, MetaRecord
+
+__all__ = ["LivePage"]
+
+log = logging.getLogger(__name__)
+
+
+class LivePage:
+    """The live report page of one deployment (see the module's docstring)."""
+
+    def __init__(
+        self,
+        meta: MetaRecord,
+        *,
+        host: str = "127.0.0.1",
+        port: int = 8766,
+        history: int = 3000,
+        plot_every: float = 2.0,
+        max_queued: int = 256,
+        on_connect: Callable[[], None] | None = None,
+    ) -> None:
+        self.meta = meta
+        self.host = host
+        self._port = port
+        self.history = history
+        self.plot_every = plot_every
+        self.max_queued = max_queued
+        self._on_connect = on_connect
+        self.pages = 0
+        """Pages that connected to ``/live`` (in all)."""
+        self.dropped = 0
+        """Messages of a cycle the page could not read (counted, skipped)."""
+        self._clients: dict[Any, asyncio.Queue[str]] = {}
+        self._closing: set[asyncio.Future[None]] = set()
+        self._server: Any = None
+        self._plotter: asyncio.Task[None] | None = None
+        self._plot: dict[str, Any] | None = None
+        self._new = asyncio.Event()
+        self._figure = threading.Lock()
+        self._reset()
+
+    def _reset(self) -> None:
+        self._builder = RecordBuilder(keep=False)
+        self._model = ReportModel(self.meta)
+        self._cycles: deque[CycleRecord] = deque(maxlen=self.history)
+        self._entries: deque[dict[str, Any]] = deque(maxlen=self.history)
+        self._plot = None
+        self._count = 0
+        """Cycles received in this run."""
+        self._plotted = 0
+        """Cycles the last plot drew."""
+
+    @property
+    def port(self) -> int:
+        """The port listened on (the one chosen when 0 was asked for)."""
+        if self._server is not None:
+            return int(self._server.sockets[0].getsockname()[1])
+        return self._port
+
+    @property
+    def url(self) -> str:
+        return f"http://{self.host}:{self.port}/"
+
+    async def start(self) -> None:
+        """Listen (raises ``OSError`` when the port cannot be bound)."""
+        from websockets.asyncio.server import serve
+
+        self._server = await serve(
+            self._serve, self.host, self._port, process_request=self._http, compression=None
+        )
+        # matplotlib's import and first figure take a second or more on a busy machine:
+        # taken now, before any run is watched, not at the first plot.
+        await asyncio.to_thread(_warm_matplotlib)
+        self._plotter = asyncio.create_task(self._plots())
+
+    async def stop(self, grace: float = 4.0) -> None:
+        """Stop: the plot of every cycle received and what is queued go to the pages
+        first (for up to ``grace`` seconds), then each connection is closed cleanly (a
+        page keeps what it has)."""
+        if self._plotter is not None:
+            self._plotter.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._plotter
+
+        async def last_words() -> None:
+            if self._clients and self._plotted != self._count:
+                await self._plot_now()
+            await asyncio.gather(*(q.join() for q in self._clients.values()))
+
+        with contextlib.suppress(TimeoutError):
+            await asyncio.wait_for(last_words(), grace)
+        if self._server is not None:
+            self._server.close()
+            with contextlib.suppress(Exception):
+                await asyncio.wait_for(self._server.wait_closed(), 5)
+
+    # -- what the observer hands on ----------------------------------------------------
+
+    def cycle(self, observed: Observed) -> None:
+        """File a cycle's messages; the cycle's entry goes to every page."""
+        done: CycleRecord | None = None
+        for topic, _ns, data in observed.messages:
+            if topic not in TOPICS:
+                continue  # the scene's channels (Foxglove's schemas): drawn from the rest
+            try:
+                got = self._builder.add(parse_message(topic, data))
+            except ValueError as e:  # pydantic's ValidationError is one
+                self.dropped += 1
+                if self.dropped == 1:
+                    log.warning("live page: a %s message it cannot read (%s)", topic, e)
+                continue
+            if got is not None:
+                done = got
+        if done is None:
+            return
+        self._cycles.append(done)
+        self._count += 1
+        entry = self._model.add(done, keep=False)
+        self._entries.append(entry)
+        self._new.set()
+        self._broadcast({"head": self._model.head(), "cycles": [entry]})
+
+    def new_run(self) -> None:
+        """The clock's cycles began anew: pages start again from nothing."""
+        self._reset()
+        self._broadcast({"reset": True, "head": self._model.head()})
+
+    # -- serving -----------------------------------------------------------------------
+
+    def _page(self) -> str:
+        data = {**self._model.head(), "live": True, "complete": False, "end": None}
+        data["cycles"] = []
+        data["plot"] = {"axes": None, "t": None}
+        return render_page(data, "", f"distarch live: {self.meta.deployment}")
+
+    def _http(self, connection: Any, request: Any) -> Any:
+        from websockets.datastructures import Headers
+        from websockets.http11 import Response
+
+        path = request.path.split("?", 1)[0]
+        if path == "/live":
+            return None  # on to the WebSocket handshake
+        if path in ("/", "/index.html"):
+            body = self._page().encode()
+            headers = Headers(
+                [
+                    ("Content-Type", "text/html; charset=utf-8"),
+                    ("Content-Length", str(len(body))),
+                    ("Cache-Control", "no-store"),
+                ]
+            )
+            return Response(200, "OK", headers, body)
+        return connection.respond(404, "not found: the page is at /\n")
+
+    async def _serve(self, connection: Any) -> None:
+        queue: asyncio.Queue[str] = asyncio.Queue()
+        first = {
+            "reset": True,
+            "head": self._model.head(),
+            "cycles": list(self._entries),
+        }
+        if self._plot is not None:
+            first["plot"] = self._plot
+        queue.put_nowait(json.dumps(first, separators=(",", ":")))
+        self._clients[connection] = queue
+        self.pages += 1
+        if self._on_connect is not None:
+            self._on_connect()
+        reader = asyncio.create_task(self._ignore(connection))
+        try:
+            while True:
+                text = await queue.get()
+                taken = 1
+                # Whatever else has come meanwhile goes in the same message.
+                batch = [json.loads(text)] if not queue.empty() else None
+                while batch is not None and not queue.empty():
+                    batch.append(json.loads(queue.get_nowait()))
+                    taken += 1
+                try:
+                    if batch is not None:
+                        text = json.dumps(_merge(batch), separators=(",", ":"))
+                    await connection.send(text)
+                finally:
+                    for _ in range(taken):
+                        queue.task_done()
+        except Exception:  # the page went away (closed, reloaded)
+            pass
+        finally:
+            reader.cancel()
+            self._clients.pop(connection, None)
+            while not queue.empty():  # nobody waits on a queue that is not served
+                queue.get_nowait()
+                queue.task_done()
+
+    @staticmethod
+    async def _ignore(connection: Any) -> None:
+        """Read (and drop) what a page sends, so that its close is noticed."""
+        with contextlib.suppress(Exception):
+            async for _ in connection:
+                pass
+
+    def _broadcast(self, message: dict[str, Any]) -> None:
+        if not self._clients:
+            return
+        text = json.dumps(message, separators=(",", ":"))
+        for connection, queue in list(self._clients.items()):
+            if queue.qsize() >= self.max_queued:
+                # A page that does not keep up is let go rather than waited for.
+                self._clients.pop(connection, None)
+                task = asyncio.ensure_future(connection.close(1013, "the page fell behind"))
+                self._closing.add(task)
+                task.add_done_callback(self._closing.discard)
+                continue
+            queue.put_nowait(text)
+
+    async def _plots(self) -> None:
+        """The activation plot again, at most every ``plot_every`` s while cycles come."""
+        while True:
+            await self._new.wait()
+            self._new.clear()
+            await self._plot_now()
+            await asyncio.sleep(self.plot_every)  # pacing: the figure costs the viewer CPU
+
+    async def _plot_now(self) -> None:
+        count, cycles, head = self._count, tuple(self._cycles), self._model.head()
+        try:
+            plot = await asyncio.to_thread(self._render, cycles, head)
+        except Exception as e:  # a figure that fails is no reason to stop serving
+            log.warning("live page: the activation plot failed (%s)", e)
+            return
+        self._plotted = count
+        if plot["axes"] is not None:
+            self._plot = plot
+            self._broadcast({"plot": plot})
+
+    def _render(self, cycles: tuple[CycleRecord, ...], head: dict[str, Any]) -> dict[str, Any]:
+        with self._figure:  # pyplot is not thread-safe: one figure at a time
+            return activation_plot(cycles, head["plot_mutex"], head["colours"])
+
+
+def _warm_matplotlib() -> None:
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(2, 1))
+    ax.plot([0, 1], [0, 1])
+    fig.savefig(io.StringIO(), format="svg")
+    plt.close(fig)
+
+
+def _merge(batch: list[dict[str, Any]]) -> dict[str, Any]:
+    """Several queued messages as one: cycles appended in order, the last head and plot;
+    a reset drops what came before it."""
+    out: dict[str, Any] = {}
+    for m in batch:
+        if m.get("reset"):
+            out = {"reset": True}
+        if "head" in m:
+            out["head"] = m["head"]
+        if "cycles" in m:
+            out.setdefault("cycles", []).extend(m["cycles"])
+        if "plot" in m:
+            out["plot"] = m["plot"]
+    return out
