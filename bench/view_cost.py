@@ -125,7 +125,7 @@ def run_once(variant: str, deployment: Path, timeout: float = 600.0) -> dict[str
         args = [sys.executable, "-m", "distarch.cli", "run", str(deployment), "--record",
                 str(rec), "--out", str(Path(tmp) / "fig")]  # fmt: skip
         if variant == "viewer":
-            args += ["--view", "--view-port", "0", "--view-wait"]
+            args += ["--view", "--view-port", "0", "--view-page-port", "0", "--view-wait"]
         t0 = time.monotonic()
         proc = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
         assert proc.stdout is not None

@@ -114,6 +114,7 @@ def _view(args: argparse.Namespace) -> int:
         host=args.bind,
         port=args.port,
         page_port=None if args.no_page else args.page_port,
+        complete_from=args.complete_from,
         history=args.history,
         timeout=args.timeout,
         name=args.observer,
@@ -278,6 +279,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="write a Foxglove/Lichtblick layout for this deployment to OUT.json and exit",
     )
     view.add_argument("--endpoints", help=argparse.SUPPRESS)  # set by `distarch run --view`
+    view.add_argument("--complete-from", help=argparse.SUPPRESS)  # the run's record, ditto
     view.set_defaults(func=_view)
 
     goal = sub.add_parser("goal", help="add, remove or list the goals of a running deployment")

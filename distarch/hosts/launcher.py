@@ -160,6 +160,7 @@ async def _launch_once(
             port=int(view.get("port", 8765)),
             page_port=None if page is None else int(page),
             name=name,
+            record=record,
         )
         if not await viewer.start(console_out, console_err, bool(view.get("wait_client"))):
             console_out.close()

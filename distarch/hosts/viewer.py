@@ -46,11 +46,13 @@ class Viewer:
         port: int,
         page_port: int | None = None,
         name: str | None = None,
+        record: str | Path | None = None,
     ) -> None:
         self._path = path
         self._endpoints = dict(endpoints)
         self._port = port
         self._page_port = page_port
+        self._record = record
         self._name = name
         self._proc: asyncio.subprocess.Process | None = None
         self._tasks: list[asyncio.Task[None]] = []
@@ -74,6 +76,7 @@ class Viewer:
             str(self._port),
             *(["--no-page"] if self._page_port is None else ["--page-port", str(self._page_port)]),
             *(["--as", self._name] if self._name else []),
+            *(["--complete-from", str(self._record)] if self._record else []),
             stdout=asyncio.subprocess.PIPE,
             stderr=asyncio.subprocess.PIPE,
         )

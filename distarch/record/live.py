@@ -15,9 +15,11 @@ relies on and raises :class:`ObservedError` otherwise: a viewer shows junk as no
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import msgpack
@@ -31,6 +33,7 @@ __all__ = [
     "ObservedError",
     "decode_observed",
     "encode_observed",
+    "observed_in_record",
 ]
 
 LIVE_VERSION = 1
@@ -103,3 +106,30 @@ def decode_observed(payload: bytes) -> Observed:
             raise ObservedError(f"{topic}: data is not bytes")
         messages.append((topic, ns, data))
     return Observed(host, cycle, float(t), tuple(messages))
+
+
+def observed_in_record(path: str | Path, host: str) -> list[Observed]:
+    """A record's cycles as a viewer would have received them (each cycle's messages,
+    from the one after the previous ``/cycle`` marker to its own), for a viewer that
+    fills in, from the finished record, the cycles it missed live. Raises
+    :class:`ObservedError` for a file that is not a readable record."""
+    from mcap.reader import make_reader
+
+    opening = {"/meta", "/end", "/scene/world"}
+    out: list[Observed] = []
+    batch: list[Message] = []
+    try:
+        with Path(path).open("rb") as f:
+            for _, channel, message in make_reader(f).iter_messages(log_time_order=False):
+                topic = channel.topic
+                if topic in opening or topic not in _TOPICS:
+                    continue
+                batch.append((topic, message.log_time, bytes(message.data)))
+                if topic == "/cycle":
+                    marker = json.loads(message.data)
+                    out.append(Observed(host, int(marker["cycle"]), float(marker["t"]),
+                                        tuple(batch)))  # fmt: skip
+                    batch = []
+    except Exception as e:  # mcap's and json's errors, a missing file: one kind here
+        raise ObservedError(f"{path}: not a readable record ({type(e).__name__}: {e})") from None
+    return out

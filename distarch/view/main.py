@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from distarch.record.channels import RecordChannels
-from distarch.record.live import Observed
+from distarch.record.live import Observed, ObservedError, observed_in_record
 from distarch.record.schema import MetaRecord
 from distarch.record.writer import meta_from_plan
 from distarch.runtime import signing
@@ -146,12 +146,15 @@ async def run_view(
     credentials: OperatorCredentials | None = None,
     stop: asyncio.Event | None = None,
     drain: Callable[[], float] | None = None,
+    complete_from: str | Path | None = None,
 ) -> int:
     """Serve the deployment's live view (and, unless ``page_port`` is ``None``, the live
     report page) until ``stop`` is set (or the task is cancelled); the exit code.
 
     ``drain``, called once stopped: the seconds to go on taking the cycles still on
-    their way (0: none) before closing."""
+    their way (0: none) before closing; then, with ``complete_from`` (the run's record,
+    finished by then: ``distarch run --view`` stops the viewer once every host has
+    exited), the cycles missed live are filled in from it."""
     from distarch.runtime.zenoh_transport import ZenohTransport
 
     reach = viewer_endpoints(plan, connect, endpoints)
@@ -181,16 +184,30 @@ async def run_view(
                 meta, host=host, port=page_port, history=history,
                 on_connect=lambda: subscribed("page"),
             )  # fmt: skip
-            await page.start()
+            try:
+                await page.start()
+            except OSError as e:
+                print(
+                    f"distarch view: cannot serve the page at {host}:{page_port} ({e.strerror});"
+                    " give --page-port (0: a free one) or --no-page",
+                    file=sys.stderr,
+                    flush=True,
+                )
+                page = None
+                return 1
             _say(f"page {page.url} (the report page, live)")
 
+        seen: set[int] = set()
+
         def on_cycle(o: Observed) -> None:
+            seen.add(o.cycle)
             view.cycle(o.t, o.messages)
             if page is not None:
                 page.cycle(o)
 
         def on_new_run() -> None:
             _say("new run")
+            seen.clear()
             view.new_run()
             if page is not None:
                 page.new_run()
@@ -228,11 +245,30 @@ async def run_view(
                 )
         finally:
             await transport.close()
+        if complete_from is not None and drain is not None and drain() > 0:
+            _fill_in(complete_from, plan.clock, seen, view, page)
     finally:
         if page is not None:
             await page.stop()
         view.stop()
     return 0
+
+
+def _fill_in(
+    record: str | Path, clock: str, seen: set[int], view: FoxgloveView, page: LivePage | None
+) -> None:
+    """The cycles missed live (a viewer below the hosts' priority on a busy machine
+    loses cycles: the clock never waits for it), from the finished record."""
+    try:
+        missed = [o for o in observed_in_record(record, clock) if o.cycle not in seen]
+    except ObservedError as e:
+        _say(f"no cycles filled in ({e})")
+        return
+    for o in missed:
+        view.cycle(o.t, o.messages)
+    if page is not None and missed:
+        page.fill(missed)
+    _say(f"{len(missed)} cycles missed live filled in from the record")
 
 
 def main(
@@ -247,6 +283,7 @@ def main(
     timeout: float = 30.0,
     name: str | None = None,
     credentials: OperatorCredentials | None = None,
+    complete_from: str | Path | None = None,
 ) -> int:
     """Blocking entry point of ``distarch view``: 0 when stopped by a signal."""
     from distarch.runtime.deployment import load_deployment
@@ -277,6 +314,7 @@ def main(
             credentials=credentials,
             stop=stop,
             drain=lambda: sum(drain),
+            complete_from=complete_from,
         )
 
     try:

@@ -158,6 +158,28 @@ class LivePage:
         self._new.set()
         self._broadcast({"head": self._model.head(), "cycles": [entry]})
 
+    def fill(self, missed: list[Observed]) -> None:
+        """Cycles that did not come live (taken from the finished record): put in
+        their place, and every page sent the whole run again."""
+        by_cycle = {c.cycle: c for c in self._cycles}
+        for o in missed:
+            done = None
+            for topic, _ns, data in o.messages:
+                if topic in TOPICS:
+                    with contextlib.suppress(ValueError):
+                        done = self._builder.add(parse_message(topic, data)) or done
+            if done is not None:
+                by_cycle.setdefault(done.cycle, done)
+        cycles = [by_cycle[n] for n in sorted(by_cycle)][-self.history :]
+        count = self._count + len(cycles) - len(self._cycles)
+        self._reset()
+        self._count = count
+        for c in cycles:
+            self._cycles.append(c)
+            self._entries.append(self._model.add(c, keep=False))
+        self._new.set()
+        self._broadcast({"reset": True, "head": self._model.head(), "cycles": list(self._entries)})
+
     def new_run(self) -> None:
         """The clock's cycles began anew: pages start again from nothing."""
         self._reset()

@@ -23,6 +23,9 @@ from ..view.helpers import FoxgloveClient, port_of
 pytest.importorskip("foxglove")
 pytest.importorskip("websocket")
 
+# Free ports; no page (two viewers run at once: they would share its default port).
+FREE = ("--port", "0", "--no-page")
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -80,15 +83,15 @@ async def test_only_a_listed_viewer_sees_a_secured_run(tmp_path: Path, certs: Pa
     clients: list[FoxgloveClient] = []
     try:
         # Not listed: refused before anything is sent.
-        nolist = await _cli("view", str(path), "--connect", ep, "--as", "intruder", "--port", "0")
+        nolist = await _cli("view", str(path), "--connect", ep, "--as", "intruder", *FREE)
         out, _ = await asyncio.wait_for(nolist.communicate(), 60)
         assert nolist.returncode == 1 and b"not listed" in out, out
         # Listed, its own certificate: sees the run.
-        good = await _cli("view", str(path), "--connect", ep, "--as", "viewer", "--port", "0")
+        good = await _cli("view", str(path), "--connect", ep, "--as", "viewer", *FREE)
         # The listed name, another member's certificate (of the same CA): refused by the
         # listener's policy (the certificate names intruder).
         other = ("--cert", str(c / "intruder.pem"), "--tls-key", str(c / "intruder.key"))
-        bad = await _cli("view", str(path), "--connect", ep, "--as", "viewer", "--port", "0",
+        bad = await _cli("view", str(path), "--connect", ep, "--as", "viewer", *FREE,
                          *other)  # fmt: skip
         procs += [good, bad]
         for p in (good, bad):

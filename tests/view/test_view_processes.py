@@ -42,8 +42,8 @@ pytestmark = pytest.mark.timeout(300)
 def test_run_view_serves_every_cycle_as_the_record_has_it(tmp_path: Path) -> None:
     dep = short_run(tmp_path, CYCLES)
     viewed, plain = tmp_path / "viewed.mcap", tmp_path / "plain.mcap"
-    proc = start_cli("run", str(dep), "--view", "--view-port", "0", "--view-wait",
-                     "--record", str(viewed))  # fmt: skip
+    proc = start_cli("run", str(dep), "--view", "--view-port", "0", "--view-page-port", "0",
+                     "--view-wait", "--record", str(viewed))  # fmt: skip
     out = Lines(proc.stdout)
     client = None
     try:
@@ -65,8 +65,14 @@ def test_run_view_serves_every_cycle_as_the_record_has_it(tmp_path: Path) -> Non
             proc.kill()
             proc.wait()
         out.done()
-    # Every cycle, in order, none twice (the clock waited for the viewer's subscriber).
-    assert client.cycles == list(range(CYCLES)), "\n".join(out.all)
+    # Every cycle, none twice (the clock waited for the viewer's subscriber; a cycle
+    # the viewer missed live, on a busy machine, it filled in from the finished
+    # record), and those that came live in order.
+    assert sorted(client.cycles) == list(range(CYCLES)), "\n".join(out.all)
+    filled = int(next(line for line in out.all if "filled in from the record" in line)
+                 .split("view: ", 1)[1].split()[0])  # fmt: skip
+    live = client.cycles[: CYCLES - filled]
+    assert live == sorted(live)
     # The record's channels are those served.
     rec, rec_schemas = record_messages(viewed)
     for topic, (name, encoding, msg_encoding, data) in rec_schemas.items():
@@ -83,7 +89,7 @@ def test_run_view_serves_every_cycle_as_the_record_has_it(tmp_path: Path) -> Non
     for topic in CHANNELS:
         if topic in ("/meta", "/end"):
             continue
-        assert got.get(topic, []) == rec.get(topic, []), topic
+        assert sorted(got.get(topic, [])) == sorted(rec.get(topic, [])), topic
     assert len(got["/scene/laser"]) == len(got["/tf"]) == CYCLES
     (meta,) = got["/meta"]
     (rec_meta,) = rec["/meta"]
@@ -121,7 +127,7 @@ async def _manual_run(
             run.clock.on_cycle = feed
             proc = await asyncio.create_subprocess_exec(
                 sys.executable, "-m", "distarch.cli", "view", str(run.path),
-                "--connect", run.endpoints[clock], "--port", "0",
+                "--connect", run.endpoints[clock], "--port", "0", "--page-port", "0",
                 stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.STDOUT,
             )  # fmt: skip
             assert proc.stdout is not None
@@ -175,7 +181,7 @@ def test_view_says_so_when_the_deployment_is_not_there(tmp_path: Path) -> None:
 
     dep = short_run(tmp_path, CYCLES, name="view-none")
     proc = start_cli("view", str(dep), "--connect", loopback_endpoint(free_tcp_port()),
-                     "--port", "0", "--timeout", "1")  # fmt: skip
+                     "--port", "0", "--page-port", "0", "--timeout", "1")  # fmt: skip
     out = Lines(proc.stdout)
     assert proc.wait(timeout=60) == 1
     text = out.done()
