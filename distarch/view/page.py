@@ -42,6 +42,9 @@ __all__ = ["LivePage"]
 
 log = logging.getLogger(__name__)
 
+_BYE = ""
+"""Put in a page's queue: its sender ends (no message is empty)."""
+
 
 class LivePage:
     """The live report page of one deployment (see the module's docstring)."""
@@ -127,6 +130,8 @@ class LivePage:
 
         with contextlib.suppress(TimeoutError):
             await asyncio.wait_for(last_words(), grace)
+        for queue in self._clients.values():
+            queue.put_nowait(_BYE)
         if self._server is not None:
             self._server.close()
             with contextlib.suppress(Exception):
@@ -232,13 +237,20 @@ class LivePage:
                 text = await queue.get()
                 taken = 1
                 # Whatever else has come meanwhile goes in the same message.
-                batch = [json.loads(text)] if not queue.empty() else None
+                batch = [text] if not queue.empty() else None
                 while batch is not None and not queue.empty():
-                    batch.append(json.loads(queue.get_nowait()))
+                    batch.append(queue.get_nowait())
                     taken += 1
+                if text == _BYE or (batch is not None and _BYE in batch):
+                    for _ in range(taken):
+                        queue.task_done()
+                    if connection not in self._clients:  # let go (not the server's stop)
+                        await connection.close(1013, "the page fell behind")
+                    return
                 try:
                     if batch is not None:
-                        text = json.dumps(_merge(batch), separators=(",", ":"))
+                        merged = _merge([json.loads(t) for t in batch])
+                        text = json.dumps(merged, separators=(",", ":"))
                     await connection.send(text)
                 finally:
                     for _ in range(taken):
@@ -267,6 +279,7 @@ class LivePage:
             if queue.qsize() >= self.max_queued:
                 # A page that does not keep up is let go rather than waited for.
                 self._clients.pop(connection, None)
+                queue.put_nowait(_BYE)  # its sender ends (were it waiting for a message)
                 task = asyncio.ensure_future(connection.close(1013, "the page fell behind"))
                 self._closing.add(task)
                 task.add_done_callback(self._closing.discard)
