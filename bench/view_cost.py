@@ -43,6 +43,7 @@ if str(ROOT) not in sys.path:  # run as a script from a checkout
 
 EXPERIMENT_C = ROOT / "deploy" / "goal-discovery.yaml"
 # The clock's own account of what sending to viewers cost it (distarch host prints it).
+_FILLED = re.compile(r"view: (\d+) cycles missed live filled in from the record")
 _FEED = re.compile(r"viewers: (\d+) cycles sent, ([0-9.]+) us per cycle on the clock")
 VARIANTS = ("none", "viewer")
 TARGET = 0.95  # the robot with a viewer at >= 95 % of its rate without (noise: a few %)
@@ -150,11 +151,17 @@ def run_once(variant: str, deployment: Path, timeout: float = 600.0) -> dict[str
             out["feed_us_per_cycle"] = float(feed.group(2))
         if client is not None:
             client.thread.join(60)
+            # Cycles the viewer missed live (it yields to the hosts), sent at the end
+            # from the finished record.
+            filled = next((int(m.group(1)) for ln in lines if (m := _FILLED.search(ln))), 0)
             out["client"] = {
                 "channels": client.channels,
                 "messages": client.messages,
                 "cycles": len(client.cycles),
-                "every_cycle_in_order": client.cycles == list(range(out["cycles"])),
+                "every_cycle": sorted(client.cycles) == list(range(out["cycles"])),
+                "live_in_order": client.cycles[: len(client.cycles) - filled]
+                == sorted(client.cycles[: len(client.cycles) - filled]),
+                "filled_in_from_the_record": filled,
             }
         return out
 
@@ -186,7 +193,8 @@ def summarise(rounds: list[dict[str, dict[str, Any]]]) -> dict[str, Any]:
     awards = [r[v]["awards"] for r in rounds for v in VARIANTS if "error" not in r[v]]
     s["same_awards_every_run"] = all(a == awards[0] for a in awards)
     clients = [r["viewer"].get("client", {}) for r in rounds if "error" not in r["viewer"]]
-    s["viewer_saw_every_cycle"] = all(c.get("every_cycle_in_order") for c in clients)
+    s["viewer_saw_every_cycle"] = all(c.get("every_cycle") for c in clients)
+    s["cycles_filled_in_per_round"] = [c.get("filled_in_from_the_record", 0) for c in clients]
     return s
 
 
@@ -202,9 +210,9 @@ def print_table(doc: dict[str, Any]) -> None:
                 continue
             c = x.get("client")
             extra = (
-                f"{c['cycles']} cycles, {c['messages']} messages, in order:"
-                f" {c['every_cycle_in_order']}; clock's feed {x.get('feed_us_per_cycle', 0):.0f}"
-                " us/cycle"
+                f"{c['cycles']} cycles ({c['filled_in_from_the_record']} filled in at the"
+                f" end), {c['messages']} messages, every cycle: {c['every_cycle']};"
+                f" clock's feed {x.get('feed_us_per_cycle', 0):.0f} us/cycle"
                 if c
                 else ""
             )
@@ -223,8 +231,9 @@ def print_table(doc: dict[str, Any]) -> None:
             f"the clock's time sending to the viewer: {s['feed_us_per_cycle_on_the_clock']:.0f}"
             f" us per cycle (median), {100 * s.get('feed_share_of_a_cycle', 0):.2f} % of a cycle"
         )
-    print(f"same awards in every run: {s['same_awards_every_run']}; the viewer saw every cycle"
-          f" in order: {s['viewer_saw_every_cycle']}")  # fmt: skip
+    print(f"same awards in every run: {s['same_awards_every_run']}; the viewer saw every cycle:"
+          f" {s['viewer_saw_every_cycle']} (filled in from the record at the end, per round:"
+          f" {s['cycles_filled_in_per_round']})")  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> int:
