@@ -8,6 +8,7 @@ from and receives JSON messages::
     {"reset": true, "head": {...}, "cycles": [...], "plot": {...}}   # on connecting
     {"head": {...}, "cycles": [...]}                                  # as cycles come
     {"plot": {"svg": ..., "axes": [...], "t": [t0, t1]}}              # every few seconds
+    {"head": {...}, "fill": [...]}             # cycles missed live, each in its place
     {"reset": true, "head": {...}}                                    # a new run began
 
 ``head`` and each cycle's entry are the report's own
@@ -165,8 +166,10 @@ class LivePage:
 
     def fill(self, missed: list[Observed]) -> None:
         """Cycles that did not come live (taken from the finished record): put in
-        their place, and every page sent the whole run again."""
+        their place here, and sent to every page to put in its place there (a page
+        keeps the cycles it has, older ones beyond the history too)."""
         by_cycle = {c.cycle: c for c in self._cycles}
+        known = set(by_cycle)
         for o in missed:
             done = None
             for topic, _ns, data in o.messages:
@@ -183,7 +186,9 @@ class LivePage:
             self._cycles.append(c)
             self._entries.append(self._model.add(c, keep=False))
         self._new.set()
-        self._broadcast({"reset": True, "head": self._model.head(), "cycles": list(self._entries)})
+        # The head from the whole run in order (colours as the record's page has them).
+        filled = [e for e in self._entries if e["cycle"] not in known]
+        self._broadcast({"head": self._model.head(), "fill": filled})
 
     def new_run(self) -> None:
         """The clock's cycles began anew: pages start again from nothing."""
@@ -336,6 +341,8 @@ def _merge(batch: list[dict[str, Any]]) -> dict[str, Any]:
             out["head"] = m["head"]
         if "cycles" in m:
             out.setdefault("cycles", []).extend(m["cycles"])
+        if "fill" in m:
+            out.setdefault("fill", []).extend(m["fill"])
         if "plot" in m:
             out["plot"] = m["plot"]
     return out

@@ -51,6 +51,9 @@ async def _until(ws: Any, count: int, got: list[dict[str, Any]]) -> list[dict[st
             if m.get("reset"):
                 got.clear()
             got.extend(m.get("cycles", []))
+            if m.get("fill"):  # each in its place, as the page puts them
+                got.extend(m["fill"])
+                got.sort(key=lambda c: c["cycle"])
     return seen
 
 
@@ -116,8 +119,12 @@ async def test_cycles_filled_in_take_their_place(record: Path) -> None:
                     page.cycle(o)
             await _until(ws, len(cycles) - len(missed), got)
             page.fill(missed)
-            await _until(ws, len(cycles), got)
+            seen = await _until(ws, len(cycles), got)
             assert got == want["cycles"]
+            # Only the missed cycles went (not the whole run again), with the head.
+            filled = [c for m in seen for c in m.get("fill", [])]
+            assert [c["cycle"] for c in filled] == [o.cycle for o in missed]
+            assert seen[-1]["head"]["colours"] == want["colours"]
     finally:
         await page.stop()
 
