@@ -103,18 +103,35 @@ class ReportModel:
         self._bidders: dict[str, dict[str, None]] = {m: {} for m in meta.mutexes}
         self._auctioned: dict[str, None] = {}
         self._colours: dict[str, str] = {}
+        self._world: dict[str, Any] | None = None
+        self._world_read = False
+        self.version = 0
+        """Bumped whenever :meth:`head` would change (a mutex or a behavior first seen)."""
 
     def add(self, c: CycleRecord, *, keep: bool = True) -> dict[str, Any]:
         """Cycle ``c``'s entry (kept in :attr:`entries` unless ``keep`` is false)."""
+        new = False
         for m, a in c.auctions.items():
-            self._auctioned[m] = None
-            self._bidders.setdefault(m, {}).update(dict.fromkeys(b.behavior for b in a.bids))
+            if m not in self._auctioned:
+                self._auctioned[m] = None
+                new = True
+            bs = self._bidders.setdefault(m, {})
+            for b in a.bids:
+                if b.behavior not in bs:
+                    bs[b.behavior] = None
+                    new = True
         for m, cmd in c.applied.items():
-            self._bidders.setdefault(m, {})[cmd.behavior] = None
-        for bs in self._bidders.values():
-            for b in bs:
-                if b not in self._colours:
-                    self._colours[b] = PALETTE[len(self._colours) % len(PALETTE)]
+            bs = self._bidders.setdefault(m, {})
+            if cmd.behavior not in bs:
+                bs[cmd.behavior] = None
+                new = True
+        if new:
+            self.version += 1
+            # Colours in order of first appearance, mutex by mutex.
+            for bs in self._bidders.values():
+                for name in bs:
+                    if name not in self._colours:
+                        self._colours[name] = PALETTE[len(self._colours) % len(PALETTE)]
         entry = {
             "cycle": c.cycle,
             "t": c.t,
@@ -140,11 +157,19 @@ class ReportModel:
         ms = self.mutexes
         return None if not ms else "motor" if "motor" in ms else ms[0]
 
+    @property
+    def world(self) -> dict[str, Any] | None:
+        """The world's drawing (its file read once)."""
+        if not self._world_read:
+            self._world = world_drawing(self.meta.world)
+            self._world_read = True
+        return self._world
+
     def head(self) -> dict[str, Any]:
         """The page's data beside the cycles."""
         return {
             "deployment": self.meta.deployment,
-            "world": world_drawing(self.meta.world),
+            "world": self.world,
             "mutexes": {
                 m: list(bs) for m, bs in self._bidders.items() if bs or m in self._auctioned
             },

@@ -293,14 +293,14 @@ def main(
     async def go() -> int:
         stop = asyncio.Event()
         loop = asyncio.get_running_loop()
-        drain: list[float] = []
+        terminated = asyncio.Event()  # SIGTERM: distarch run's end of a run
 
-        def terminated() -> None:  # distarch run's end of a run: show it to its end
-            drain.append(DRAIN_LIMIT)
+        def on_sigterm() -> None:
+            terminated.set()
             stop.set()
 
         loop.add_signal_handler(signal.SIGINT, stop.set)  # a person's Ctrl-C: at once
-        loop.add_signal_handler(signal.SIGTERM, terminated)
+        loop.add_signal_handler(signal.SIGTERM, on_sigterm)  # show the run to its end
         return await run_view(
             plan,
             connect=connect,
@@ -313,7 +313,7 @@ def main(
             name=name,
             credentials=credentials,
             stop=stop,
-            drain=lambda: sum(drain),
+            drain=lambda: DRAIN_LIMIT if terminated.is_set() else 0.0,
             complete_from=complete_from,
         )
 

@@ -91,6 +91,8 @@ class LivePage:
         """Cycles received in this run."""
         self._plotted = 0
         """Cycles the last plot drew."""
+        self._head_sent = 0
+        """The model's version whose head the pages have."""
 
     @property
     def port(self) -> int:
@@ -162,7 +164,11 @@ class LivePage:
         entry = self._model.add(done, keep=False)
         self._entries.append(entry)
         self._new.set()
-        self._broadcast({"head": self._model.head(), "cycles": [entry]})
+        message: dict[str, Any] = {"cycles": [entry]}
+        if self._model.version != self._head_sent:  # a behavior or mutex first seen
+            self._head_sent = self._model.version
+            message["head"] = self._model.head()
+        self._broadcast(message)
 
     def fill(self, missed: list[Observed]) -> None:
         """Cycles that did not come live (taken from the finished record): put in

@@ -80,7 +80,8 @@ async def test_a_page_gets_the_run_so_far_then_each_cycle(record: Path) -> None:
                 page.cycle(o)
             seen = await _until(ws, len(cycles), got)
             assert got == want["cycles"]
-            head = [m["head"] for m in seen if "head" in m][-1]
+            # The head goes when it changes (a behavior first seen): the last one sent.
+            head = [m["head"] for m in [first, *seen] if "head" in m][-1]
             assert head["mutexes"] == want["mutexes"] and head["colours"] == want["colours"]
             # A new run: the page starts again from nothing.
             page.new_run()
