@@ -330,6 +330,11 @@ class RecordBuilder:
             box.gone = tuple(msg.gone)
         elif isinstance(msg, CycleMarker):
             got = self._pending.pop(n)
+            if self._pending:
+                # An earlier cycle whose marker never came (lost, or unreadable) will
+                # not complete now: its messages are dropped, not kept for ever.
+                for k in [k for k in self._pending if k < n]:
+                    del self._pending[k]
             done = CycleRecord(
                 cycle=n,
                 t=t,

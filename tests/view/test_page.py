@@ -161,3 +161,38 @@ def test_queued_messages_merge_in_order() -> None:
     # A reset drops what came before it.
     merged = _merge([{"cycles": [a]}, {"reset": True, "head": 3}, {"cycles": [c]}])
     assert merged == {"reset": True, "head": 3, "cycles": [c]}
+
+
+@pytest.mark.asyncio
+async def test_messages_it_cannot_read_are_counted_and_skipped(record: Path) -> None:
+    """A cycle whose messages are junk (not JSON, the wrong shape, an auction that does
+    not add up) is no crash: each such message is counted and left out, and the cycles
+    that read go on as the record's page has them."""
+    import dataclasses
+
+    rec = read_record(record)
+    want = report_data(rec)
+    cycles = observed_in_record(record, "sim")
+    page = LivePage(rec.meta, port=0)
+    await page.start()
+    try:
+        first, bad, *rest = cycles
+        page.cycle(first)
+        junk = [
+            (topic, ns, b"\xff not json" if i % 3 == 0 else b'{"cycle": "x"}' if i % 3 == 1
+             else data.replace(b'"activation"', b'"activation_"'))
+            for i, (topic, ns, data) in enumerate(bad.messages)
+        ]  # fmt: skip
+        page.cycle(dataclasses.replace(bad, messages=tuple(junk)))
+        assert page.dropped > 0
+        for o in rest:
+            page.cycle(o)
+        assert page._builder._pending == {}  # the unfinished cycle is not kept
+        got = [e["cycle"] for e in page._entries]
+        assert got[0] == first.cycle and got[-1] == cycles[-1].cycle
+        kept = {e["cycle"]: e for e in page._entries}
+        for e in want["cycles"]:
+            if e["cycle"] != bad.cycle:
+                assert kept[e["cycle"]] == e
+    finally:
+        await page.stop()
