@@ -21,6 +21,7 @@ import asyncio
 import base64
 import json
 import os
+import re
 import shutil
 import statistics
 import subprocess
@@ -65,6 +66,35 @@ def percentile(sorted_values: Sequence[float], q: float) -> float:
 
 # --- the host side ---------------------------------------------------------------
 
+THREADS_FROM = 100  # the default warmup: per-thread CPU is counted from this cycle on
+
+
+def thread_cpu() -> dict[str, float]:
+    """CPU seconds (user + system) of this process's threads, summed by thread name.
+
+    Names lose their digits (Zenoh's ``rx-0``, ``rx-1`` are one group ``rx-``),
+    and the main thread is ``main``. Linux only (``/proc/self/task``); empty elsewhere.
+    """
+    out: dict[str, float] = defaultdict(float)
+    tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+    try:
+        tasks = os.listdir("/proc/self/task")
+    except OSError:
+        return {}
+    me = str(os.getpid())
+    for tid in tasks:
+        try:
+            with open(f"/proc/self/task/{tid}/stat") as f:
+                stat = f.read()
+        except OSError:
+            continue  # the thread ended meanwhile
+        name = stat[stat.index("(") + 1 : stat.rindex(")")]
+        fields = stat[stat.rindex(")") + 2 :].split()
+        cpu = (int(fields[11]) + int(fields[12])) / tick  # utime, stime
+        group = "main" if tid == me else re.sub(r"\d+", "", name)
+        out[group] += cpu
+    return dict(out)
+
 
 class TimedTransport:
     """A transport that records when each message of a cycle leaves and arrives.
@@ -84,6 +114,9 @@ class TimedTransport:
         self.samples: dict[str, str] = {}  # kind/host -> one payload, base64
         self.reports: list[tuple[int, float]] = []
         self.cpu: list[tuple[int, float]] = []  # (cycle, process CPU seconds at its tick)
+        # (cycle, {thread group: CPU seconds}) at the start of the measured cycles and at the end
+        self.threads: list[tuple[int, dict[str, float]]] = []
+        self.publish_cpu = 0.0  # the caller's CPU seconds in publish, from THREADS_FROM on
         self._kinds: dict[str, tuple[str, str]] = {}
 
     def _kind(self, key: str) -> tuple[str, str]:
@@ -98,8 +131,13 @@ class TimedTransport:
         if kind == "tick" and self.is_clock:
             self.cycle += 1
             self.cpu.append((self.cycle, time.process_time()))
+            if self.cycle == THREADS_FROM:
+                self.threads.append((self.cycle, thread_cpu()))
         t = time.perf_counter()
+        c = time.thread_time()
         self.inner.publish(key, payload, local=local)
+        if self.cycle >= THREADS_FROM:
+            self.publish_cpu += time.thread_time() - c
         if kind in CYCLE_KINDS and self.cycle >= 0:
             self.events.append(
                 (self.cycle, "out", kind, host, t, time.perf_counter() - t, len(payload))
@@ -113,6 +151,8 @@ class TimedTransport:
             if kind == "tick" and not self.is_clock:
                 self.cycle += 1
                 self.cpu.append((self.cycle, time.process_time()))
+                if self.cycle == THREADS_FROM:
+                    self.threads.append((self.cycle, thread_cpu()))
             handler(key, payload)
             if kind in CYCLE_KINDS and self.cycle >= 0:
                 self.events.append(
@@ -164,6 +204,7 @@ async def _host_main(args: argparse.Namespace) -> int:
         error = f"{type(e).__name__}: {e}"
         raise
     finally:
+        timed.threads.append((timed.cycle, {**thread_cpu(), "main in publish": timed.publish_cpu}))
         with contextlib.suppress(Exception):
             await inner.close()
         if prof is not None:
@@ -186,6 +227,7 @@ async def _host_main(args: argparse.Namespace) -> int:
             "events": timed.events,
             "reports": timed.reports,
             "cpu": timed.cpu,
+            "threads": timed.threads,
             "samples": timed.samples,
         }
         Path(args.timings).write_text(json.dumps(doc))
@@ -413,7 +455,23 @@ def analyse(run: RuntimeRun, warmup: int) -> dict[str, Any]:
     out["messages"] = _message_table(run, by_host, measured)
     out["cpu_us_per_cycle"] = {h: _cpu_per_cycle(d["cpu"], measured) for h, d in run.hosts.items()}
     out["cpu_us_per_cycle_total"] = sum(out["cpu_us_per_cycle"].values())
+    out["thread_cpu_us_per_cycle"] = {
+        h: t for h, d in run.hosts.items() if (t := _threads_per_cycle(d.get("threads", [])))
+    }
     return out
+
+
+def _threads_per_cycle(snaps: list[list[Any]]) -> dict[str, float]:
+    """CPU per cycle (us) of each thread group between the two snapshots of a host.
+
+    The resolution is the kernel's clock tick (10 ms): over a thousand cycles
+    that is a few us per cycle.
+    """
+    if len(snaps) < 2 or snaps[-1][0] <= snaps[0][0]:
+        return {}
+    (c0, a), (c1, b) = snaps[0], snaps[-1]
+    n = c1 - c0
+    return {g: round((b[g] - a.get(g, 0.0)) / n * 1e6, 1) for g in sorted(b)}
 
 
 def _cpu_per_cycle(cpu: list[list[float]], measured: list[int]) -> float:

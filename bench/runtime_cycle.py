@@ -127,6 +127,7 @@ RUN_FIGURES = (
     "p99_us",
     "cpu_us_per_cycle",
     "cpu_us_per_cycle_total",
+    "thread_cpu_us_per_cycle",
     "failed_attempts",
 )
 
@@ -238,6 +239,9 @@ def print_breakdown(rt: dict[str, Any], codec: dict[str, Any]) -> None:
         + f"  total {rt['cpu_us_per_cycle_total']:.0f}"
         f" on {os.cpu_count()} CPUs"
     )
+    for h, groups in rt.get("thread_cpu_us_per_cycle", {}).items():
+        top = sorted(groups.items(), key=lambda kv: -kv[1])
+        print(f"  {h} by thread: " + "  ".join(f"{g} {v:.0f}" for g, v in top if v >= 1))
     print("codec, one real message each, in this process (us):")
     for k, c in codec.items():
         print(
