@@ -75,8 +75,10 @@ class Endpoint:
         self.relabeled = 0
         self.missed: Tally[str] = Tally()
         """Misses by ``kind:host`` (and ``tick:behind``, ``stale_awards``)."""
-        self.waiting = ""
-        """What the host awaits now (for :meth:`Host.state`)."""
+        self.waiting: str | tuple[str, int, frozenset[str] | set[str]] = ""
+        """What the host awaits now (for :meth:`Host.state`): a text, or (kind, cycle,
+        senders) of a phase's wait, put into words only when asked (a wait per phase
+        is on the hot path)."""
         # What this host sent lately, to send again when asked (a message lost on a
         # congested or cut link, see on_resend): (kind, cycle) -> (key, payload).
         self.resends = Resends()

@@ -203,9 +203,13 @@ class Host:
         """What this host is doing, in one line (``distarch host`` logs it on SIGUSR1)."""
         ep = self.endpoint
         box, mem = ep.box, ep.mem
+        waiting = ep.waiting
+        if isinstance(waiting, tuple):
+            kind, cycle, want = waiting
+            waiting = f"{kind} of cycle {cycle} from {sorted(want)}"
         return (
             f"host {self.name}: epoch {ep.epoch}, started {ep.started},"
-            f" waiting for {ep.waiting or '-'}, newest tick {box.newest_tick},"
+            f" waiting for {waiting or '-'}, newest tick {box.newest_tick},"
             f" floor {box.floor}, members {sorted(mem.members)},"
             f" dead {sorted(mem.dead)}, heard {sorted(mem.heard)},"
             f" stop {ep.stop_msg is not None},"

@@ -76,7 +76,7 @@ async def gather(
     # congested or cut link drops rather than blocks) and when it is over: the
     # protocol's decisions; this loop only waits for a message or that instant.
     wait = PhaseWait(ep.layout.cycle, want, time.monotonic(), deadline)
-    ep.waiting = f"{kind} of cycle {cycle} from {sorted(want)}"
+    ep.waiting = (kind, cycle, want)
     none = ep.resends.none_of(kind, cycle)
     while True:
         check_clock(ep)
