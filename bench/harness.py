@@ -116,6 +116,7 @@ class TimedTransport:
         self.cpu: list[tuple[int, float]] = []  # (cycle, process CPU seconds at its tick)
         # (cycle, {thread group: CPU seconds}) at the start of the measured cycles and at the end
         self.threads: list[tuple[int, dict[str, float]]] = []
+        self.counts: dict[str, int] = defaultdict(int)  # "out:kind" / "in:kind" -> messages
         self.publish_cpu = 0.0  # the caller's CPU seconds in publish, from THREADS_FROM on
         self._kinds: dict[str, tuple[str, str]] = {}
 
@@ -128,6 +129,7 @@ class TimedTransport:
 
     def publish(self, key: str, payload: bytes, *, local: bool = True) -> None:
         kind, host = self._kind(key)
+        self.counts[f"out:{kind}"] += 1
         if kind == "tick" and self.is_clock:
             self.cycle += 1
             self.cpu.append((self.cycle, time.process_time()))
@@ -148,6 +150,7 @@ class TimedTransport:
         def timed(key: str, payload: bytes) -> None:
             t = time.perf_counter()
             kind, host = self._kind(key)
+            self.counts[f"in:{kind}"] += 1
             if kind == "tick" and not self.is_clock:
                 self.cycle += 1
                 self.cpu.append((self.cycle, time.process_time()))
@@ -212,7 +215,13 @@ async def _host_main(args: argparse.Namespace) -> int:
             prof.dump_stats(f"{args.timings}.prof")
         # Written even when the host fails: which messages it saw tells why.
         stats = node.statistics()
+        ts = inner.statistics()
         doc = {
+            "counts": dict(timed.counts),
+            "transport": {
+                k: getattr(ts, k)
+                for k in ("published", "received", "delivered", "loop_wakeups", "dropped")
+            },
             "host": args.host,
             "clock": timed.is_clock,
             "error": error,
