@@ -56,6 +56,8 @@ class Cycle:
     applied: dict[str, Command] = field(default_factory=dict)
     rejected: list[Rejection] = field(default_factory=list)
     applied_elsewhere: dict[str, str] = field(default_factory=dict)
+    act_faults: dict[str, list[M.FaultMsg]] = field(default_factory=dict)
+    """By behavior host, the cycle's faults its commands carried (the paper's order)."""
 
 
 async def gather(

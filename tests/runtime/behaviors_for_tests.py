@@ -90,3 +90,22 @@ class LoggingCorridor(Corridor):
         import logging
 
         logging.getLogger("distarch.devices").warning("corridor devices built")
+
+
+def _stub_seek() -> type:
+    from bench.stubs import StubSeek
+
+    return StubSeek
+
+
+class ClumsySeek(_stub_seek()):  # type: ignore[misc]
+    """A stub seek whose act fails in every ``every``-th cycle (a fault in phase 5)."""
+
+    def __init__(self, name: str, mutex: str, target: float, every: int = 4, **kw: float) -> None:
+        super().__init__(name, mutex, target, **kw)
+        self.every = every
+
+    def act(self, snap: Snapshot, owned: frozenset[str]) -> Mapping[str, object]:
+        if snap.cycle % self.every == 1:
+            raise RuntimeError(f"clumsy at cycle {snap.cycle}")
+        return super().act(snap, owned)  # type: ignore[no-any-return]

@@ -36,8 +36,18 @@ def _seek(j: int, mutex: str, target: float) -> dict:  # type: ignore[type-arg]
     }
 
 
-def deployment(tmp_path: Path, act: str, eyes_auction: bool) -> Path:
-    """``dev`` (clock) drives m0; ``eyes`` drives m1, and runs its auction or not."""
+def _clumsy(j: int, mutex: str, target: float) -> dict:  # type: ignore[type-arg]
+    goal = _seek(j, mutex, target)
+    goal["behavior"]["type"] = "tests.runtime.behaviors_for_tests:ClumsySeek"
+    return goal
+
+
+def deployment(tmp_path: Path, act: str, eyes_auction: bool, clock_apart: bool = False) -> Path:
+    """``dev`` (clock) drives m0; ``eyes`` drives m1, and runs its auction or not.
+
+    ``clock_apart``: the clock is a host of its own, with no devices (it hears of the
+    commands applied, and of the faults in act, only from the device hosts' done).
+    """
     spec = {
         "name": "two-device-hosts",
         "plugins": ["bench.stubs", "tests.runtime.behaviors_for_tests"],
@@ -60,8 +70,12 @@ def deployment(tmp_path: Path, act: str, eyes_auction: bool) -> Path:
                 "goals": [_seek(0, "m0", 1.0), _seek(1, "m1", -1.0), _seek(2, "m0", -2.0)],
             },
             {"name": "b1", "goals": [_seek(3, "m1", 2.0), _seek(4, "m0", 3.0)]},
+            # Only eyes takes b2's commands: its act faults reach the clock in eyes' done.
+            {"name": "b2", "goals": [_clumsy(5, "m1", 0.5)]},
         ],
     }
+    if clock_apart:
+        spec["hosts"].insert(0, {"name": "pace", "clock": True})  # type: ignore[attr-defined]
     path = tmp_path / "dep.yaml"
     path.write_text(yaml.safe_dump(spec, sort_keys=False))
     return path
@@ -69,11 +83,15 @@ def deployment(tmp_path: Path, act: str, eyes_auction: bool) -> Path:
 
 @pytest.mark.asyncio
 @pytest.mark.parametrize("act", ["after_award", "with_requests"])
-@pytest.mark.parametrize("eyes_auction", [True, False], ids=["own-auction", "auction-on-clock"])
+@pytest.mark.parametrize(
+    ("eyes_auction", "clock_apart"),
+    [(True, False), (False, False), (True, True)],
+    ids=["own-auction", "auction-on-clock", "clock-apart"],
+)
 async def test_a_second_device_host_matches_the_engine(
-    tmp_path: Path, act: str, eyes_auction: bool
+    tmp_path: Path, act: str, eyes_auction: bool, clock_apart: bool
 ) -> None:
-    path = deployment(tmp_path, act, eyes_auction)
+    path = deployment(tmp_path, act, eyes_auction, clock_apart)
     plan = load_deployment(path)
     assert plan.layout().guards == {"m0": "dev", "m1": "eyes"}
     ref = run_reference(plan)
@@ -86,6 +104,10 @@ async def test_a_second_device_host_matches_the_engine(
         # m1's command is applied on eyes: the clock learns whose from its done.
         applied = {m: c.behavior for m, c in g.applied.items()} | g.applied_elsewhere
         assert applied == {m: c.behavior for m, c in r.applied.items()}, f"cycle {r.cycle}"
+        # Every fault of the cycle is in its report, act's too (in the paper's order
+        # those come with the commands, to eyes here, and on to the clock in its done).
+        assert sorted(g.faults) == sorted(r.faults), f"cycle {r.cycle}"
+    assert any(f.hook == "act" for r in ref for f in r.faults)
     # Goals were met one after another: both mutexes changed owner over the run.
     assert len({r.winner("m0") for r in ref} - {None}) > 1
     assert len({r.winner("m1") for r in ref} - {None}) > 1

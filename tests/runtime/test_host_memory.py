@@ -151,3 +151,47 @@ async def test_the_clock_keeps_only_its_last_reports_but_every_goal_met() -> Non
     # A long run does not grow without bound; what the summary needs is kept apart.
     assert [r.cycle for r in clock.reports] == [55, 56, 57, 58, 59]
     assert [e.goal for e in clock.goals_met] == ["visit_blue", "visit_red"]
+
+
+class ClumsySweep(SweepCamera):
+    """A camera sweep whose act fails every third cycle (a behavior's fault in phase 5)."""
+
+    def act(self, snap, owned):  # type: ignore[no-untyped-def]
+        if snap.cycle % 3 == 1:
+            raise RuntimeError(f"clumsy at cycle {snap.cycle}")
+        return super().act(snap, owned)
+
+
+class TwitchyGoTo(GoTo1D):
+    """A go-to whose distances fail at cycle 4 (a fault in phase 1)."""
+
+    def distances(self, snap):  # type: ignore[no-untyped-def]
+        if snap.cycle == 4:
+            raise ValueError("no distance at cycle 4")
+        return super().distances(snap)
+
+
+def faulty_goals() -> list[tuple[int, str, Goal]]:
+    return [
+        (0, "nav", Goal("visit_red", TwitchyGoTo("go_to_red", -5.0), _visited(-5.0), latch=True)),
+        (1, "nav2", Goal("visit_blue", GoTo1D("go_to_blue", 3.0), _visited(3.0), latch=True)),
+        (2, "vision", Goal("sweep", ClumsySweep())),
+    ]
+
+
+@pytest.mark.asyncio
+@pytest.mark.parametrize("mutex_split", [False, True])
+@pytest.mark.parametrize("act", list(ActMode))
+async def test_every_fault_of_a_cycle_is_in_its_report(mutex_split: bool, act: ActMode) -> None:
+    """A behavior's fault in act is in the cycle's report, as in the engine's result:
+    in the paper's order act comes after the requests went, so the fault travels with
+    the commands (it was lost before)."""
+    ref = reference(faulty_goals, 20, MaximaMode.GLOBAL, 0.5, act)
+    got = await distributed(faulty_goals, 20, MaximaMode.GLOBAL, 0.5, mutex_split, act)
+
+    def faults(results) -> list[list[tuple[int, str, str]]]:  # type: ignore[no-untyped-def]
+        return [sorted((f.cycle, f.behavior, f.hook) for f in r.faults) for r in results]
+
+    assert faults(got) == faults(ref)
+    hooks = {f.hook for r in got for f in r.faults}
+    assert {"act", "distances/counters"} <= hooks, hooks  # both phases' faults were exercised

@@ -178,6 +178,8 @@ class ClockRole:
             for h, dm in await collect(ep, cyc, "done", others, 4, M.Done):
                 cyc.applied_elsewhere.update(dm.applied)
                 take(h, dm.refused)
+                for bh, fs in dm.faults.items():
+                    cyc.act_faults.setdefault(bh, fs)
         remote = ep.senders_of["auctions"]
         if remote:
             for h, au in await collect(ep, cyc, "auctions", remote, 4, M.Auctions):
@@ -193,7 +195,11 @@ class ClockRole:
             rm = cyc.requests.get(h)
             if rm is not None:
                 events.extend(M.event_from_msg(cyc.n, cyc.t, e) for e in rm.events)
-                faults.extend(M.fault_from_msg(cyc.n, f) for f in rm.faults)
+            # The host's faults of the cycle: those its requests carried, then those
+            # of act that its commands added (they carry the whole cycle's list).
+            said = list(rm.faults) if rm is not None else []
+            said += [f for f in cyc.act_faults.get(h, ()) if f not in said]
+            faults.extend(M.fault_from_msg(cyc.n, f) for f in said)
         unmet = self.book.reported(cyc.n, cyc.requests)
         self._pending = self._membership(cyc)
         if self.devices is not None:

@@ -85,12 +85,13 @@ class DeviceRole:
         if offered:
             batches = [rm.commands for _, rm in sorted(cyc.requests.items())]
         else:
-            batches = [
-                cm.commands
-                for _, cm in await collect(
-                    ep, cyc, "commands", ep.senders_of["commands"], 3, M.Commands
-                )
-            ]
+            got = await collect(ep, cyc, "commands", ep.senders_of["commands"], 3, M.Commands)
+            batches = [cm.commands for _, cm in got]
+            # A behavior's fault in act came after its requests: it travels with the
+            # commands, and the clock puts it in the cycle's report.
+            for h, cm in got:
+                if cm.faults:
+                    cyc.act_faults[h] = cm.faults
         select = select_offered if offered else gate
         for c in candidates(batches, self.guarded, cyc.winners, offered):
             try:
@@ -119,6 +120,7 @@ class DeviceRole:
                         (r.command.mutex, r.command.behavior, r.reason.value) for r in cyc.rejected
                     ],
                     refused=ep.take_refused(),
+                    faults=cyc.act_faults,
                 )
             )
             devices.step(step_of(ep.layout.cycle))
