@@ -144,7 +144,9 @@ class TimedTransport:
             self.events.append(
                 (self.cycle, "out", kind, host, t, time.perf_counter() - t, len(payload))
             )
-            self.samples.setdefault(f"{kind}/{host}", base64.b64encode(payload).decode())
+            sample = f"{kind}/{host}"
+            if sample not in self.samples:  # one payload per kind and host, encoded once
+                self.samples[sample] = base64.b64encode(payload).decode()
 
     def subscribe(self, keyexpr: str, handler: Callable[[str, bytes], object]) -> Any:
         def timed(key: str, payload: bytes) -> None:
