@@ -68,6 +68,28 @@ def percentile(sorted_values: Sequence[float], q: float) -> float:
 
 THREADS_FROM = 100  # the default warmup: per-thread CPU is counted from this cycle on
 
+#: ``"A:B"``: the host runs under callgrind (bench/instructions.py); at cycle A it
+#: zeroes its counters and at cycle B it dumps them, so the dump holds cycles A..B
+#: exactly, without start-up or shutdown.
+CALLGRIND_WINDOW = os.environ.get("DISTARCH_BENCH_CALLGRIND", "")
+
+
+def callgrind_mark(cycle: int) -> None:
+    """At the window's cycles, have callgrind zero (first) or dump (last) this process's
+    counters; blocking, so the mark falls exactly between two cycles (lockstep)."""
+    if not CALLGRIND_WINDOW:
+        return
+    first, last = (int(x) for x in CALLGRIND_WINDOW.split(":"))
+    if cycle not in (first, last):
+        return
+    flag = "-z" if cycle == first else "-d"
+    subprocess.run(
+        ["callgrind_control", flag, str(os.getpid())],
+        check=True,
+        capture_output=True,
+        timeout=120,
+    )
+
 
 def thread_cpu() -> dict[str, float]:
     """CPU seconds (user + system) of this process's threads, summed by thread name.
@@ -135,6 +157,7 @@ class TimedTransport:
             self.cpu.append((self.cycle, time.process_time()))
             if self.cycle == THREADS_FROM:
                 self.threads.append((self.cycle, thread_cpu()))
+            callgrind_mark(self.cycle)
         t = time.perf_counter()
         c = time.thread_time()
         self.inner.publish(key, payload, local=local)
@@ -158,6 +181,7 @@ class TimedTransport:
                 self.cpu.append((self.cycle, time.process_time()))
                 if self.cycle == THREADS_FROM:
                     self.threads.append((self.cycle, thread_cpu()))
+                callgrind_mark(self.cycle)
             handler(key, payload)
             if kind in CYCLE_KINDS and self.cycle >= 0:
                 self.events.append(
@@ -286,11 +310,15 @@ def run_deployment(
     workdir: Path | None = None,
     profile_hosts: Sequence[str] = (),
     profile_rate: int = 500,
+    callgrind: str = "",
 ) -> RuntimeRun:
     """Run every host of ``spec`` (a deployment as data) to its cycle limit.
 
     ``profile_hosts``: run these hosts under ``py-spy record`` (raw collapsed
     stacks, non-blocking sampling); the files are in :attr:`RuntimeRun.profiles`.
+    ``callgrind``: ``"A:B"``, every host under ``valgrind --tool=callgrind``, its
+    counters zeroed at cycle A and dumped at cycle B (:func:`callgrind_mark`); the
+    dumps (``<host>.callgrind.1``) are in :attr:`RuntimeRun.profiles`.
     Raises ``RuntimeError`` naming the host when one fails or the run outlasts
     ``timeout`` seconds (every host is then killed).
     """
@@ -302,6 +330,10 @@ def run_deployment(
     endpoints = {h: loopback_endpoint(free_tcp_port()) for h in names}
     path = os.pathsep.join(x for x in (str(ROOT), os.environ.get("PYTHONPATH")) if x)
     env = {**os.environ, "PYTHONPATH": path}
+    if callgrind:
+        # The ROS 2 wheels' bootstrapper re-executes Python once with its library path:
+        # that exec would leave valgrind behind (the process would run uninstrumented).
+        env.update(DISTARCH_BENCH_CALLGRIND=callgrind, _ROS_WHEELS_BOOTSTRAP_COMPLETE="1")
     procs: dict[str, subprocess.Popen[bytes]] = {}
     logs: dict[str, Path] = {}
     profiles: dict[str, Path] = {}
@@ -339,6 +371,10 @@ def run_deployment(
                     "--",
                     *cmd,
                 ]
+            if callgrind:
+                out = tmp / f"{h}.callgrind"
+                profiles[h] = out.with_name(out.name + ".1")  # the first dump: cycles A..B
+                cmd = ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", *cmd]
             logs[h] = tmp / f"{h}.log"
             with logs[h].open("wb") as log:
                 procs[h] = subprocess.Popen(
