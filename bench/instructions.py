@@ -87,12 +87,12 @@ def _child(act: str, first: int, last: int) -> int:
     """Under callgrind: every host of the deployment in this process, memory bus."""
     import asyncio
 
+    import yaml
+
     from distarch.hosts.process import settle_memory
     from distarch.runtime.deployment import load_deployment
     from distarch.runtime.host import CycleReport, Host
     from distarch.runtime.memory import MemoryBus
-
-    import yaml
 
     with tempfile.TemporaryDirectory() as d:
         path = Path(d) / "bench.yaml"
@@ -200,10 +200,8 @@ def main(argv: list[str] | None = None) -> int:
                 doc["results"][f"{kind}/{act}"] = res
                 hosts = res.get("per_host")
                 extra = ("  " + "  ".join(f"{h} {v:,}" for h, v in hosts.items())) if hosts else ""
-                print(
-                    f"{kind:10} {act:14} {res['instructions_per_cycle']:>12,} instructions per cycle{extra}",
-                    flush=True,
-                )
+                n = res["instructions_per_cycle"]
+                print(f"{kind:10} {act:14} {n:>12,} instructions per cycle{extra}", flush=True)
     if args.out:
         args.out.write_text(json.dumps(doc, indent=1))
     return 0
