@@ -91,32 +91,48 @@ def decode_value(data: Any) -> Any:
     Raises :class:`WireDecodeError` for an unknown type, missing or extra fields,
     or a non-finite float.
     """
-    if data is None or isinstance(data, bool | int | str):
-        return data
-    if isinstance(data, float):
-        if not math.isfinite(data):
+    t = type(data)
+    if t is dict:  # a reading or a command, or a plain map: the usual value, first
+        name = data.get("$t")
+        if name is None and "$t" not in data:
+            return {str(k): decode_value(v) for k, v in data.items()}
+        cls = _TYPES.get(name) if type(name) is str else None
+        if cls is None:
+            raise WireDecodeError(f"unknown wire type {name!r}")
+        fields = _FIELDS[cls]
+        if len(data) != len(fields) + 1 or not all(f in data for f in fields):
+            given = sorted(data.keys() - {"$t"})
+            raise WireDecodeError(f"{name}: fields {given} do not match {sorted(fields)}")
+        kw = {}
+        for f in fields:
+            v = data[f]
+            # A finite float (most fields) needs no call; inf - inf is nan for both
+            # infinities, and nan - nan is nan: v - v == 0.0 only for finite v.
+            kw[f] = v if type(v) is float and v - v == 0.0 else decode_value(v)
+        try:
+            return cls(**kw)
+        except (TypeError, ValueError) as e:
+            raise WireDecodeError(f"{name}: {e}") from None
+    if t is float or t is int or t is str or t is bool or data is None:
+        if t is float and not math.isfinite(data):
             raise WireDecodeError(f"non-finite number {data!r}")
         return data
-    if isinstance(data, list | tuple):
+    if t is list or t is tuple:
         if _all_floats(data):
             if not all(map(math.isfinite, data)):
                 bad = next(v for v in data if not math.isfinite(v))
                 raise WireDecodeError(f"non-finite number {bad!r}")
             return tuple(data)
         return tuple(decode_value(v) for v in data)
+    # Not what msgpack makes (a subclass, a value built in process): the general path.
+    if isinstance(data, bool | int | str):
+        return data
+    if isinstance(data, float):
+        if not math.isfinite(data):
+            raise WireDecodeError(f"non-finite number {data!r}")
+        return data
+    if isinstance(data, list | tuple):
+        return tuple(decode_value(v) for v in data)
     if isinstance(data, dict):
-        if "$t" not in data:
-            return {str(k): decode_value(v) for k, v in data.items()}
-        name = data["$t"]
-        cls = _TYPES.get(name) if isinstance(name, str) else None
-        if cls is None:
-            raise WireDecodeError(f"unknown wire type {name!r}")
-        names = _FIELD_SET[cls]
-        given = data.keys() - {"$t"}
-        if given != names:
-            raise WireDecodeError(f"{name}: fields {sorted(given)} do not match {sorted(names)}")
-        try:
-            return cls(**{k: decode_value(v) for k, v in data.items() if k != "$t"})
-        except (TypeError, ValueError) as e:
-            raise WireDecodeError(f"{name}: {e}") from None
+        return decode_value(dict(data))
     raise WireDecodeError(f"cannot decode a {type(data).__name__}")

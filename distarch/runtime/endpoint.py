@@ -91,6 +91,8 @@ class Endpoint:
         }
         """Whom this host waits for, per kind it collects: the kind's publishers."""
         self._keys: dict[str, str] = {}  # kind -> this host's key for it
+        # kind -> (cycle, senders) a phase's wait still lacks (see awaiting()).
+        self._awaited: dict[str, tuple[int, set[str]]] = {}
         # Membership: this process's epoch and what protocol.members knows.
         self.epoch = secrets.randbits(62)
         if self.is_clock:
@@ -209,7 +211,24 @@ class Endpoint:
                 # will be needed (this host joins at that tick or a later one), and
                 # kept they would fill the clock's allowance in this inbox.
                 box.close(msg.cycle - 1)
+        need = self._awaited.get(msg.kind)
+        if need is not None and need[0] == msg.cycle:
+            members = self.mem.members
+            if not members or members.get(msg.host) == msg.epoch:
+                need[1].discard(msg.host)
+            if need[1]:
+                return  # the phase's wait still lacks others: no need to look yet
         self.wake(msg.kind)
+
+    def awaiting(self, kind: str, cycle: int, senders: set[str] | None) -> None:
+        """A phase's wait (:func:`.waiting.gather`) lacks ``senders``' ``kind`` of
+        ``cycle``: a message of it wakes the wait only once none is lacking (``None``:
+        the wait is over). Only these messages are held back: anything else that may
+        end a wait (a host gone, a "none", the stop, another cycle) wakes it as ever."""
+        if senders is None:
+            self._awaited.pop(kind, None)
+        else:
+            self._awaited[kind] = (cycle, set(senders))
 
     def wake(self, kind: str) -> None:
         """Wake whoever waits for ``kind``."""

@@ -261,7 +261,17 @@ def deliver(
         counters.liveliness_events += 1
     else:
         counters.delivered += 1
-    run_handler(loop, on_error, counters, lambda: handler(key, value))  # type: ignore[arg-type]
+    # run_handler's body, inlined: this runs for every message (no closure per call).
+    try:
+        handler(key, value)  # type: ignore[arg-type]
+    except Exception as exc:
+        counters.handler_errors += 1
+        if on_error is not None:
+            on_error(exc)
+        else:
+            loop.call_exception_handler(
+                {"message": "distarch transport handler raised", "exception": exc}
+            )
 
 
 async def wait_for_tokens(

@@ -72,29 +72,16 @@ async def gather(
     members = ep.mem.members
     dead = ep.mem.dead
     want = {h for h in senders if not members or h in members}
-    event = ep.event(kind)
-    lockstep = ep.layout.cycle.mode is CycleMode.LOCKSTEP
-    # When the phase is complete, whom to ask again (a message lost on the way: a
-    # congested or cut link drops rather than blocks) and when it is over: the
-    # protocol's decisions; this loop only waits for a message or that instant.
-    wait = PhaseWait(ep.layout.cycle, want, time.monotonic(), deadline)
     ep.waiting = (kind, cycle, want)
     none = ep.resends.none_of(kind, cycle)
-    while True:
-        check_clock(ep)
-        have = _current(ep, kind, cycle, members)
-        if wait.complete(have.keys(), dead, none) or ep.stop_msg is not None:
-            break
-        event.clear()
-        poll = wait.poll(time.monotonic(), have.keys(), dead, none)
-        if poll.ask:
-            ep.ask_again(kind, cycle, poll.ask)
-        if poll.expired:
-            break
-        await wait_for(event, poll.wake_in)
+    check_clock(ep)
     have = _current(ep, kind, cycle, members)
-    missing = wait.missing(have)
+    if not (want - dead - none <= have.keys()) and ep.stop_msg is None:
+        await _wait_phase(ep, kind, cycle, want, deadline, none)
+        have = _current(ep, kind, cycle, members)
+    missing = tuple(sorted(want - have.keys()))
     if missing and ep.stop_msg is None:
+        lockstep = ep.layout.cycle.mode is CycleMode.LOCKSTEP
         # Lockstep: a host silent for a whole phase timeout (or whose token went)
         # is left out like a late one in realtime; the clock then declares it gone.
         for h in missing:
@@ -109,6 +96,38 @@ async def gather(
                 "gone" if set(missing) <= dead else "timed out",
             )
     return {h: m for h, m in have.items() if h in want}, missing
+
+
+async def _wait_phase(
+    ep: Endpoint, kind: str, cycle: int, want: set[str], deadline: float | None, none: set[str]
+) -> None:
+    """:func:`gather`'s wait, once the phase is not complete on arrival: until it is,
+    or the stop, or its end (lockstep: the phase timeout; realtime: ``deadline``)."""
+    members = ep.mem.members
+    dead = ep.mem.dead
+    event = ep.event(kind)
+    # When the phase is complete, whom to ask again (a message lost on the way: a
+    # congested or cut link drops rather than blocks) and when it is over: the
+    # protocol's decisions; this loop only waits for a message or that instant.
+    wait = PhaseWait(ep.layout.cycle, want, time.monotonic(), deadline)
+    try:
+        while True:
+            check_clock(ep)
+            have = _current(ep, kind, cycle, members)
+            if wait.complete(have.keys(), dead, none) or ep.stop_msg is not None:
+                return
+            event.clear()
+            poll = wait.poll(time.monotonic(), have.keys(), dead, none)
+            if poll.ask:
+                ep.ask_again(kind, cycle, poll.ask)
+            if poll.expired:
+                return
+            # Woken by the last of them only (or by anything else that may end the
+            # wait: a host gone, a "none", the stop), not by each message that comes.
+            ep.awaiting(kind, cycle, want - dead - none - have.keys())
+            await wait_for(event, poll.wake_in)
+    finally:
+        ep.awaiting(kind, cycle, None)
 
 
 def _current(

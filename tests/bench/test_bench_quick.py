@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -184,3 +185,23 @@ def test_view_cost_quick_writes_json(tmp_path: Path) -> None:
     assert {"none_cycles_per_s", "viewer_cycles_per_s", "ratio_viewer_vs_none"} <= s.keys()
     assert "feed_us_per_cycle_on_the_clock" in s
     assert s["same_awards_every_run"] and s["viewer_saw_every_cycle"]
+
+
+@pytest.mark.timeout(300)
+@pytest.mark.skipif(
+    not (shutil.which("valgrind") and shutil.which("callgrind_control")), reason="no valgrind"
+)
+def test_instructions_in_process_counts_the_window(tmp_path: Path) -> None:
+    """bench.instructions counts the cycles between its two marks under callgrind: a
+    positive count per cycle for each act mode, the offered cycle's the smaller (it
+    has no awards and commands round)."""
+    out = tmp_path / "instructions.json"
+    _run(
+        ["-m", "bench.instructions", "--only", "inprocess", "--window", "3:8", "--out", str(out)],
+        timeout=280,
+    )
+    doc = json.loads(out.read_text())
+    assert doc["window"] == [3, 8]
+    paper = doc["results"]["inprocess/after_award"]["instructions_per_cycle"]
+    offered = doc["results"]["inprocess/with_requests"]["instructions_per_cycle"]
+    assert 0 < offered < paper
