@@ -25,7 +25,6 @@ _TYPES: dict[str, type] = {}
 _NAMES: dict[type, str] = {}
 # Field names per registered class: dataclasses.fields() per value is a hot cost.
 _FIELDS: dict[type, tuple[str, ...]] = {}
-_FIELD_SET: dict[type, frozenset[str]] = {}
 
 
 class WireDecodeError(DistarchError):
@@ -43,7 +42,6 @@ def register(cls: type, name: str | None = None) -> type:
     _TYPES[key] = cls
     _NAMES[cls] = key
     _FIELDS[cls] = tuple(f.name for f in dataclasses.fields(cls))
-    _FIELD_SET[cls] = frozenset(_FIELDS[cls])
     return cls
 
 

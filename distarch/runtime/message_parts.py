@@ -46,7 +46,7 @@ __all__ = [
 ]
 
 #: Bumped whenever a message changes shape; hosts refuse other versions.
-PROTOCOL_VERSION = 8
+PROTOCOL_VERSION = 7
 
 
 class MessageError(DistarchError):

@@ -196,10 +196,6 @@ class Done(_CycleMsg):
     applied: dict[str, str] = Field(default_factory=dict)
     rejected: list[tuple[str, str, str]] = Field(default_factory=list)
     refused: list[RefusalItem] = Field(default_factory=list)
-    faults: dict[Name, list[FaultMsg]] = Field(default_factory=dict)
-    """The behavior hosts' faults of the cycle as their commands told them (by behavior
-    host): in the paper's order a behavior's fault in act comes after its requests went,
-    so the clock learns of it here (or from its own device role)."""
 
 
 class Control(_Base):

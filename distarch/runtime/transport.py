@@ -221,15 +221,18 @@ def run_handler(
     loop: asyncio.AbstractEventLoop,
     on_error: ErrorHandler | None,
     counters: Counters,
-    call: Callable[[], None],
+    call: Callable[..., object],
+    *args: object,
 ) -> None:
-    """Run one handler call; count and report an exception instead of raising it.
+    """Run ``call(*args)``, one handler call; count and report an exception instead
+    of raising it.
 
     Raising inside a loop callback would only reach the loop's exception handler
-    anyway; doing it here lets us count it and let the host decide.
+    anyway; doing it here lets us count it and let the host decide. The arguments
+    are passed on rather than bound in a closure: this runs for every message.
     """
     try:
-        call()
+        call(*args)
     except Exception as exc:
         counters.handler_errors += 1
         if on_error is not None:
@@ -261,17 +264,7 @@ def deliver(
         counters.liveliness_events += 1
     else:
         counters.delivered += 1
-    # run_handler's body, inlined: this runs for every message (no closure per call).
-    try:
-        handler(key, value)  # type: ignore[arg-type]
-    except Exception as exc:
-        counters.handler_errors += 1
-        if on_error is not None:
-            on_error(exc)
-        else:
-            loop.call_exception_handler(
-                {"message": "distarch transport handler raised", "exception": exc}
-            )
+    run_handler(loop, on_error, counters, handler, key, value)
 
 
 async def wait_for_tokens(

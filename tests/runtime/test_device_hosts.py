@@ -45,8 +45,9 @@ def _clumsy(j: int, mutex: str, target: float) -> dict:  # type: ignore[type-arg
 def deployment(tmp_path: Path, act: str, eyes_auction: bool, clock_apart: bool = False) -> Path:
     """``dev`` (clock) drives m0; ``eyes`` drives m1, and runs its auction or not.
 
-    ``clock_apart``: the clock is a host of its own, with no devices (it hears of the
-    commands applied, and of the faults in act, only from the device hosts' done).
+    ``clock_apart``: the clock is a host of its own, with no devices: it hears of the
+    commands applied from the device hosts' done, and of the faults in act from the
+    behavior hosts' own commands, never second hand.
     """
     spec = {
         "name": "two-device-hosts",
@@ -70,7 +71,7 @@ def deployment(tmp_path: Path, act: str, eyes_auction: bool, clock_apart: bool =
                 "goals": [_seek(0, "m0", 1.0), _seek(1, "m1", -1.0), _seek(2, "m0", -2.0)],
             },
             {"name": "b1", "goals": [_seek(3, "m1", 2.0), _seek(4, "m0", 3.0)]},
-            # Only eyes takes b2's commands: its act faults reach the clock in eyes' done.
+            # b2 drives m1 only, which eyes guards; its act fails now and then.
             {"name": "b2", "goals": [_clumsy(5, "m1", 0.5)]},
         ],
     }
@@ -105,7 +106,7 @@ async def test_a_second_device_host_matches_the_engine(
         applied = {m: c.behavior for m, c in g.applied.items()} | g.applied_elsewhere
         assert applied == {m: c.behavior for m, c in r.applied.items()}, f"cycle {r.cycle}"
         # Every fault of the cycle is in its report, act's too (in the paper's order
-        # those come with the commands, to eyes here, and on to the clock in its done).
+        # those come with the commands, which the clock takes too).
         assert sorted(g.faults) == sorted(r.faults), f"cycle {r.cycle}"
     assert any(f.hook == "act" for r in ref for f in r.faults)
     # Goals were met one after another: both mutexes changed owner over the run.

@@ -19,6 +19,7 @@ from collections import deque
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
+from distarch.engine import ActMode
 from distarch.goals import BehaviorFault, GoalEvent, GoalEventKind
 
 from .. import messages as M
@@ -178,8 +179,14 @@ class ClockRole:
             for h, dm in await collect(ep, cyc, "done", others, 4, M.Done):
                 cyc.applied_elsewhere.update(dm.applied)
                 take(h, dm.refused)
-                for bh, fs in dm.faults.items():
-                    cyc.act_faults.setdefault(bh, fs)
+        if lay.cycle.act is ActMode.AFTER_AWARD and ep.name not in lay.device_hosts:
+            # A behavior's fault in act comes after its requests: the clock hears it
+            # from the behavior host's own commands (a device host's role reads them
+            # there; a clock without devices takes them here), never second hand.
+            senders = ep.senders_of["commands"]
+            for h, cm in await collect(ep, cyc, "commands", senders, 4, M.Commands):
+                if cm.faults:
+                    cyc.act_faults[h] = cm.faults
         remote = ep.senders_of["auctions"]
         if remote:
             for h, au in await collect(ep, cyc, "auctions", remote, 4, M.Auctions):

@@ -120,7 +120,6 @@ class DeviceRole:
                         (r.command.mutex, r.command.behavior, r.reason.value) for r in cyc.rejected
                     ],
                     refused=ep.take_refused(),
-                    faults=cyc.act_faults,
                 )
             )
             devices.step(step_of(ep.layout.cycle))
