@@ -91,11 +91,16 @@ def callgrind_mark(cycle: int) -> None:
     )
 
 
+SWITCHES = "switches "  # the prefix of a thread group's context-switch count
+
+
 def thread_cpu() -> dict[str, float]:
     """CPU seconds (user + system) of this process's threads, summed by thread name.
 
     Names lose their digits (Zenoh's ``rx-0``, ``rx-1`` are one group ``rx-``),
-    and the main thread is ``main``. Linux only (``/proc/self/task``); empty elsewhere.
+    and the main thread is ``main``. Each group's context switches (voluntary and
+    not) are under ``SWITCHES + group``. Linux only (``/proc/self/task``); empty
+    elsewhere.
     """
     out: dict[str, float] = defaultdict(float)
     tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
@@ -108,6 +113,8 @@ def thread_cpu() -> dict[str, float]:
         try:
             with open(f"/proc/self/task/{tid}/stat") as f:
                 stat = f.read()
+            with open(f"/proc/self/task/{tid}/status") as f:
+                status = f.read()
         except OSError:
             continue  # the thread ended meanwhile
         name = stat[stat.index("(") + 1 : stat.rindex(")")]
@@ -115,6 +122,10 @@ def thread_cpu() -> dict[str, float]:
         cpu = (int(fields[11]) + int(fields[12])) / tick  # utime, stime
         group = "main" if tid == me else re.sub(r"\d+", "", name)
         out[group] += cpu
+        # Context switches, counted (not seconds): each wake-up of a thread is one
+        # voluntary switch; a preemption is a nonvoluntary one.
+        for m in re.finditer(r"^(voluntary|nonvoluntary)_ctxt_switches:\s+(\d+)", status, re.M):
+            out[SWITCHES + group] += int(m.group(2))
     return dict(out)
 
 
@@ -518,7 +529,10 @@ def _threads_per_cycle(snaps: list[list[Any]]) -> dict[str, float]:
         return {}
     (c0, a), (c1, b) = snaps[0], snaps[-1]
     n = c1 - c0
-    return {g: round((b[g] - a.get(g, 0.0)) / n * 1e6, 1) for g in sorted(b)}
+    return {
+        g: round((b[g] - a.get(g, 0.0)) / n * (1 if g.startswith(SWITCHES) else 1e6), 1)
+        for g in sorted(b)
+    }
 
 
 def _cpu_per_cycle(cpu: list[list[float]], measured: list[int]) -> float:

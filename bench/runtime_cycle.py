@@ -41,7 +41,13 @@ if str(ROOT) not in sys.path:  # run as a script from a checkout
 
 from bench import bare_cycle  # noqa: E402
 from bench.deployments import stub_deployment  # noqa: E402
-from bench.harness import analyse, codec_costs, run_deployment, summarise_profile  # noqa: E402
+from bench.harness import (  # noqa: E402
+    SWITCHES,
+    analyse,
+    codec_costs,
+    run_deployment,
+    summarise_profile,
+)
 
 BARE_VARIANTS = ("callback", "asyncio", "transport")
 # The runtime in both act modes (cycle.act): the paper's order (tick, requests,
@@ -240,8 +246,15 @@ def print_breakdown(rt: dict[str, Any], codec: dict[str, Any]) -> None:
         f" on {os.cpu_count()} CPUs"
     )
     for h, groups in rt.get("thread_cpu_us_per_cycle", {}).items():
-        top = sorted(groups.items(), key=lambda kv: -kv[1])
-        print(f"  {h} by thread: " + "  ".join(f"{g} {v:.0f}" for g, v in top if v >= 1))
+        cpu_of = {g: v for g, v in groups.items() if not g.startswith(SWITCHES)}
+        top = sorted(cpu_of.items(), key=lambda kv: -kv[1])
+        switches = {g[len(SWITCHES) :]: v for g, v in groups.items() if g.startswith(SWITCHES)}
+        print(
+            f"  {h} by thread: "
+            + "  ".join(f"{g} {v:.0f}" for g, v in top if v >= 1)
+            + ";  switches/cycle: "
+            + "  ".join(f"{g} {v:.1f}" for g, v in sorted(switches.items()) if v >= 0.05)
+        )
     print("codec, one real message each, in this process (us):")
     for k, c in codec.items():
         print(
