@@ -7,8 +7,8 @@ Sections (each also runs alone, see bench/README.md):
 
 - ``cycle``: the runtime's lockstep cycle (4 processes, 3 mutexes, 10 stub behaviors,
   bench/runtime_cycle.py) beside bench/bare_cycle.py's bare zenoh-python cycle with as
-  many processes, its ``asyncio`` and ``callback`` variants, with and without the
-  all-to-all phase, same run;
+  many processes, its ``asyncio``, ``callback`` and ``channel`` variants, with and
+  without the all-to-all phase, same run;
 - ``scaling``: the runtime's cycles/s and CPU per cycle (all hosts) for 10/30/100/300
   behaviors over 2/4/8 processes, 1 or 3 mutexes, on one host or split over hosts; a
   fitted exponent of per-cycle cost against behaviors (log-log slope);
@@ -73,7 +73,7 @@ def section_cycle(cfg: dict[str, Any]) -> dict[str, Any]:
     for _ in range(rounds):
         r: dict[str, Any] = {"bare": {}, "load_before": list(os.getloadavg())}
         for a2a in (False, True):
-            for v in ("asyncio", "callback"):
+            for v in ("asyncio", "callback", "channel"):
                 name = f"{v}{' a2a' if a2a else ''}"
                 try:
                     res = asdict(bare_cycle.run_variant(v, processes - 1, a2a, cycles, warmup))

@@ -14,7 +14,12 @@ Variants (how samples reach the code that reacts to them):
   ``call_soon_threadsafe``;
 - ``asyncio-batch``: samples go to a deque, one ``call_soon_threadsafe`` per burst;
 - ``transport``: the coordinator and workers use distarch's ``ZenohTransport``
-  (asyncio, batched): the overhead of distarch's transport layer over the above.
+  (asyncio, batched): the overhead of distarch's transport layer over the above;
+- ``channel``: no Python on Zenoh's threads at all: each subscriber has a Zenoh FIFO
+  channel and the process's main thread blocks on the one whose message comes next
+  (a lockstep process knows which). The floor of a process that takes its messages
+  in Python: one thread wake-up per delivery, no GIL handed between threads, no
+  event-loop wake-up.
 
 Prints cycles/s, median and p99 latency of a cycle (tick sent -> last ack), and
 writes JSON with ``--out``. The bench starts and stops its worker processes
@@ -53,9 +58,13 @@ if str(ROOT) not in sys.path:  # run as a script from a checkout
 
 from distarch.runtime.ports import loopback_endpoint  # noqa: E402
 
-VARIANTS = ("callback", "asyncio", "asyncio-batch", "transport")
+VARIANTS = ("callback", "asyncio", "asyncio-batch", "transport", "channel")
 CYCLE_TIMEOUT = 5.0  # seconds; a cycle this slow means something is broken
 _U32 = struct.Struct("!I")
+# The channel variant's wake-up for a thread blocked on a FIFO channel (which has no
+# timeout): published to the process's own subscribers only. Not 4 bytes long, so never
+# a cycle number.
+_STOP = b"stop!"
 
 Put = Callable[[str, bytes], None]
 
@@ -289,7 +298,9 @@ def worker_main(args: argparse.Namespace) -> None:
     gone = threading.Event()
     try:
         remote = zenoh.Locality.REMOTE
-        if args.variant == "callback":
+        if args.variant == "channel":
+            _channel_worker(args, k, session)
+        elif args.variant == "callback":
             logic = WorkerLogic(args.index, args.workers, args.a2a, k, _put_fn(session))
             lock = threading.Lock()
             cb = {
@@ -317,6 +328,42 @@ def worker_main(args: argparse.Namespace) -> None:
             asyncio.run(_async_worker(args, k, session))
     finally:
         session.close()
+
+
+def _wake(session: zenoh.Session, keys: list[str]) -> None:
+    """Wake this process's threads blocked on the channels of *keys* (channel variant)."""
+    for key in keys:
+        session.put(key, _STOP, allowed_destination=zenoh.Locality.SESSION_LOCAL)
+
+
+def _channel_worker(args: argparse.Namespace, k: Keys, session: zenoh.Session) -> None:
+    fifo = zenoh.handlers.FifoChannel
+    tick = session.declare_subscriber(k.tick(), fifo(64))
+    award = session.declare_subscriber(k.award(args.index), fifo(64))
+    peer = session.declare_subscriber(k.peer("*"), fifo(64), allowed_origin=zenoh.Locality.REMOTE)
+    put = _put_fn(session)
+    mine = [k.tick(), k.award(args.index)]
+    # The coordinator gone (it closed, or died) or the worker's time up: stop the loop.
+    _wait_tokens_then_ready(session, k, args.workers, args.index, lambda: _wake(session, mine))
+    timer = threading.Timer(args.max_life, _wake, (session, mine))
+    timer.daemon = True
+    timer.start()
+    while True:
+        payload = tick.recv().payload.to_bytes()
+        if payload == _STOP:
+            break
+        put(k.bid(args.index), payload)
+        payload = award.recv().payload.to_bytes()
+        if payload == _STOP:
+            break
+        if args.a2a:
+            put(k.peer(args.index), payload)
+            for _ in range(args.workers - 1):
+                peer.recv()
+        put(k.ack(args.index), payload)
+    timer.cancel()
+    for sub in (tick, award, peer):
+        sub.undeclare()
 
 
 async def _async_worker(args: argparse.Namespace, k: Keys, session: zenoh.Session) -> None:
@@ -512,6 +559,8 @@ def run_variant(variant: str, n: int, a2a: bool, cycles: int, warmup: int) -> Re
         )
         if variant == "callback":
             res = _callback_coord(session, k, n, a2a, cycles, warmup, t_setup, procs, all_ready, ep)
+        elif variant == "channel":
+            res = _channel_coord(session, k, n, a2a, cycles, warmup, t_setup, procs, all_ready, ep)
         else:
             res = asyncio.run(
                 _async_coord(
@@ -567,6 +616,66 @@ def _callback_coord(
     for s in subs:
         s.undeclare()
     return _with_cpu(_measured("callback", a2a, n, logic.latencies, warmup, total, setup), logic)
+
+
+def _channel_coord(
+    session: zenoh.Session,
+    k: Keys,
+    n: int,
+    a2a: bool,
+    cycles: int,
+    warmup: int,
+    t_setup: float,
+    procs: list[subprocess.Popen[bytes]],
+    all_ready: threading.Event,
+    ep: str,
+) -> Result:
+    fifo = zenoh.handlers.FifoChannel
+    bids = session.declare_subscriber(k.bid("*"), fifo(64))
+    acks = session.declare_subscriber(k.ack("*"), fifo(64))
+    done = threading.Event()
+    logic = CoordLogic(n, warmup + cycles, k, _put_fn(session), done.set)
+    procs.extend(_spawn_workers("channel", n, a2a, k.p, ep))
+    cpu_of(logic, procs, warmup)
+    if not all_ready.wait(10.0):
+        raise TimeoutError("workers not ready within 10 s")
+
+    # A watchdog: no progress for CYCLE_TIMEOUT wakes the main thread, which gives up.
+    def watch() -> None:
+        last = -2
+        while not done.wait(CYCLE_TIMEOUT):
+            if logic.cycle == last:
+                _wake(session, [k.bid("stuck"), k.ack("stuck")])
+                return
+            last = logic.cycle
+
+    def take(
+        sub: zenoh.Subscriber[zenoh.Handler[zenoh.Sample]], on: Callable[[bytes], None]
+    ) -> None:
+        payload = sub.recv().payload.to_bytes()
+        if payload == _STOP:
+            raise TimeoutError(f"stuck at cycle {logic.cycle}")
+        on(payload)
+
+    watchdog = threading.Thread(target=watch, daemon=True)
+    watchdog.start()
+    setup = time.perf_counter() - t_setup
+    t0 = time.perf_counter()
+    try:
+        logic.start_cycle()
+        while not done.is_set():
+            c = logic.cycle
+            while logic.bids < n:  # the n-th bid sends the awards
+                take(bids, logic.on_bid)
+            while logic.cycle == c and not done.is_set():  # the n-th ack ticks the next
+                take(acks, logic.on_ack)
+    finally:
+        done.set()
+        watchdog.join()
+        bids.undeclare()
+        acks.undeclare()
+    total = time.perf_counter() - t0
+    return _with_cpu(_measured("channel", a2a, n, logic.latencies, warmup, total, setup), logic)
 
 
 def _measured(

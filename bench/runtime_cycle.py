@@ -10,7 +10,9 @@ publication to its cycle report.
 Bare: bench/bare_cycle.py's cycle (coordinator tick, each worker bids, the
 coordinator awards, each worker acks) with as many processes (``--processes - 1``
 workers), in its ``callback`` and ``asyncio`` variants and, for reference, its
-``transport`` variant (distarch's ZenohTransport, no host logic).
+``transport`` variant (distarch's ZenohTransport, no host logic) and its ``channel``
+variant (each process's main thread blocked on Zenoh's FIFO channels: no Python on
+Zenoh's threads, the floor of a process that takes its messages in Python).
 
 The headline figure is runtime cycles/s over bare asyncio cycles/s (issue 4's
 target: at least 0.70). Each round runs every variant once, in turn; the summary
@@ -49,7 +51,7 @@ from bench.harness import (  # noqa: E402
     summarise_profile,
 )
 
-BARE_VARIANTS = ("callback", "asyncio", "transport")
+BARE_VARIANTS = ("callback", "asyncio", "transport", "channel")
 # The runtime in both act modes (cycle.act): the paper's order (tick, requests,
 # awards, commands: 4 hops like the bare cycle) and commands offered with the
 # requests (tick, requests: 2 hops).
