@@ -55,9 +55,29 @@ BARE_VARIANTS = ("callback", "asyncio", "transport", "channel")
 # The runtime in both act modes (cycle.act): the paper's order (tick, requests,
 # awards, commands: 4 hops like the bare cycle) and commands offered with the
 # requests (tick, requests: 2 hops).
-RUNTIME_VARIANTS = ("runtime", "offered")
-RUNTIME_ACT = {"runtime": "after_award", "offered": "with_requests"}
-RUNTIME_LABELS = {"runtime": "runtime", "offered": "runtime offered"}
+# With --receive channels|both, each also with zenoh.receive: channels (the hosts take
+# their messages on their own thread, blocking on Zenoh's channels).
+RUNTIME_VARIANTS = ("runtime", "offered", "channels", "offered_channels")
+RUNTIME_ACT = {
+    "runtime": "after_award",
+    "offered": "with_requests",
+    "channels": "after_award",
+    "offered_channels": "with_requests",
+}
+RUNTIME_RECEIVE = {
+    "runtime": "loop",
+    "offered": "loop",
+    "channels": "channels",
+    "offered_channels": "channels",
+}
+RUNTIME_LABELS = {
+    "runtime": "runtime",
+    "offered": "runtime offered",
+    "channels": "runtime channels",
+    "offered_channels": "offered channels",
+}
+# Each channels variant against its loop twin of the same round.
+CHANNEL_TWINS = (("channels", "runtime"), ("offered_channels", "offered"))
 TARGET = 0.70  # issue 4: the runtime at >= 70 % of the bare (asyncio) cycle's rate
 
 
@@ -89,11 +109,13 @@ def run_runtime(
     profile_hosts: tuple[str, ...] = (),
     workdir: Path | None = None,
     attempts: int = 2,
+    receive: str = "loop",
 ) -> tuple[dict[str, Any], Any]:
     """One runtime run: the analysis (see ``bench.harness.analyse``) and the raw run.
 
     ``act``: the deployment's ``cycle.act`` (``after_award``, the paper's order;
-    ``with_requests``, commands offered with the requests).
+    ``with_requests``, commands offered with the requests). ``receive``: the
+    deployment's ``zenoh.receive`` (``loop`` or ``channels``).
     """
     spec = stub_deployment(
         processes=processes,
@@ -103,6 +125,7 @@ def run_runtime(
         cycles=warmup + cycles,
         cycle={"act": act},
     )
+    spec["zenoh"] = {**spec.get("zenoh", {}), "receive": receive}
     # Generous: start-up, plus 50 ms a cycle (10x slower than measured here).
     timeout = 60.0 + 0.05 * (warmup + cycles) * (3 if profile_hosts else 1)
     failures: list[str] = []
@@ -167,6 +190,16 @@ def summarise(rounds: list[dict[str, Any]]) -> dict[str, Any]:
             out[f"{name}_cycles_per_s"] = _med([r["cycles_per_s"] for r in rt])
             out[f"{name}_median_us"] = _med([r["median_us"] for r in rt])
             out[f"{name}_p99_us"] = _med([r["p99_us"] for r in rt])
+            out[f"{name}_cpu_us_per_cycle_total"] = _med([r["cpu_us_per_cycle_total"] for r in rt])
+    for ch, loop in CHANNEL_TWINS:
+        pairs = [(r[ch], r[loop]) for r in rounds if ch in r and loop in r]
+        if pairs and all(b["cpu_us_per_cycle_total"] for _, b in pairs):
+            out[f"{ch}_over_loop_cpu"] = _med(
+                [a["cpu_us_per_cycle_total"] / b["cpu_us_per_cycle_total"] for a, b in pairs]
+            )
+            out[f"{ch}_over_loop_rate"] = _med(
+                [a["cycles_per_s"] / b["cycles_per_s"] for a, b in pairs]
+            )
     for v in BARE_VARIANTS:
         got = [r["bare"][v] for r in rounds if v in r["bare"] and not r["bare"][v]["error"]]
         if not got:
@@ -214,6 +247,13 @@ def print_table(rounds: list[dict[str, Any]], summary: dict[str, Any]) -> None:
                     f"{RUNTIME_LABELS[name]:18} / bare {v:10}"
                     f" {summary[f'{prefix}ratio_vs_{v}']:6.1%}"
                 )
+    for ch, loop in CHANNEL_TWINS:
+        if f"{ch}_over_loop_cpu" in summary:
+            print(
+                f"{RUNTIME_LABELS[ch]:18} / {RUNTIME_LABELS[loop]}: CPU per cycle"
+                f" {summary[f'{ch}_over_loop_cpu']:.2f}x, cycles/s"
+                f" {summary[f'{ch}_over_loop_rate']:.2f}x (medians of the rounds' ratios)"
+            )
     for prefix, name in (("", "runtime"), ("offered_", "offered")):
         if f"{prefix}ratio_vs_asyncio" in summary:
             print(
@@ -320,6 +360,12 @@ def main(argv: list[str] | None = None) -> int:
         default="both",
         help="which act modes of the runtime to run (default: both)",
     )
+    p.add_argument(
+        "--receive",
+        choices=("both", "loop", "channels"),
+        default="loop",
+        help="the hosts' zenoh.receive: loop (default), channels, or both side by side",
+    )
     p.add_argument("--out", type=Path, help="write JSON here")
     p.add_argument("--plot", type=Path, help="write a PNG here")
     p.add_argument(
@@ -343,6 +389,8 @@ def main(argv: list[str] | None = None) -> int:
         for name in RUNTIME_VARIANTS:
             if args.act not in ("both", RUNTIME_ACT[name]):
                 continue
+            if args.receive not in ("both", RUNTIME_RECEIVE[name]):
+                continue
             rt, run = run_runtime(
                 args.processes,
                 args.mutexes,
@@ -351,6 +399,7 @@ def main(argv: list[str] | None = None) -> int:
                 warmup,
                 split=args.split,
                 act=RUNTIME_ACT[name],
+                receive=RUNTIME_RECEIVE[name],
             )
             if i == 0 and name == "runtime":
                 codec = codec_costs(run)
@@ -369,6 +418,7 @@ def main(argv: list[str] | None = None) -> int:
             "warmup": warmup,
             "rounds": rounds_n,
             "mode": "lockstep",
+            "receive": args.receive,
         },
         "summary": summary,
         "rounds": rounds,

@@ -147,6 +147,13 @@ class ZenohSpec(_Model):
     listen: list[str] = []
     connect: list[str] = []
     lease_ms: Annotated[int, Field(gt=0, le=3_600_000)] = 500
+    receive: Literal["loop", "channels"] = "loop"
+    """How a host takes its messages. ``loop`` (the default): Zenoh's thread hands
+    each burst to the event loop. ``channels`` (lockstep only): no Python on Zenoh's
+    threads; a host waiting for a phase blocks on that kind's Zenoh channel, which
+    takes fewer thread wake-ups per message (bench/README.md, "Taking messages on
+    the host's thread"); anything else the host awaits (start-up, control) gets its
+    messages within 10 ms."""
     gossip: bool | None = None
     """Zenoh's gossip scouting (peers tell each other of the peers they know and connect
     to them). ``None``: off where the hosts are meshed by their endpoints (under

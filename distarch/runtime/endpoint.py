@@ -62,6 +62,10 @@ class Endpoint:
         self.transport = transport
         self.is_clock = layout.clock == name
         rt = layout.cycle.mode is CycleMode.REALTIME
+        # A transport that takes its messages on this thread (Zenoh's receive=
+        # "channels"): a phase's wait blocks on its kind's channel (waiting.wait_kind).
+        block = getattr(transport, "block", None) if getattr(transport, "blocks", False) else None
+        self.block: Callable[[str, float | None], None] | None = None if rt else block
         self.box = Inbox(min_cycle=layout.cycle.period / 2 if rt else 0.001)
         """What this host filed (:mod:`.protocol.inbox`)."""
         self._changed: dict[str, asyncio.Event] = {}  # a wake-up per kind
@@ -90,6 +94,10 @@ class Endpoint:
             k.value: K.publishers(layout, k) for k in self.subscribed
         }
         """Whom this host waits for, per kind it collects: the kind's publishers."""
+        self.kind_keys: dict[str, str] = {
+            k.value: keys.of_kind(layout.deployment, k) for k in self.subscribed
+        }
+        """The key expression this host subscribes each kind with (:attr:`block`)."""
         self._keys: dict[str, str] = {}  # kind -> this host's key for it
         # kind -> (cycle, senders) a phase's wait still lacks (see awaiting()).
         self._awaited: dict[str, tuple[int, set[str]]] = {}

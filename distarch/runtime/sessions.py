@@ -46,7 +46,12 @@ def zenoh_settings(plan: Plan, host: str, endpoints: Mapping[str, str] | None) -
             listen = (endpoints[host],)
             connect = tuple(endpoints[h] for h in names[: names.index(host)] if h in endpoints)
         return ZenohSettings(
-            mode=spec.mode, listen=listen, connect=connect, lease_ms=spec.lease_ms, gossip=gossip
+            mode=spec.mode,
+            listen=listen,
+            connect=connect,
+            lease_ms=spec.lease_ms,
+            gossip=gossip,
+            receive=spec.receive,
         )
 
     from . import security
@@ -100,5 +105,6 @@ def zenoh_settings(plan: Plan, host: str, endpoints: Mapping[str, str] | None) -
         connect=connect,
         lease_ms=spec.lease_ms,
         gossip=gossip,
+        receive=spec.receive,
         extra=extra,
     )

@@ -125,7 +125,7 @@ async def _wait_phase(
             # Woken by the last of them only (or by anything else that may end the
             # wait: a host gone, a "none", the stop), not by each message that comes.
             ep.awaiting(kind, cycle, want - dead - none - have.keys())
-            await wait_for(event, poll.wake_in)
+            await wait_kind(ep, kind, event, poll.wake_in)
     finally:
         ep.awaiting(kind, cycle, None)
 
@@ -197,7 +197,7 @@ async def next_tick(ep: Endpoint, n: int) -> int | None:
                 f"host {ep.name}: no tick from clock {ep.layout.clock!r} for"
                 f" {wait.patience} s (after cycle {n - 1})"
             )
-        await wait_for(event, poll.wake_in)
+        await wait_kind(ep, "tick", event, poll.wake_in)
     return None
 
 
@@ -261,6 +261,22 @@ def _admitted(ep: Endpoint) -> int | None:
     if first is not None:
         box.drop("tick", first)
     return first
+
+
+async def wait_kind(ep: Endpoint, kind: str, event: asyncio.Event, timeout: float | None) -> None:
+    """Wait for a message of ``kind`` (``event``), at most ``timeout`` seconds.
+
+    Over a transport that takes its messages on this thread (:attr:`Endpoint.block`),
+    block on that kind's channel, then give the loop a turn (liveliness, signals,
+    other tasks); the caller looks again whatever woke it.
+    """
+    block = ep.block
+    key = ep.kind_keys.get(kind)
+    if block is None or key is None or event.is_set():
+        await wait_for(event, timeout)
+        return
+    block(key, timeout)
+    await asyncio.sleep(0)
 
 
 async def wait_for(event: asyncio.Event, timeout: float | None) -> None:

@@ -83,6 +83,15 @@ class ZenohSettings:
     miss (``resend``). ``block`` waits until there is room: nothing is lost, but one
     stalled link stalls every publication of the session (Zenoh closes a link whose
     queue stays full for ``.../block/wait_before_close``, 5 s by default)."""
+    receive: Literal["loop", "channels"] = "loop"
+    """How samples reach the host. ``loop`` (the default): a callback on Zenoh's
+    thread hands each burst of samples to the event loop (``call_soon_threadsafe``),
+    so every subscriber works whatever the host awaits. ``channels``: no Python runs
+    on Zenoh's threads; each subscription has a Zenoh FIFO channel, and a host in
+    lockstep waiting for a phase blocks its thread on that kind's channel
+    (:meth:`ZenohTransport.block`), drained otherwise every
+    :data:`~distarch.runtime.zenoh_transport.PUMP_EVERY` seconds. Fewer thread
+    wake-ups per message (bench/README.md); lockstep only."""
     extra: Mapping[str, Any] = field(default_factory=dict)
     """More configuration, path -> JSON value, inserted last (TLS, access control,
     ``connect/retry`` as a whole object, ...)."""
@@ -94,6 +103,8 @@ class ZenohSettings:
             raise ValueError("lease_ms and keep_alive must be positive")
         if self.max_batch <= 0:
             raise ValueError("max_batch must be positive")
+        if self.receive not in ("loop", "channels"):
+            raise ValueError(f"receive must be loop or channels, not {self.receive!r}")
         if not 0 < self.connect_retry_ms[0] <= self.connect_retry_ms[1]:
             raise ValueError("connect_retry_ms must be (first, longest) with 0 < first <= longest")
         if self.namespace is not None:

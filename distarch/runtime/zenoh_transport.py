@@ -19,6 +19,18 @@ threads and lets the process exit; ``close()`` is still meant for a ``finally``.
 Opening and closing the session run on a daemon thread with a timeout, so that
 neither can hang the event loop nor the interpreter's exit.
 
+With ``receive="channels"`` no Python runs on Zenoh's threads at all: each
+subscription has a Zenoh FIFO channel (the Rust side queues the sample and wakes a
+waiting thread, nothing else), and the loop thread takes the samples itself: a host
+in lockstep that waits for a phase blocks on the channel of that kind
+(:meth:`ZenohTransport.block`), and a task drains every channel each
+:data:`PUMP_EVERY` seconds for whatever else awaits messages (start-up, control).
+A waker thread ends a block at its deadline, at most :data:`MAX_BLOCK` after it
+began (so signals and the loop's other work get their turn) and soon after a
+liveliness change, by putting an empty sample on the channel's own ``~wake`` key,
+to this session only. Measured on the bare cycle (bench/bare_cycle.py, variant
+``channel``): about 40 % less CPU per cycle than handing each sample to the loop.
+
 A session's settings and the ``zenoh.Config`` built from them are in
 :mod:`distarch.runtime.zenoh_settings` (re-exported here).
 """
@@ -30,6 +42,7 @@ import atexit
 import contextlib
 import logging
 import threading
+import time
 import weakref
 from collections import deque
 from collections.abc import Callable
@@ -52,6 +65,8 @@ from distarch.runtime.zenoh_settings import Mode as Mode
 from distarch.runtime.zenoh_settings import ZenohSettings, build_config
 
 __all__ = [
+    "MAX_BLOCK",
+    "PUMP_EVERY",
     "ZenohSettings",
     "ZenohSubscription",
     "ZenohToken",
@@ -61,6 +76,14 @@ __all__ = [
 
 _log = logging.getLogger(__name__)
 _T = TypeVar("_T")
+
+PUMP_EVERY = 0.01
+"""``receive="channels"``: seconds between two drains of every channel by the loop."""
+MAX_BLOCK = 0.25
+"""``receive="channels"``: the longest :meth:`ZenohTransport.block` holds the thread."""
+_WAKE_GRANULE = 0.02  # the waker thread looks this often whether a block is due to end
+_WAKE_CHUNK = "~wake"  # never a host's name (keys.validate_name): a wake-up's last chunk
+_CHANNEL_SIZE = 4096  # samples a channel holds before Zenoh's thread waits for room
 
 
 async def _in_daemon_thread(fn: Callable[[], _T], timeout: float, what: str) -> _T:
@@ -196,14 +219,145 @@ class _Entry:
         )
 
 
+def _wake_key(keyexpr: str) -> str:
+    """A key that *keyexpr* matches and no host publishes on (its wildcards replaced)."""
+    return "/".join(_WAKE_CHUNK if c in ("*", "**") or "*" in c else c for c in keyexpr.split("/"))
+
+
+class _Channel:
+    """``receive="channels"``: one subscription's FIFO channel, taken on the loop thread."""
+
+    __slots__ = ("entry", "sub", "wake")
+
+    def __init__(self, entry: _Entry, sub: zenoh.Subscriber[Any], wake: str) -> None:
+        self.entry = entry
+        self.sub = sub
+        self.wake = wake
+
+    def take(self, sample: zenoh.Sample) -> bool:
+        """Hand *sample* to the handler (not a wake-up); whether it was a message."""
+        key = str(sample.key_expr)
+        payload = sample.payload.to_bytes()
+        if not payload and key == self.wake:
+            return False
+        self.entry.dispatch(key, payload)
+        return True
+
+    def drain(self, most: int) -> int:
+        """Hand over what is queued, at most *most* samples; how many there were."""
+        n = 0
+        try_recv = self.sub.try_recv
+        while n < most:
+            try:
+                sample = try_recv()
+            except zenoh.ZError:  # undeclared meanwhile
+                return n
+            if sample is None:
+                return n
+            n += 1
+            self.take(sample)
+        return n
+
+
+class _Channels:
+    """``receive="channels"``: the channels of a session, the block and its waker.
+
+    Everything runs on the loop thread except :meth:`_wake_loop` (the waker thread)
+    and :meth:`poke` (Zenoh's threads, on a liveliness change): both only read or
+    set plain attributes, and the waker puts a wake-up sample.
+    """
+
+    def __init__(self, transport: ZenohTransport) -> None:
+        self.transport = transport
+        self.all: list[_Channel] = []
+        self.by_keyexpr: dict[str, _Channel] = {}  # the one a block waits on, per keyexpr
+        self.blocked: str | None = None  # the wake key of the channel the loop blocks on
+        self.deadline = 0.0
+        self.poked = False
+        self.closed = False
+        self.waker: threading.Thread | None = None
+        self.pumping: asyncio.Task[None] | None = None
+
+    def add(self, keyexpr: str, entry: _Entry, sub: zenoh.Subscriber[Any]) -> None:
+        ch = _Channel(entry, sub, _wake_key(keyexpr))
+        self.all.append(ch)
+        self.by_keyexpr.setdefault(keyexpr, ch)
+
+    def remove(self, keyexpr: str, sub: zenoh.Subscriber[Any]) -> None:
+        self.all = [ch for ch in self.all if ch.sub is not sub]
+        if (ch := self.by_keyexpr.get(keyexpr)) is not None and ch.sub is sub:
+            del self.by_keyexpr[keyexpr]
+            wake = _wake_key(keyexpr)
+            for other in self.all:
+                if other.wake == wake:
+                    self.by_keyexpr[keyexpr] = other
+                    break
+
+    def pump(self) -> int:
+        """Hand every queued sample to its handler; how many there were."""
+        most = self.transport._settings.max_batch
+        return sum(ch.drain(most) for ch in list(self.all))
+
+    def block(self, keyexpr: str, timeout: float | None) -> None:
+        ch = self.by_keyexpr.get(keyexpr)
+        if self.pump() or ch is None or self.closed:
+            return
+        self.deadline = time.monotonic() + min(MAX_BLOCK, MAX_BLOCK if timeout is None else timeout)
+        self.blocked = ch.wake
+        if self.waker is None:
+            self.waker = threading.Thread(
+                target=self._wake_loop, name="distarch-waker", daemon=True
+            )
+            self.waker.start()
+        try:
+            sample = ch.sub.recv()  # releases the GIL: Zenoh's threads queue, not Python
+        except zenoh.ZError:  # undeclared (closing)
+            return
+        finally:
+            self.blocked = None
+        self.transport._counters.loop_wakeups += 1
+        ch.take(sample)
+        # The rest of this kind's phase; the other channels were drained just before
+        # the block (and are again at the next one, or by the pump task).
+        ch.drain(self.transport._settings.max_batch)
+
+    def poke(self) -> None:
+        """End the block soon (Zenoh's thread: a liveliness change for the loop)."""
+        self.poked = True
+
+    def _wake_loop(self) -> None:
+        session = self.transport._session
+        local = zenoh.Locality.SESSION_LOCAL
+        while not self.closed and session is not None:
+            time.sleep(_WAKE_GRANULE)
+            key = self.blocked
+            if key is None or not (self.poked or time.monotonic() >= self.deadline):
+                continue
+            self.poked = False
+            with contextlib.suppress(zenoh.ZError):  # the session closed meanwhile
+                session.put(key, b"", allowed_destination=local)
+
+    async def pump_forever(self) -> None:
+        while True:
+            await asyncio.sleep(PUMP_EVERY)
+            self.pump()
+
+    def close(self) -> None:
+        self.closed = True
+        self.all.clear()
+        self.by_keyexpr.clear()
+        if self.pumping is not None:
+            self.pumping.cancel()
+
+
 class ZenohSubscription:
     """A Zenoh subscriber (or liveliness subscriber) whose handler runs on the loop."""
 
     __slots__ = ("_entry", "_sub", "keyexpr")
 
-    def __init__(self, entry: _Entry, sub: zenoh.Subscriber[None], keyexpr: str) -> None:
+    def __init__(self, entry: _Entry, sub: zenoh.Subscriber[Any], keyexpr: str) -> None:
         self._entry = entry
-        self._sub: zenoh.Subscriber[None] | None = sub
+        self._sub: zenoh.Subscriber[Any] | None = sub
         self.keyexpr = keyexpr
 
     def close(self) -> None:
@@ -213,6 +367,8 @@ class ZenohSubscription:
         self._entry.active = False
         sub, self._sub = self._sub, None
         t = self._entry.transport
+        if t._channels is not None:
+            t._channels.remove(self.keyexpr, sub)
         if self in t._subs:  # not already forgotten by the transport's close()
             t._subs.discard(self)
             t._counters.subscriptions -= 1
@@ -288,6 +444,7 @@ class ZenohTransport:
         self._publishers: dict[tuple[str, bool], zenoh.Publisher] = {}
         self._subs: set[ZenohSubscription] = set()
         self._tokens: set[ZenohToken] = set()
+        self._channels: _Channels | None = None
 
     @property
     def name(self) -> str:
@@ -298,6 +455,11 @@ class ZenohTransport:
     def settings(self) -> ZenohSettings:
         """The settings the session was built from."""
         return self._settings
+
+    @property
+    def blocks(self) -> bool:
+        """Whether :meth:`block` takes the messages (``receive="channels"``)."""
+        return self._settings.receive == "channels"
 
     @property
     def session(self) -> zenoh.Session:
@@ -331,6 +493,9 @@ class ZenohTransport:
         self._loop = loop
         self._bridge = _Bridge(loop, self._counters, self._settings.batch, self._settings.max_batch)
         self._session = session
+        if self._settings.receive == "channels":
+            self._channels = _Channels(self)
+            self._channels.pumping = loop.create_task(self._channels.pump_forever())
         _OPEN.add(self)
 
     async def close(self) -> None:
@@ -363,6 +528,8 @@ class ZenohTransport:
             sub._entry.active = False
         if self._bridge is not None:
             self._bridge.close()
+        if self._channels is not None:
+            self._channels.close()
         session, self._session = self._session, None
         self._publishers.clear()
         self._subs.clear()
@@ -411,6 +578,10 @@ class ZenohTransport:
         session = self._check_open()
         keys.validate_keyexpr(keyexpr)
         entry = _Entry(self, handler, live=False)
+        if self._channels is not None:
+            fifo = session.declare_subscriber(keyexpr, zenoh.handlers.FifoChannel(_CHANNEL_SIZE))
+            self._channels.add(keyexpr, entry, fifo)
+            return self._register(ZenohSubscription(entry, fifo, keyexpr))
         bridge = self._bridge
         assert bridge is not None
         push = bridge.push
@@ -423,6 +594,20 @@ class ZenohTransport:
             keyexpr, zenoh.handlers.Callback(on_sample, indirect=False)
         )
         return self._register(ZenohSubscription(entry, sub, keyexpr))
+
+    def block(self, keyexpr: str, timeout: float | None) -> None:
+        """``receive="channels"``: take this session's messages on the loop thread,
+        blocking it until one comes for *keyexpr*'s subscription (or *timeout*, at
+        most :data:`MAX_BLOCK`, or a liveliness change) if none was queued.
+
+        The handlers of what came run before it returns, as they would on the loop.
+        For a host in lockstep, whose next step waits for that kind anyway; the
+        caller should then give the loop a turn (``await asyncio.sleep(0)``), which
+        runs the liveliness handlers and signals that came meanwhile. With
+        ``receive="loop"`` it does nothing.
+        """
+        if self._channels is not None and self._session is not None:
+            self._channels.block(keyexpr, timeout)
 
     def declare_token(self, key: str) -> ZenohToken:
         """Declare a liveliness token on *key*."""
@@ -443,8 +628,12 @@ class ZenohTransport:
         push = bridge.push
         put = zenoh.SampleKind.PUT
 
+        channels = self._channels
+
         def on_sample(sample: zenoh.Sample) -> None:
             push(entry, str(sample.key_expr), sample.kind == put)
+            if channels is not None:
+                channels.poke()  # a blocked loop thread must see this soon
 
         sub = session.liveliness().declare_subscriber(
             keyexpr, zenoh.handlers.Callback(on_sample, indirect=False), history=True

@@ -43,21 +43,28 @@ def variants(src: Path) -> dict[str, dict]:
 
 
 @pytest.mark.parametrize(
-    ("variant", "act"),
+    ("variant", "act", "receive"),
     [
-        ("as-written", "after_award"),
-        ("one-behavior-host", "after_award"),
-        ("mutexes-split", "after_award"),
-        ("goal-per-host", "after_award"),
+        ("as-written", "after_award", "loop"),
+        ("one-behavior-host", "after_award", "loop"),
+        ("mutexes-split", "after_award", "loop"),
+        ("goal-per-host", "after_award", "loop"),
         # Commands offered with the requests: the same awards and commands, over
         # processes too; split mutexes exercise awards sent to a remote actuator host.
-        ("as-written", "with_requests"),
-        ("mutexes-split", "with_requests"),
+        ("as-written", "with_requests", "loop"),
+        ("mutexes-split", "with_requests", "loop"),
+        # The hosts taking their messages on their own thread (Zenoh's channels).
+        ("as-written", "after_award", "channels"),
+        ("mutexes-split", "after_award", "channels"),
+        ("goal-per-host", "with_requests", "channels"),
     ],
 )
-def test_processes_over_zenoh_match_the_engine(tmp_path: Path, variant: str, act: str) -> None:
+def test_processes_over_zenoh_match_the_engine(
+    tmp_path: Path, variant: str, act: str, receive: str
+) -> None:
     spec = variants(DEPLOY / "corridor.yaml")[variant]
     spec["cycle"] = dict(spec["cycle"], until="never", max_cycles=300, act=act)
+    spec["zenoh"] = dict(spec.get("zenoh") or {}, receive=receive)
     path = tmp_path / "dep.yaml"
     path.write_text(yaml.safe_dump(spec, sort_keys=False))
     record = tmp_path / "run.mcap"

@@ -11,7 +11,7 @@ from collections.abc import AsyncIterator
 import pytest
 import pytest_asyncio
 
-from distarch.runtime import keys
+from distarch.runtime import keys, zenoh_transport
 from distarch.runtime.ports import free_tcp_port, loopback_endpoint
 from distarch.runtime.transport import Transport, TransportClosedError, wait_for_tokens
 from distarch.runtime.zenoh_transport import ZenohSettings, ZenohTransport, build_config
@@ -19,18 +19,21 @@ from distarch.runtime.zenoh_transport import ZenohSettings, ZenohTransport, buil
 T = 5.0  # generous timeout for anything awaited; normally milliseconds
 
 
-async def _pair(batch: bool) -> tuple[ZenohTransport, ZenohTransport]:
+async def _pair(batch: bool, receive: str = "loop") -> tuple[ZenohTransport, ZenohTransport]:
     ep = loopback_endpoint()
-    a = ZenohTransport(ZenohSettings(listen=(ep,), batch=batch), name="a")
-    b = ZenohTransport(ZenohSettings(connect=(ep,), batch=batch), name="b")
+    a = ZenohTransport(ZenohSettings(listen=(ep,), batch=batch, receive=receive), name="a")  # type: ignore[arg-type]
+    b = ZenohTransport(ZenohSettings(connect=(ep,), batch=batch, receive=receive), name="b")  # type: ignore[arg-type]
     await a.start()
     await b.start()
     return a, b
 
 
-@pytest_asyncio.fixture(params=[True, False], ids=["batch", "nobatch"])
+@pytest_asyncio.fixture(
+    params=[(True, "loop"), (False, "loop"), (True, "channels")],
+    ids=["batch", "nobatch", "channels"],
+)
 async def pair(request: pytest.FixtureRequest) -> AsyncIterator[tuple[ZenohTransport, ...]]:
-    a, b = await _pair(request.param)
+    a, b = await _pair(*request.param)
     try:
         yield a, b
     finally:
@@ -112,7 +115,10 @@ async def test_pubsub_both_ways_in_order_on_the_loop_thread(
     sa, sb = a.statistics(), b.statistics()
     assert sa.published == n and sb.delivered == n
     assert sb.received >= n
-    if b.settings.batch:
+    if b.blocks:
+        # Taken by the pump task (nobody blocked): only the liveliness changes woke it.
+        assert sb.loop_wakeups <= sb.liveliness_events
+    elif b.settings.batch:
         assert sb.loop_wakeups < sb.received  # a burst was merged into fewer wake-ups
     else:
         assert sb.loop_wakeups == sb.received
@@ -166,8 +172,9 @@ async def test_put_right_after_token_is_delivered() -> None:
 
 
 @pytest.mark.asyncio
-async def test_closed_subscription_and_transport() -> None:
-    a, b = await _pair(batch=True)
+@pytest.mark.parametrize("receive", ["loop", "channels"])
+async def test_closed_subscription_and_transport(receive: str) -> None:
+    a, b = await _pair(batch=True, receive=receive)
     try:
         got: list[bytes] = []
         sub = b.subscribe("k", lambda k, p: got.append(p))
@@ -230,4 +237,114 @@ async def test_invalid_keyexprs_are_refused_before_zenoh() -> None:
         with pytest.raises(keys.InvalidKeyExprError):
             a.publish("a/$*", b"")
     finally:
+        await a.close()
+
+
+# -- receive="channels": the loop thread takes the messages itself ---------------------
+
+
+async def _channels_pair() -> tuple[ZenohTransport, ZenohTransport]:
+    a, b = await _pair(batch=True, receive="channels")
+    assert a.blocks and b.blocks
+    return a, b
+
+
+def _in_thread(fn: object) -> threading.Thread:
+    """Run *fn* on another thread (what a peer does while this thread blocks)."""
+    t = threading.Thread(target=fn, daemon=True)  # type: ignore[arg-type]
+    t.start()
+    return t
+
+
+@pytest.mark.asyncio
+async def test_block_returns_once_the_message_is_handled(monkeypatch: pytest.MonkeyPatch) -> None:
+    # A block that missed its message would hold the thread for a minute: the wait
+    # for the join below would then fail.
+    monkeypatch.setattr(zenoh_transport, "MAX_BLOCK", 60.0)
+    a, b = await _channels_pair()
+    try:
+        got: list[tuple[str, bytes]] = []
+        other: list[bytes] = []
+        a.subscribe("phase/*", lambda k, p: got.append((k, p)))
+        a.subscribe("other/*", lambda k, p: other.append(p))
+        await _ready(b, a, "a")
+        session = b.session
+        for i in range(20):
+            got.clear()
+            sender = _in_thread(
+                lambda i=i: (
+                    session.put("other/b", b"side %d" % i),
+                    session.put("phase/b", b"msg %d" % i),
+                )
+            )
+            while not got:  # woken by the phase's message (or a wake-up), never stuck
+                a.block("phase/*", None)
+            sender.join(T)
+            assert got == [("phase/b", b"msg %d" % i)]
+        # What came for another kind meanwhile was handed over too (before the block,
+        # or by the next block or the pump task): in order, none lost.
+        while len(other) < 20:
+            await asyncio.sleep(zenoh_transport.PUMP_EVERY)
+        assert other == [b"side %d" % i for i in range(20)]
+    finally:
+        await b.close()
+        await a.close()
+
+
+@pytest.mark.asyncio
+async def test_block_without_message_ends_at_its_timeout() -> None:
+    a, b = await _channels_pair()
+    try:
+        got: list[bytes] = []
+        a.subscribe("quiet/*", got.append)
+        t0 = asyncio.get_running_loop().time()
+        a.block("quiet/*", 0.05)
+        assert asyncio.get_running_loop().time() - t0 >= 0.05  # the waker, not before
+        assert got == []
+        # A key nobody blocks on and a closed transport: nothing to wait for.
+        a.block("never/subscribed", 10.0)
+    finally:
+        await b.close()
+        await a.close()
+    a.block("quiet/*", 10.0)
+
+
+@pytest.mark.asyncio
+async def test_a_liveliness_change_ends_a_block(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(zenoh_transport, "MAX_BLOCK", 60.0)
+    a, b = await _channels_pair()
+    try:
+        events: asyncio.Queue[tuple[str, bool]] = asyncio.Queue()
+        a.subscribe("phase/*", lambda k, p: None)
+        a.watch_liveliness("live/*", lambda k, alive: events.put_nowait((k, alive)))
+        await _ready(b, a, "a")
+        session = b.session
+        tokens: list[object] = []
+        t0 = asyncio.get_running_loop().time()
+        _in_thread(lambda: tokens.append(session.liveliness().declare_token("live/x")))
+        a.block("phase/*", None)  # no message comes: only the token's news ends it
+        assert asyncio.get_running_loop().time() - t0 < 30.0
+        await asyncio.sleep(0)  # the loop's turn: the liveliness handler runs
+        assert await asyncio.wait_for(events.get(), T) == ("live/x", True)
+    finally:
+        await b.close()
+        await a.close()
+
+
+@pytest.mark.asyncio
+async def test_a_wake_up_key_carries_no_message_and_a_payload_on_it_is_delivered() -> None:
+    a, b = await _channels_pair()
+    try:
+        got: asyncio.Queue[tuple[str, bytes]] = asyncio.Queue()
+        a.subscribe("k/*", lambda k, p: got.put_nowait((k, p)))
+        await _ready(b, a, "a")
+        wake = "k/~wake"
+        b.session.put(wake, b"")  # what the waker puts (from a peer here: the same)
+        b.session.put(wake, b"not empty")  # a message like any other: for the host
+        b.publish("k/b", b"after")
+        assert await asyncio.wait_for(got.get(), T) == (wake, b"not empty")
+        assert await asyncio.wait_for(got.get(), T) == ("k/b", b"after")
+        assert got.empty()
+    finally:
+        await b.close()
         await a.close()
