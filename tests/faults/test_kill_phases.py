@@ -69,10 +69,14 @@ async def kill_in(dep: RunningDeployment, host: str, phase: str, marker: Path) -
 
 
 @pytest.mark.asyncio
-@pytest.mark.parametrize("phase", PHASES)
-async def test_behavior_host_killed(phase: str, tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    ("phase", "receive"), [(p, "loop") for p in PHASES] + [(p, "channels") for p in PHASES]
+)
+async def test_behavior_host_killed(phase: str, receive: str, tmp_path: Path) -> None:
     gate = {"gate": str(tmp_path), "hook": HOOK.get(phase, "none"), "at_cycle": AT}
-    path = write_deployment(tmp_path, corridor(nav2=gate))
+    # receive: channels: the clock blocked on a phase's channel hears of the kill
+    # through its liveliness watch (the waker's poke), like the loop does.
+    path = write_deployment(tmp_path, dict(corridor(nav2=gate), zenoh={"receive": receive}))
     async with start_deployment(path, transport="zenoh", processes=True) as dep:
         rec_path = tmp_path / "run.mcap"
         with RunRecorder(rec_path, deployment=dep.plan.name, meta=meta_from_plan(dep.plan)) as rec:
@@ -102,6 +106,8 @@ async def test_behavior_host_killed(phase: str, tmp_path: Path) -> None:
         assert r.owners["camera"] == "sweep_camera"  # the rest of the run goes on
     assert [r.cycle for r in reports] == list(range(len(reports)))
     check_record(rec_path, reports)
+    if receive != "loop":
+        return  # the figures (docs/faults.md) are the default's
     fault = f"behavior host SIGKILLed ({phase})"
     test = f"test_kill_phases::test_behavior_host_killed[{phase}]"
     figure(fault, "kill to end of that cycle (withdrawn)", t_end - t_kill, "s", test)
@@ -189,10 +195,14 @@ async def test_mutex_host_killed_and_restarted(phase: str, tmp_path: Path) -> No
 
 
 @pytest.mark.asyncio
-@pytest.mark.parametrize("phase", ["requests", "act", "any"])
-async def test_clock_host_killed(phase: str, tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    ("phase", "receive"),
+    [("requests", "loop"), ("act", "loop"), ("any", "loop"), ("any", "channels")],
+)
+async def test_clock_host_killed(phase: str, receive: str, tmp_path: Path) -> None:
     """The clock (the robot: devices, motor and camera mutexes) dies; everyone fails
-    cleanly about a phase timeout later, naming it."""
+    cleanly about a phase timeout later, naming it (``receive: channels`` too: the
+    hosts blocked on the tick's channel are woken by the token's going)."""
     timeout = 2.0
     hook = HOOK.get(phase, "distances")
     gate = {"gate": str(tmp_path), "hook": hook, "at_cycle": 20}
@@ -202,7 +212,7 @@ async def test_clock_host_killed(phase: str, tmp_path: Path) -> None:
         devices={"type": "tests.faults.fault_behaviors:PacedCorridor", "params": {"pace": 0.01}},
         cycle={"phase_timeout": timeout, "max_cycles": None, "until": "never"},
     )
-    path = write_deployment(tmp_path, spec)
+    path = write_deployment(tmp_path, dict(spec, zenoh={"receive": receive}))
     hosts = ["robot", "nav", "nav2", "vision"]
     rec_path = tmp_path / "run.mcap"
     async with host_processes(path, hosts, tmp_path, record=rec_path) as (procs, watch):
@@ -232,6 +242,8 @@ async def test_clock_host_killed(phase: str, tmp_path: Path) -> None:
     # The kill comes once cycle 20 is open; the clock sends a cycle's tick before it
     # records the cycle before, so cycle 19 may be lost with it (a kill in between).
     assert len(rec.cycles) >= 19
+    if receive != "loop":
+        return  # the figures (docs/faults.md) are the default's
     fault = f"clock host SIGKILLed ({phase})"
     test = f"test_kill_phases::test_clock_host_killed[{phase}]"
     figure(
