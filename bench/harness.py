@@ -92,14 +92,16 @@ def callgrind_mark(cycle: int) -> None:
 
 
 SWITCHES = "switches "  # the prefix of a thread group's context-switch count
+SYSTEM = "sys "  # the prefix of a thread group's CPU in the kernel (part of its CPU)
 
 
 def thread_cpu() -> dict[str, float]:
     """CPU seconds (user + system) of this process's threads, summed by thread name.
 
     Names lose their digits (Zenoh's ``rx-0``, ``rx-1`` are one group ``rx-``),
-    and the main thread is ``main``. Each group's context switches (voluntary and
-    not) are under ``SWITCHES + group``. Linux only (``/proc/self/task``); empty
+    and the main thread is ``main``. Each group's CPU in the kernel (a part of its
+    CPU) is under ``SYSTEM + group``, its context switches (voluntary and not, a
+    count) under ``SWITCHES + group``. Linux only (``/proc/self/task``); empty
     elsewhere.
     """
     out: dict[str, float] = defaultdict(float)
@@ -122,6 +124,7 @@ def thread_cpu() -> dict[str, float]:
         cpu = (int(fields[11]) + int(fields[12])) / tick  # utime, stime
         group = "main" if tid == me else re.sub(r"\d+", "", name)
         out[group] += cpu
+        out[SYSTEM + group] += int(fields[12]) / tick
         # Context switches, counted (not seconds): each wake-up of a thread is one
         # voluntary switch; a preemption is a nonvoluntary one.
         for m in re.finditer(r"^(voluntary|nonvoluntary)_ctxt_switches:\s+(\d+)", status, re.M):

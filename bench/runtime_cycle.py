@@ -45,6 +45,7 @@ from bench import bare_cycle  # noqa: E402
 from bench.deployments import stub_deployment  # noqa: E402
 from bench.harness import (  # noqa: E402
     SWITCHES,
+    SYSTEM,
     analyse,
     codec_costs,
     run_deployment,
@@ -288,12 +289,19 @@ def print_breakdown(rt: dict[str, Any], codec: dict[str, Any]) -> None:
         f" on {os.cpu_count()} CPUs"
     )
     for h, groups in rt.get("thread_cpu_us_per_cycle", {}).items():
-        cpu_of = {g: v for g, v in groups.items() if not g.startswith(SWITCHES)}
+        cpu_of = {
+            g: v
+            for g, v in groups.items()
+            if not g.startswith(SWITCHES) and not g.startswith(SYSTEM)
+        }
+        system = {g[len(SYSTEM) :]: v for g, v in groups.items() if g.startswith(SYSTEM)}
         top = sorted(cpu_of.items(), key=lambda kv: -kv[1])
         switches = {g[len(SWITCHES) :]: v for g, v in groups.items() if g.startswith(SWITCHES)}
         print(
             f"  {h} by thread: "
             + "  ".join(f"{g} {v:.0f}" for g, v in top if v >= 1)
+            + ";  of it in the kernel: "
+            + "  ".join(f"{g} {v:.0f}" for g, v in sorted(system.items()) if v >= 1)
             + ";  switches/cycle: "
             + "  ".join(f"{g} {v:.1f}" for g, v in sorted(switches.items()) if v >= 0.05)
         )
