@@ -55,7 +55,14 @@ SECTIONS = ("cycle", "scaling", "pytrees", "dora", "sim", "realtime")
 # The runtime in both act modes (the deployment's cycle.act): the paper's order
 # (tick, requests, awards, commands: as many hops as the bare cycle), and commands
 # offered with the requests (tick, requests: half the hops).
-RUNTIME_ACTS = {"runtime": "after_award", "runtime offered": "with_requests"}
+RUNTIME_ACTS = {
+    "runtime": "after_award",
+    "runtime offered": "with_requests",
+    "runtime channels": "after_award",
+    "offered channels": "with_requests",
+}
+# zenoh.receive of each runtime variant (the others: loop, the default).
+RUNTIME_RECEIVE = {"runtime channels": "channels", "offered channels": "channels"}
 
 
 class Unavailable(Exception):
@@ -81,7 +88,10 @@ def section_cycle(cfg: dict[str, Any]) -> dict[str, Any]:
                     res = {"error": str(e)}
                 r["bare"][name] = res
         for name, act in RUNTIME_ACTS.items():
-            rt, _ = run_runtime(processes, mutexes, behaviors, cycles, warmup, act=act)
+            receive = RUNTIME_RECEIVE.get(name, "loop")
+            rt, _ = run_runtime(
+                processes, mutexes, behaviors, cycles, warmup, act=act, receive=receive
+            )
             r[name] = figures_of(rt, "stages")
         r["load_after"] = list(os.getloadavg())
         # The headline ratios of this round: each runtime against the bare cycles of
@@ -124,6 +134,7 @@ def section_cycle(cfg: dict[str, Any]) -> dict[str, Any]:
             "rounds": rounds,
             "mode": "lockstep",
             "act": RUNTIME_ACTS,
+            "receive": RUNTIME_RECEIVE,
         },
         "summary": rows,
         "ratios": ratios,

@@ -104,12 +104,28 @@ def _deployment(path: Path, period: float) -> Path:
         "plugins": ["bench.ros2_latency"],
         "cycle": {"mode": "realtime", "period": period, "max_cycles": 10**6, "until": "never"},
         "hosts": [
-            {"name": "robot", "mutexes": ["motor"], "devices": {"type": "ros2", "params": {
-                "scan": None, "status": None, "max_speed": 20.0, "reading_max_age": 1.0,
-                "odom": {"topic": "odom", "qos": {"reliability": "reliable", "depth": 10}},
-                "odom_frame": "odom", "base_frame": "base_link"}}},
-            {"name": "nav", "goals": [{"name": "echo", "behavior": {
-                "type": "bench.ros2_latency:EchoOdometry"}}]},
+            {
+                "name": "robot",
+                "mutexes": ["motor"],
+                "devices": {
+                    "type": "ros2",
+                    "params": {
+                        "scan": None,
+                        "status": None,
+                        "max_speed": 20.0,
+                        "reading_max_age": 1.0,
+                        "odom": {"topic": "odom", "qos": {"reliability": "reliable", "depth": 10}},
+                        "odom_frame": "odom",
+                        "base_frame": "base_link",
+                    },
+                },
+            },
+            {
+                "name": "nav",
+                "goals": [
+                    {"name": "echo", "behavior": {"type": "bench.ros2_latency:EchoOdometry"}}
+                ],
+            },
         ],
     }
     path.write_text(yaml.safe_dump(spec, sort_keys=False))
@@ -138,11 +154,23 @@ def _stats(lat: list[float]) -> dict[str, float]:
     ms = sorted(x * 1000 for x in lat)
     if len(ms) < 2:  # the path (nearly) never delivered in the window
         nan = float("nan")
-        return {"n": len(ms), "p50_ms": nan, "p90_ms": nan, "p99_ms": nan,
-                "max_ms": ms[-1] if ms else nan, "mean_ms": nan}
+        return {
+            "n": len(ms),
+            "p50_ms": nan,
+            "p90_ms": nan,
+            "p99_ms": nan,
+            "max_ms": ms[-1] if ms else nan,
+            "mean_ms": nan,
+        }
     q = statistics.quantiles(ms, n=100, method="inclusive")
-    return {"n": len(ms), "p50_ms": q[49], "p90_ms": q[89], "p99_ms": q[98], "max_ms": ms[-1],
-            "mean_ms": statistics.fmean(ms)}
+    return {
+        "n": len(ms),
+        "p50_ms": q[49],
+        "p90_ms": q[89],
+        "p99_ms": q[98],
+        "max_ms": ms[-1],
+        "mean_ms": statistics.fmean(ms),
+    }
 
 
 def run(seconds: float = 15.0, period: float = 0.05, rate: float = 100.0) -> dict[str, Any]:
@@ -156,13 +184,13 @@ def run(seconds: float = 15.0, period: float = 0.05, rate: float = 100.0) -> dic
 
     domain = 60 + os.getpid() % 40
     env = _ros_env(domain)
-    os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE",
-                                           "RMW_IMPLEMENTATION")})
+    os.environ.update({k: env[k] for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "RMW_IMPLEMENTATION")})
     tmp = Path(tempfile.mkdtemp(prefix="distarch-ros2-lat-"))
     ctx = Context()
     rclpy.init(context=ctx, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node("bench", context=ctx, enable_rosout=False,
-                             start_parameter_services=False)
+    node = rclpy.create_node(
+        "bench", context=ctx, enable_rosout=False, start_parameter_services=False
+    )
     sent: dict[int, float] = {}
     got: dict[str, dict[int, float]] = {"distarch": {}, "relay": {}}
     lock = threading.Lock()
@@ -175,12 +203,15 @@ def run(seconds: float = 15.0, period: float = 0.05, rate: float = 100.0) -> dic
             if measuring.is_set():
                 with lock:
                     got[path].setdefault(k, t)
+
         return on_twist
 
     node.create_subscription(Twist, "cmd_vel", receiver("distarch"), 100)
     node.create_subscription(Twist, "cmd_vel_relay", receiver("relay"), 100)
-    pubs = [node.create_publisher(OdometryMsg, "odom", 10),
-            node.create_publisher(OdometryMsg, "odom_relay", 10)]
+    pubs = [
+        node.create_publisher(OdometryMsg, "odom", 10),
+        node.create_publisher(OdometryMsg, "odom_relay", 10),
+    ]
     counter = [0]
 
     def tick() -> None:
@@ -202,12 +233,26 @@ def run(seconds: float = 15.0, period: float = 0.05, rate: float = 100.0) -> dic
     spin = threading.Thread(target=executor.spin, daemon=True)
     spin.start()
     procs = [
-        subprocess.Popen([sys.executable, "-m", "bench.ros2_latency", "--relay"], cwd=ROOT,
-                         env=env, start_new_session=True),
-        subprocess.Popen([sys.executable, "-m", "distarch.cli", "run",
-                          str(_deployment(tmp / "dep.yaml", period)), "--no-record"],
-                         cwd=ROOT, env=env, start_new_session=True,
-                         stdout=subprocess.DEVNULL),
+        subprocess.Popen(
+            [sys.executable, "-m", "bench.ros2_latency", "--relay"],
+            cwd=ROOT,
+            env=env,
+            start_new_session=True,
+        ),
+        subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "distarch.cli",
+                "run",
+                str(_deployment(tmp / "dep.yaml", period)),
+                "--no-record",
+            ],
+            cwd=ROOT,
+            env=env,
+            start_new_session=True,
+            stdout=subprocess.DEVNULL,
+        ),
     ]
     try:
         # Both paths deliver before the window opens (DDS discovery, distarch's start).
@@ -259,17 +304,25 @@ def main() -> None:
         relay()
         return
     res = run(a.seconds, a.period, a.rate)
-    for kind, what in (("", "odometry acted on -> its Twist"),
-                       ("_reaction", "every odometry -> the first Twist of it or newer")):
+    for kind, what in (
+        ("", "odometry acted on -> its Twist"),
+        ("_reaction", "every odometry -> the first Twist of it or newer"),
+    ):
         print(what)
         for path in ("distarch", "relay"):
             s = res[path + kind]
-            print(f"  {path:9s} n={s['n']:5d}  p50 {s['p50_ms']:7.2f} ms  p90 {s['p90_ms']:7.2f}"
-                  f"  p99 {s['p99_ms']:7.2f}  max {s['max_ms']:7.2f}")
-        print(f"  ratio distarch/relay: p50 {res[f'ratio{kind}_p50']:.1f}x,"
-              f" p99 {res[f'ratio{kind}_p99']:.1f}x")
-    print(f"(period {res['period_s']} s, odometry {res['odom_rate_hz']:g} Hz,"
-          f" load {res['load_1min']:.1f})")
+            print(
+                f"  {path:9s} n={s['n']:5d}  p50 {s['p50_ms']:7.2f} ms  p90 {s['p90_ms']:7.2f}"
+                f"  p99 {s['p99_ms']:7.2f}  max {s['max_ms']:7.2f}"
+            )
+        print(
+            f"  ratio distarch/relay: p50 {res[f'ratio{kind}_p50']:.1f}x,"
+            f" p99 {res[f'ratio{kind}_p99']:.1f}x"
+        )
+    print(
+        f"(period {res['period_s']} s, odometry {res['odom_rate_hz']:g} Hz,"
+        f" load {res['load_1min']:.1f})"
+    )
     if a.out:
         Path(a.out).write_text(json.dumps(res, indent=1) + "\n")
 

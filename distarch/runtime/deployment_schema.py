@@ -151,9 +151,10 @@ class ZenohSpec(_Model):
     """How a host takes its messages. ``loop`` (the default): Zenoh's thread hands
     each burst to the event loop. ``channels`` (lockstep only): no Python on Zenoh's
     threads; a host waiting for a phase blocks on that kind's Zenoh channel, which
-    takes fewer thread wake-ups per message (bench/README.md, "Taking messages on
-    the host's thread"); anything else the host awaits (start-up, control) gets its
-    messages within 10 ms."""
+    halves the CPU of Zenoh's receiving threads (bench/README.md, "Taking messages
+    on the host's thread"); anything else the host awaits (start-up, control) gets
+    its messages within 10 ms, and the process's other tasks wait up to about 0.1 s
+    while a phase waits for a late host (docs/deployments.md)."""
     gossip: bool | None = None
     """Zenoh's gossip scouting (peers tell each other of the peers they know and connect
     to them). ``None``: off where the hosts are meshed by their endpoints (under

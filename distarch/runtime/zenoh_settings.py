@@ -90,8 +90,8 @@ class ZenohSettings:
     on Zenoh's threads; each subscription has a Zenoh FIFO channel, and a host in
     lockstep waiting for a phase blocks its thread on that kind's channel
     (:meth:`ZenohTransport.block`), drained otherwise every
-    :data:`~distarch.runtime.zenoh_transport.PUMP_EVERY` seconds. Fewer thread
-    wake-ups per message (bench/README.md); lockstep only."""
+    :data:`~distarch.runtime.zenoh_transport.PUMP_EVERY` seconds. Half the CPU of
+    Zenoh's receiving threads (bench/README.md); lockstep only."""
     extra: Mapping[str, Any] = field(default_factory=dict)
     """More configuration, path -> JSON value, inserted last (TLS, access control,
     ``connect/retry`` as a whole object, ...)."""

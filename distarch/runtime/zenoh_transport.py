@@ -20,16 +20,12 @@ Opening and closing the session run on a daemon thread with a timeout, so that
 neither can hang the event loop nor the interpreter's exit.
 
 With ``receive="channels"`` no Python runs on Zenoh's threads at all: each
-subscription has a Zenoh FIFO channel (the Rust side queues the sample and wakes a
-waiting thread, nothing else), and the loop thread takes the samples itself: a host
-in lockstep that waits for a phase blocks on the channel of that kind
-(:meth:`ZenohTransport.block`), and a task drains every channel each
-:data:`PUMP_EVERY` seconds for whatever else awaits messages (start-up, control).
-A waker thread ends a block at its deadline, at most :data:`MAX_BLOCK` after it
-began (so signals and the loop's other work get their turn) and soon after a
-liveliness change, by putting an empty sample on the channel's own ``~wake`` key,
-to this session only. Measured on the bare cycle (bench/bare_cycle.py, variant
-``channel``): about 40 % less CPU per cycle than handing each sample to the loop.
+subscription has a Zenoh FIFO channel that the loop thread takes itself, blocking
+on one kind's channel when a host in lockstep waits for that phase (:meth:`block`).
+How either way works, and what it costs: :mod:`distarch.runtime.zenoh_receive`.
+Measured on the bare cycle (bench/bare_cycle.py, variant ``channel``): about 40 %
+less CPU per cycle than handing each sample to the loop; on the runtime's, about a
+tenth (bench/README.md).
 
 A session's settings and the ``zenoh.Config`` built from them are in
 :mod:`distarch.runtime.zenoh_settings` (re-exported here).
@@ -42,9 +38,7 @@ import atexit
 import contextlib
 import logging
 import threading
-import time
 import weakref
-from collections import deque
 from collections.abc import Callable
 from typing import Any, TypeVar
 
@@ -59,7 +53,14 @@ from distarch.runtime.transport import (
     TransportClosedError,
     TransportError,
     TransportStatistics,
-    deliver,
+)
+from distarch.runtime.zenoh_receive import (
+    CHANNEL_SIZE,
+    MAX_BLOCK,
+    PUMP_EVERY,
+    Bridge,
+    Channels,
+    Entry,
 )
 from distarch.runtime.zenoh_settings import Mode as Mode
 from distarch.runtime.zenoh_settings import ZenohSettings, build_config
@@ -76,14 +77,6 @@ __all__ = [
 
 _log = logging.getLogger(__name__)
 _T = TypeVar("_T")
-
-PUMP_EVERY = 0.01
-"""``receive="channels"``: seconds between two drains of every channel by the loop."""
-MAX_BLOCK = 0.25
-"""``receive="channels"``: the longest :meth:`ZenohTransport.block` holds the thread."""
-_WAKE_GRANULE = 0.02  # the waker thread looks this often whether a block is due to end
-_WAKE_CHUNK = "~wake"  # never a host's name (keys.validate_name): a wake-up's last chunk
-_CHANNEL_SIZE = 4096  # samples a channel holds before Zenoh's thread waits for room
 
 
 async def _in_daemon_thread(fn: Callable[[], _T], timeout: float, what: str) -> _T:
@@ -120,242 +113,12 @@ async def _in_daemon_thread(fn: Callable[[], _T], timeout: float, what: str) -> 
         raise TimeoutError(f"zenoh {what} did not return within {timeout} s") from None
 
 
-class _Bridge:
-    """Hands samples from Zenoh threads to the loop thread.
-
-    ``push`` runs on Zenoh threads; everything else on the loop thread. Counters
-    are only touched on the loop thread, except ``late`` (guarded by a lock).
-    """
-
-    def __init__(
-        self, loop: asyncio.AbstractEventLoop, counters: Counters, batch: bool, max_batch: int
-    ) -> None:
-        self._loop = loop
-        self._counters = counters
-        self._batch = batch
-        self._max = max_batch
-        self._queue: deque[tuple[_Entry, str, bytes | bool]] = deque()
-        self._pending = False
-        self._closed = False
-        self._late = 0
-        self._lock = threading.Lock()
-
-    def push(self, entry: _Entry, key: str, value: bytes | bool) -> None:
-        if self._closed:
-            self._count_late()
-            return
-        try:
-            if not self._batch:
-                self._loop.call_soon_threadsafe(self._one, entry, key, value)
-                return
-            # deque.append is atomic; the pending flag may race between two Zenoh
-            # threads, which costs at most one extra (empty) drain, never a lost item:
-            # the drain clears the flag *before* it empties the deque.
-            self._queue.append((entry, key, value))
-            if not self._pending:
-                self._pending = True
-                self._loop.call_soon_threadsafe(self._drain)
-        except RuntimeError:  # the loop is closed: the process is shutting down
-            self._closed = True
-            self._count_late()
-
-    def _count_late(self) -> None:
-        with self._lock:
-            self._late += 1
-
-    def take_late(self) -> int:
-        with self._lock:
-            n, self._late = self._late, 0
-            return n
-
-    def close(self) -> None:
-        self._closed = True
-        self._queue.clear()
-
-    def _one(self, entry: _Entry, key: str, value: bytes | bool) -> None:
-        self._counters.loop_wakeups += 1
-        entry.dispatch(key, value)
-
-    def _drain(self) -> None:
-        self._pending = False
-        self._counters.loop_wakeups += 1
-        q = self._queue
-        for _ in range(self._max):
-            try:
-                entry, key, value = q.popleft()
-            except IndexError:
-                return
-            entry.dispatch(key, value)
-        if q and not self._pending:
-            # Leave the rest for a later loop iteration so other tasks can run.
-            self._pending = True
-            self._loop.call_soon(self._drain)
-
-
-class _Entry:
-    """Loop-side state of one subscription or liveliness watch."""
-
-    __slots__ = ("active", "handler", "live", "transport")
-
-    def __init__(
-        self, transport: ZenohTransport, handler: PayloadHandler | LivelinessHandler, live: bool
-    ) -> None:
-        self.transport = transport
-        self.handler = handler
-        self.live = live
-        self.active = True
-
-    def dispatch(self, key: str, value: bytes | bool) -> None:
-        t = self.transport
-        deliver(
-            t._require_loop(),
-            t._on_error,
-            t._counters,
-            active=self.active,
-            live=self.live,
-            handler=self.handler,
-            key=key,
-            value=value,
-        )
-
-
-def _wake_key(keyexpr: str) -> str:
-    """A key that *keyexpr* matches and no host publishes on (its wildcards replaced)."""
-    return "/".join(_WAKE_CHUNK if c in ("*", "**") or "*" in c else c for c in keyexpr.split("/"))
-
-
-class _Channel:
-    """``receive="channels"``: one subscription's FIFO channel, taken on the loop thread."""
-
-    __slots__ = ("entry", "sub", "wake")
-
-    def __init__(self, entry: _Entry, sub: zenoh.Subscriber[Any], wake: str) -> None:
-        self.entry = entry
-        self.sub = sub
-        self.wake = wake
-
-    def take(self, sample: zenoh.Sample) -> bool:
-        """Hand *sample* to the handler (not a wake-up); whether it was a message."""
-        key = str(sample.key_expr)
-        payload = sample.payload.to_bytes()
-        if not payload and key == self.wake:
-            return False
-        self.entry.dispatch(key, payload)
-        return True
-
-    def drain(self, most: int) -> int:
-        """Hand over what is queued, at most *most* samples; how many there were."""
-        n = 0
-        try_recv = self.sub.try_recv
-        while n < most:
-            try:
-                sample = try_recv()
-            except zenoh.ZError:  # undeclared meanwhile
-                return n
-            if sample is None:
-                return n
-            n += 1
-            self.take(sample)
-        return n
-
-
-class _Channels:
-    """``receive="channels"``: the channels of a session, the block and its waker.
-
-    Everything runs on the loop thread except :meth:`_wake_loop` (the waker thread)
-    and :meth:`poke` (Zenoh's threads, on a liveliness change): both only read or
-    set plain attributes, and the waker puts a wake-up sample.
-    """
-
-    def __init__(self, transport: ZenohTransport) -> None:
-        self.transport = transport
-        self.all: list[_Channel] = []
-        self.by_keyexpr: dict[str, _Channel] = {}  # the one a block waits on, per keyexpr
-        self.blocked: str | None = None  # the wake key of the channel the loop blocks on
-        self.deadline = 0.0
-        self.poked = False
-        self.closed = False
-        self.waker: threading.Thread | None = None
-        self.pumping: asyncio.Task[None] | None = None
-
-    def add(self, keyexpr: str, entry: _Entry, sub: zenoh.Subscriber[Any]) -> None:
-        ch = _Channel(entry, sub, _wake_key(keyexpr))
-        self.all.append(ch)
-        self.by_keyexpr.setdefault(keyexpr, ch)
-
-    def remove(self, keyexpr: str, sub: zenoh.Subscriber[Any]) -> None:
-        self.all = [ch for ch in self.all if ch.sub is not sub]
-        if (ch := self.by_keyexpr.get(keyexpr)) is not None and ch.sub is sub:
-            del self.by_keyexpr[keyexpr]
-            wake = _wake_key(keyexpr)
-            for other in self.all:
-                if other.wake == wake:
-                    self.by_keyexpr[keyexpr] = other
-                    break
-
-    def pump(self) -> int:
-        """Hand every queued sample to its handler; how many there were."""
-        most = self.transport._settings.max_batch
-        return sum(ch.drain(most) for ch in list(self.all))
-
-    def block(self, keyexpr: str, timeout: float | None) -> None:
-        ch = self.by_keyexpr.get(keyexpr)
-        if self.pump() or ch is None or self.closed:
-            return
-        self.deadline = time.monotonic() + min(MAX_BLOCK, MAX_BLOCK if timeout is None else timeout)
-        self.blocked = ch.wake
-        if self.waker is None:
-            self.waker = threading.Thread(
-                target=self._wake_loop, name="distarch-waker", daemon=True
-            )
-            self.waker.start()
-        try:
-            sample = ch.sub.recv()  # releases the GIL: Zenoh's threads queue, not Python
-        except zenoh.ZError:  # undeclared (closing)
-            return
-        finally:
-            self.blocked = None
-        self.transport._counters.loop_wakeups += 1
-        ch.take(sample)
-        # The rest of this kind's phase; the other channels were drained just before
-        # the block (and are again at the next one, or by the pump task).
-        ch.drain(self.transport._settings.max_batch)
-
-    def poke(self) -> None:
-        """End the block soon (Zenoh's thread: a liveliness change for the loop)."""
-        self.poked = True
-
-    def _wake_loop(self) -> None:
-        session = self.transport._session
-        local = zenoh.Locality.SESSION_LOCAL
-        while not self.closed and session is not None:
-            time.sleep(_WAKE_GRANULE)
-            key = self.blocked
-            if key is None or not (self.poked or time.monotonic() >= self.deadline):
-                continue
-            self.poked = False
-            with contextlib.suppress(zenoh.ZError):  # the session closed meanwhile
-                session.put(key, b"", allowed_destination=local)
-
-    async def pump_forever(self) -> None:
-        while True:
-            await asyncio.sleep(PUMP_EVERY)
-            self.pump()
-
-    def close(self) -> None:
-        self.closed = True
-        self.all.clear()
-        self.by_keyexpr.clear()
-        if self.pumping is not None:
-            self.pumping.cancel()
-
-
 class ZenohSubscription:
     """A Zenoh subscriber (or liveliness subscriber) whose handler runs on the loop."""
 
     __slots__ = ("_entry", "_sub", "keyexpr")
 
-    def __init__(self, entry: _Entry, sub: zenoh.Subscriber[Any], keyexpr: str) -> None:
+    def __init__(self, entry: Entry, sub: zenoh.Subscriber[Any], keyexpr: str) -> None:
         self._entry = entry
         self._sub: zenoh.Subscriber[Any] | None = sub
         self.keyexpr = keyexpr
@@ -437,14 +200,14 @@ class ZenohTransport:
         self._on_error = on_handler_error
         self._counters = Counters()
         self._loop: asyncio.AbstractEventLoop | None = None
-        self._bridge: _Bridge | None = None
+        self._bridge: Bridge | None = None
         self._session: zenoh.Session | None = None
         self._closed = False
         self._starting = False
         self._publishers: dict[tuple[str, bool], zenoh.Publisher] = {}
         self._subs: set[ZenohSubscription] = set()
         self._tokens: set[ZenohToken] = set()
-        self._channels: _Channels | None = None
+        self._channels: Channels | None = None
 
     @property
     def name(self) -> str:
@@ -491,10 +254,10 @@ class ZenohTransport:
             session.close()
             raise TransportClosedError(f"{self._name}: closed while starting")
         self._loop = loop
-        self._bridge = _Bridge(loop, self._counters, self._settings.batch, self._settings.max_batch)
+        self._bridge = Bridge(loop, self._counters, self._settings.batch, self._settings.max_batch)
         self._session = session
         if self._settings.receive == "channels":
-            self._channels = _Channels(self)
+            self._channels = Channels(self)
             self._channels.pumping = loop.create_task(self._channels.pump_forever())
         _OPEN.add(self)
 
@@ -577,9 +340,9 @@ class ZenohTransport:
         """Deliver samples matching *keyexpr* to ``handler(key, payload)`` on the loop."""
         session = self._check_open()
         keys.validate_keyexpr(keyexpr)
-        entry = _Entry(self, handler, live=False)
+        entry = Entry(self, handler, live=False)
         if self._channels is not None:
-            fifo = session.declare_subscriber(keyexpr, zenoh.handlers.FifoChannel(_CHANNEL_SIZE))
+            fifo = session.declare_subscriber(keyexpr, zenoh.handlers.FifoChannel(CHANNEL_SIZE))
             self._channels.add(keyexpr, entry, fifo)
             return self._register(ZenohSubscription(entry, fifo, keyexpr))
         bridge = self._bridge
@@ -622,7 +385,7 @@ class ZenohTransport:
         """Report tokens matching *keyexpr* (history first) to ``handler(key, alive)``."""
         session = self._check_open()
         keys.validate_keyexpr(keyexpr)
-        entry = _Entry(self, handler, live=True)
+        entry = Entry(self, handler, live=True)
         bridge = self._bridge
         assert bridge is not None
         push = bridge.push

@@ -129,12 +129,17 @@ def test_all_quick_writes_json_and_pngs(bench_all: tuple[Path, str | None]) -> N
     assert {
         "runtime",
         "runtime offered",
+        "runtime channels",
+        "offered channels",
         "asyncio",
         "callback",
+        "channel",
         "asyncio a2a",
         "callback a2a",
+        "channel a2a",
     } <= set(s["cycle"]["result"]["summary"])
     assert "runtime_offered_over_bare_asyncio" in s["cycle"]["result"]["ratios"]
+    assert "offered_channels_over_bare_channel" in s["cycle"]["result"]["ratios"]
     sc = s["scaling"]["result"]
     # the grid (offered commands) and the 100 x 8 point in the paper's order too
     assert [r["act"] for r in sc["results"]] == ["with_requests"] * 2 + ["after_award"]

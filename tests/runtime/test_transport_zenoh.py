@@ -11,7 +11,7 @@ from collections.abc import AsyncIterator
 import pytest
 import pytest_asyncio
 
-from distarch.runtime import keys, zenoh_transport
+from distarch.runtime import keys, zenoh_receive
 from distarch.runtime.ports import free_tcp_port, loopback_endpoint
 from distarch.runtime.transport import Transport, TransportClosedError, wait_for_tokens
 from distarch.runtime.zenoh_transport import ZenohSettings, ZenohTransport, build_config
@@ -260,7 +260,7 @@ def _in_thread(fn: object) -> threading.Thread:
 async def test_block_returns_once_the_message_is_handled(monkeypatch: pytest.MonkeyPatch) -> None:
     # A block that missed its message would hold the thread for a minute: the wait
     # for the join below would then fail.
-    monkeypatch.setattr(zenoh_transport, "MAX_BLOCK", 60.0)
+    monkeypatch.setattr(zenoh_receive, "MAX_BLOCK", 60.0)
     a, b = await _channels_pair()
     try:
         got: list[tuple[str, bytes]] = []
@@ -284,7 +284,7 @@ async def test_block_returns_once_the_message_is_handled(monkeypatch: pytest.Mon
         # What came for another kind meanwhile was handed over too (before the block,
         # or by the next block or the pump task): in order, none lost.
         while len(other) < 20:
-            await asyncio.sleep(zenoh_transport.PUMP_EVERY)
+            await asyncio.sleep(zenoh_receive.PUMP_EVERY)
         assert other == [b"side %d" % i for i in range(20)]
     finally:
         await b.close()
@@ -311,7 +311,7 @@ async def test_block_without_message_ends_at_its_timeout() -> None:
 
 @pytest.mark.asyncio
 async def test_a_liveliness_change_ends_a_block(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(zenoh_transport, "MAX_BLOCK", 60.0)
+    monkeypatch.setattr(zenoh_receive, "MAX_BLOCK", 60.0)
     a, b = await _channels_pair()
     try:
         events: asyncio.Queue[tuple[str, bool]] = asyncio.Queue()

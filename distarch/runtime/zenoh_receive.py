@@ -1,0 +1,274 @@
+"""How Zenoh's samples reach a host's handlers, on the loop thread: two ways.
+
+* :class:`Bridge` (``receive="loop"``, the default): a callback on Zenoh's thread
+  copies the sample out and hands it to the event loop with ``call_soon_threadsafe``
+  (with ``batch``, one call per burst).
+* :class:`Channels` (``receive="channels"``): no Python on Zenoh's threads; each
+  subscription has a Zenoh FIFO channel, taken by the loop thread itself: blocking
+  on one kind's channel when a host in lockstep waits for that phase
+  (:meth:`~.zenoh_transport.ZenohTransport.block`), else drained every
+  :data:`PUMP_EVERY` seconds by a task. A waker thread ends a block at its deadline
+  or on a liveliness change (:meth:`Channels.poke`) by putting an empty sample on the
+  channel's own ``~wake`` key, to this session only. A block lasts at most
+  :data:`MAX_BLOCK` (so signals and the loop's other tasks get their turn: they wait
+  up to about 0.1 s while a phase waits for a late host).
+
+Both hand each sample to :meth:`Entry.dispatch`, the transport's one delivery path
+(:func:`~.transport.deliver`). The session itself is :mod:`.zenoh_transport`.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import threading
+import time
+from collections import deque
+from typing import TYPE_CHECKING, Any
+
+import zenoh
+
+from distarch.runtime.transport import Counters, LivelinessHandler, PayloadHandler, deliver
+
+if TYPE_CHECKING:
+    from distarch.runtime.zenoh_transport import ZenohTransport
+
+__all__ = ["CHANNEL_SIZE", "MAX_BLOCK", "PUMP_EVERY", "Bridge", "Channel", "Channels", "Entry"]
+
+PUMP_EVERY = 0.01
+"""``receive="channels"``: seconds between two drains of every channel by the loop."""
+MAX_BLOCK = 0.05
+"""``receive="channels"``: the longest :meth:`ZenohTransport.block` holds the thread."""
+_WAKE_GRANULE = 0.02  # the waker thread looks this often whether a block is due to end
+_WAKE_CHUNK = "~wake"  # never a host's name (keys.validate_name): a wake-up's last chunk
+CHANNEL_SIZE = 4096  # samples a channel holds before Zenoh's thread waits for room
+
+
+class Bridge:
+    """Hands samples from Zenoh threads to the loop thread.
+
+    ``push`` runs on Zenoh threads; everything else on the loop thread. Counters
+    are only touched on the loop thread, except ``late`` (guarded by a lock).
+    """
+
+    def __init__(
+        self, loop: asyncio.AbstractEventLoop, counters: Counters, batch: bool, max_batch: int
+    ) -> None:
+        self._loop = loop
+        self._counters = counters
+        self._batch = batch
+        self._max = max_batch
+        self._queue: deque[tuple[Entry, str, bytes | bool]] = deque()
+        self._pending = False
+        self._closed = False
+        self._late = 0
+        self._lock = threading.Lock()
+
+    def push(self, entry: Entry, key: str, value: bytes | bool) -> None:
+        if self._closed:
+            self._count_late()
+            return
+        try:
+            if not self._batch:
+                self._loop.call_soon_threadsafe(self._one, entry, key, value)
+                return
+            # deque.append is atomic; the pending flag may race between two Zenoh
+            # threads, which costs at most one extra (empty) drain, never a lost item:
+            # the drain clears the flag *before* it empties the deque.
+            self._queue.append((entry, key, value))
+            if not self._pending:
+                self._pending = True
+                self._loop.call_soon_threadsafe(self._drain)
+        except RuntimeError:  # the loop is closed: the process is shutting down
+            self._closed = True
+            self._count_late()
+
+    def _count_late(self) -> None:
+        with self._lock:
+            self._late += 1
+
+    def take_late(self) -> int:
+        with self._lock:
+            n, self._late = self._late, 0
+            return n
+
+    def close(self) -> None:
+        self._closed = True
+        self._queue.clear()
+
+    def _one(self, entry: Entry, key: str, value: bytes | bool) -> None:
+        self._counters.loop_wakeups += 1
+        entry.dispatch(key, value)
+
+    def _drain(self) -> None:
+        self._pending = False
+        self._counters.loop_wakeups += 1
+        q = self._queue
+        for _ in range(self._max):
+            try:
+                entry, key, value = q.popleft()
+            except IndexError:
+                return
+            entry.dispatch(key, value)
+        if q and not self._pending:
+            # Leave the rest for a later loop iteration so other tasks can run.
+            self._pending = True
+            self._loop.call_soon(self._drain)
+
+
+class Entry:
+    """Loop-side state of one subscription or liveliness watch."""
+
+    __slots__ = ("active", "handler", "live", "transport")
+
+    def __init__(
+        self, transport: ZenohTransport, handler: PayloadHandler | LivelinessHandler, live: bool
+    ) -> None:
+        self.transport = transport
+        self.handler = handler
+        self.live = live
+        self.active = True
+
+    def dispatch(self, key: str, value: bytes | bool) -> None:
+        t = self.transport
+        deliver(
+            t._require_loop(),
+            t._on_error,
+            t._counters,
+            active=self.active,
+            live=self.live,
+            handler=self.handler,
+            key=key,
+            value=value,
+        )
+
+
+def _wake_key(keyexpr: str) -> str:
+    """A key that *keyexpr* matches and no host publishes on (its wildcards replaced)."""
+    return "/".join(_WAKE_CHUNK if c in ("*", "**") or "*" in c else c for c in keyexpr.split("/"))
+
+
+class Channel:
+    """``receive="channels"``: one subscription's FIFO channel, taken on the loop thread."""
+
+    __slots__ = ("entry", "sub", "wake")
+
+    def __init__(self, entry: Entry, sub: zenoh.Subscriber[Any], wake: str) -> None:
+        self.entry = entry
+        self.sub = sub
+        self.wake = wake
+
+    def take(self, sample: zenoh.Sample) -> bool:
+        """Hand *sample* to the handler (not a wake-up); whether it was a message."""
+        key = str(sample.key_expr)
+        payload = sample.payload.to_bytes()
+        if not payload and key == self.wake:
+            return False
+        self.entry.dispatch(key, payload)
+        return True
+
+    def drain(self, most: int) -> int:
+        """Hand over what is queued, at most *most* samples; how many there were."""
+        n = 0
+        try_recv = self.sub.try_recv
+        while n < most:
+            try:
+                sample = try_recv()
+            except zenoh.ZError:  # undeclared meanwhile
+                return n
+            if sample is None:
+                return n
+            n += 1
+            self.take(sample)
+        return n
+
+
+class Channels:
+    """``receive="channels"``: the channels of a session, the block and its waker.
+
+    Everything runs on the loop thread except :meth:`_wake_loop` (the waker thread)
+    and :meth:`poke` (Zenoh's threads, on a liveliness change): both only read or
+    set plain attributes, and the waker puts a wake-up sample.
+    """
+
+    def __init__(self, transport: ZenohTransport) -> None:
+        self.transport = transport
+        self.all: list[Channel] = []
+        self.by_keyexpr: dict[str, Channel] = {}  # the one a block waits on, per keyexpr
+        self.blocked: str | None = None  # the wake key of the channel the loop blocks on
+        self.deadline = 0.0
+        self.poked = False
+        self.closed = False
+        self.waker: threading.Thread | None = None
+        self.pumping: asyncio.Task[None] | None = None
+
+    def add(self, keyexpr: str, entry: Entry, sub: zenoh.Subscriber[Any]) -> None:
+        ch = Channel(entry, sub, _wake_key(keyexpr))
+        self.all.append(ch)
+        self.by_keyexpr.setdefault(keyexpr, ch)
+
+    def remove(self, keyexpr: str, sub: zenoh.Subscriber[Any]) -> None:
+        self.all = [ch for ch in self.all if ch.sub is not sub]
+        if (ch := self.by_keyexpr.get(keyexpr)) is not None and ch.sub is sub:
+            del self.by_keyexpr[keyexpr]
+            wake = _wake_key(keyexpr)
+            for other in self.all:
+                if other.wake == wake:
+                    self.by_keyexpr[keyexpr] = other
+                    break
+
+    def pump(self) -> int:
+        """Hand every queued sample to its handler; how many there were."""
+        most = self.transport._settings.max_batch
+        return sum(ch.drain(most) for ch in list(self.all))
+
+    def block(self, keyexpr: str, timeout: float | None) -> None:
+        ch = self.by_keyexpr.get(keyexpr)
+        if self.pump() or ch is None or self.closed:
+            return
+        self.deadline = time.monotonic() + min(MAX_BLOCK, MAX_BLOCK if timeout is None else timeout)
+        self.blocked = ch.wake
+        if self.waker is None:
+            self.waker = threading.Thread(
+                target=self._wake_loop, name="distarch-waker", daemon=True
+            )
+            self.waker.start()
+        try:
+            sample = ch.sub.recv()  # releases the GIL: Zenoh's threads queue, not Python
+        except zenoh.ZError:  # undeclared (closing)
+            return
+        finally:
+            self.blocked = None
+        self.transport._counters.loop_wakeups += 1
+        ch.take(sample)
+        # The rest of this kind's phase; the other channels were drained just before
+        # the block (and are again at the next one, or by the pump task).
+        ch.drain(self.transport._settings.max_batch)
+
+    def poke(self) -> None:
+        """End the block soon (Zenoh's thread: a liveliness change for the loop)."""
+        self.poked = True
+
+    def _wake_loop(self) -> None:
+        session = self.transport._session
+        local = zenoh.Locality.SESSION_LOCAL
+        while not self.closed and session is not None:
+            time.sleep(_WAKE_GRANULE)
+            key = self.blocked
+            if key is None or not (self.poked or time.monotonic() >= self.deadline):
+                continue
+            self.poked = False
+            with contextlib.suppress(zenoh.ZError):  # the session closed meanwhile
+                session.put(key, b"", allowed_destination=local)
+
+    async def pump_forever(self) -> None:
+        while True:
+            await asyncio.sleep(PUMP_EVERY)
+            self.pump()
+
+    def close(self) -> None:
+        self.closed = True
+        self.all.clear()
+        self.by_keyexpr.clear()
+        if self.pumping is not None:
+            self.pumping.cancel()
