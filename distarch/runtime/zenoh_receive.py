@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import logging
 import threading
 import time
 from collections import deque
@@ -32,6 +33,8 @@ from distarch.runtime.transport import Counters, LivelinessHandler, PayloadHandl
 
 if TYPE_CHECKING:
     from distarch.runtime.zenoh_transport import ZenohTransport
+
+_log = logging.getLogger(__name__)
 
 __all__ = ["CHANNEL_SIZE", "MAX_BLOCK", "PUMP_EVERY", "Bridge", "Channel", "Channels", "Entry"]
 
@@ -264,7 +267,12 @@ class Channels:
     async def pump_forever(self) -> None:
         while True:
             await asyncio.sleep(PUMP_EVERY)
-            self.pump()
+            try:
+                self.pump()
+            except Exception:  # the handlers' errors are caught in deliver: this is ours
+                # A pump that died would leave every wait but a phase's without its
+                # messages: say it, and go on.
+                _log.exception("%s: taking the channels' samples failed", self.transport.name)
 
     def close(self) -> None:
         self.closed = True

@@ -12,6 +12,7 @@ same listener to get the message, then awaits the stranger's event briefly.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 from collections.abc import AsyncIterator, Awaitable, Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -257,3 +258,26 @@ async def test_user_and_password_on_top_of_tls(certs: Path, opener: Opener) -> N
     # No password at all, while the listener demands one: no session either.
     with pytest.raises(TransportError, match="cannot open"):
         await opener(settings(certs, "nav2", connect=(ep,)), "x")
+
+
+@pytest.mark.asyncio
+@pytest.mark.parametrize("name", ["robot", "nav"])
+async def test_a_block_ends_under_the_access_policy(certs: Path, opener: Opener, name: str) -> None:
+    """``receive: channels``: a block ends by the waker's put on the channel's own
+    ``~wake`` key, to this session only. The access policy denies every key it does not
+    name, so that put must not be one it filters (else a host blocked on a phase would
+    never see a deadline, nor a host's death). Run off the loop thread, bounded, so a
+    block that never ends fails the test instead of hanging it."""
+    ep = tls_ep()
+    robot_s = dataclasses.replace(settings(certs, "robot", listen=(ep,)), receive="channels")
+    robot = await opener(robot_s, "robot")
+    nav_s = dataclasses.replace(settings(certs, "nav", connect=(ep,)), receive="channels")
+    nav = await opener(nav_s, "nav")
+    me = {"robot": robot, "nav": nav}[name]
+    # What each takes: the robot the behavior hosts' requests, nav the clock's ticks.
+    kind = "requests" if name == "robot" else "tick"
+    got: list[str] = []
+    me.subscribe(keys.of_kind("sec", kind), lambda key, p: got.append(key))
+    for _ in range(3):
+        await asyncio.wait_for(asyncio.to_thread(me.block, keys.of_kind("sec", kind), 0.05), T)
+    assert got == []  # the wake-ups are no messages
