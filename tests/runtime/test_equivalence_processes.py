@@ -57,6 +57,9 @@ def variants(src: Path) -> dict[str, dict]:
         ("as-written", "after_award", "channels"),
         ("mutexes-split", "after_award", "channels"),
         ("goal-per-host", "with_requests", "channels"),
+        # Only the clock's host (the robot) takes its messages so: the others are told
+        # nothing of it, nor need be.
+        ("as-written", "after_award", "mixed"),
     ],
 )
 def test_processes_over_zenoh_match_the_engine(
@@ -64,7 +67,10 @@ def test_processes_over_zenoh_match_the_engine(
 ) -> None:
     spec = variants(DEPLOY / "corridor.yaml")[variant]
     spec["cycle"] = dict(spec["cycle"], until="never", max_cycles=300, act=act)
-    spec["zenoh"] = dict(spec.get("zenoh") or {}, receive=receive)
+    if receive == "mixed":
+        spec["hosts"][0] = dict(spec["hosts"][0], zenoh={"receive": "channels"})
+    else:
+        spec["zenoh"] = dict(spec.get("zenoh") or {}, receive=receive)
     path = tmp_path / "dep.yaml"
     path.write_text(yaml.safe_dump(spec, sort_keys=False))
     record = tmp_path / "run.mcap"
