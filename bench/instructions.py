@@ -154,13 +154,15 @@ def in_process(act: str, first: int, last: int, tmp: Path) -> dict[str, Any]:
 # -- processes ----------------------------------------------------------------------
 
 
-def processes(act: str, first: int, last: int, tmp: Path) -> dict[str, Any]:
+def processes(act: str, first: int, last: int, tmp: Path, receive: str = "loop") -> dict[str, Any]:
     from bench.harness import run_deployment
 
+    spec = _spec(act, last)
+    spec["zenoh"] = {**spec["zenoh"], "receive": receive}
     run = run_deployment(
-        _spec(act, last),
+        spec,
         timeout=3600,
-        workdir=tmp / f"processes-{act}",
+        workdir=tmp / f"processes-{act}-{receive}",
         callgrind=f"{first}:{last}",
     )
     per = {h: round(_totals(p) / (last - first)) for h, p in sorted(run.profiles.items())}
@@ -177,6 +179,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--act", choices=["both", *ACTS], default="both")
     p.add_argument("--only", choices=["inprocess", "processes"])
     p.add_argument("--window", default=f"{WINDOW[0]}:{WINDOW[1]}", help="cycles A:B counted")
+    p.add_argument(
+        "--receive",
+        choices=["loop", "channels"],
+        default="loop",
+        help="the hosts' zenoh.receive in the processes runs (default: loop)",
+    )
     p.add_argument("--out", type=Path)
     p.add_argument("--child", nargs=3, help=argparse.SUPPRESS)
     args = p.parse_args(argv)
@@ -191,13 +199,23 @@ def main(argv: list[str] | None = None) -> int:
         p.error("--window A:B needs 0 < A < B")
     acts = ACTS if args.act == "both" else (args.act,)
     kinds = [args.only] if args.only else ["inprocess", "processes"]
-    doc: dict[str, Any] = {"bench": "instructions", "window": [first, last], "results": {}}
+    doc: dict[str, Any] = {
+        "bench": "instructions",
+        "window": [first, last],
+        "receive": args.receive,
+        "results": {},
+    }
     with tempfile.TemporaryDirectory(prefix="distarch-instructions-") as d:
         tmp = Path(d)
         for kind in kinds:
             for act in acts:
-                res = (in_process if kind == "inprocess" else processes)(act, first, last, tmp)
-                doc["results"][f"{kind}/{act}"] = res
+                if kind == "inprocess":
+                    res = in_process(act, first, last, tmp)
+                    label = f"{kind}/{act}"
+                else:
+                    res = processes(act, first, last, tmp, args.receive)
+                    label = f"{kind}/{act}" + ("" if args.receive == "loop" else f"/{args.receive}")
+                doc["results"][label] = res
                 hosts = res.get("per_host")
                 extra = ("  " + "  ".join(f"{h} {v:,}" for h, v in hosts.items())) if hosts else ""
                 n = res["instructions_per_cycle"]
