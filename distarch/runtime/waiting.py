@@ -267,16 +267,18 @@ async def wait_kind(ep: Endpoint, kind: str, event: asyncio.Event, timeout: floa
     """Wait for a message of ``kind`` (``event``), at most ``timeout`` seconds.
 
     Over a transport that takes its messages on this thread (:attr:`Endpoint.block`),
-    block on that kind's channel, then give the loop a turn (liveliness, signals,
-    other tasks); the caller looks again whatever woke it.
+    block on that kind's channel, and give the loop a turn (liveliness, signals,
+    other tasks) if no message came; the caller looks again whatever woke it.
     """
     block = ep.block
     key = ep.kind_keys.get(kind)
     if block is None or key is None or event.is_set():
         await wait_for(event, timeout)
         return
-    block(key, timeout)
-    await asyncio.sleep(0)
+    if not block(key, timeout):
+        # Woken by no message (its deadline, a host gone): the loop's turn, for the
+        # liveliness handlers, signals and the other kinds' messages.
+        await asyncio.sleep(0)
 
 
 async def wait_for(event: asyncio.Event, timeout: float | None) -> None:

@@ -5,7 +5,8 @@
   (with ``batch``, one call per burst).
 * :class:`Channels` (``receive="channels"``): no Python on Zenoh's threads; each
   subscription has a Zenoh FIFO channel, taken by the loop thread itself: blocking
-  on one kind's channel when a host in lockstep waits for that phase
+  on one kind's channel (and taking only that one) when a host in lockstep waits
+  for that phase
   (:meth:`~.zenoh_transport.ZenohTransport.block`), else drained every
   :data:`PUMP_EVERY` seconds by a task. A waker thread ends a block at its deadline
   or on a liveliness change (:meth:`Channels.poke`) by putting an empty sample on the
@@ -225,10 +226,22 @@ class Channels:
         most = self.transport._settings.max_batch
         return sum(ch.drain(most) for ch in list(self.all))
 
-    def block(self, keyexpr: str, timeout: float | None) -> None:
+    def block(self, keyexpr: str, timeout: float | None) -> bool:
+        """Take *keyexpr*'s channel, blocking until a sample comes if it is empty;
+        whether a message (not a wake-up) was handed over.
+
+        Only that channel: the other kinds wait for their own phase's block, or for
+        the pump task (whose turn comes when the caller yields, after a block that
+        took nothing, and at the host's yield each cycle). Their messages are not
+        needed to end this phase; a host gone, a stop or a lost message are noticed
+        at the block's deadline at the latest.
+        """
         ch = self.by_keyexpr.get(keyexpr)
-        if self.pump() or ch is None or self.closed:
-            return
+        if ch is None or self.closed:
+            return self.pump() > 0
+        most = self.transport._settings.max_batch
+        if ch.drain(most):
+            return True
         self.deadline = time.monotonic() + min(MAX_BLOCK, MAX_BLOCK if timeout is None else timeout)
         self.blocked = ch.wake
         if self.waker is None:
@@ -239,14 +252,12 @@ class Channels:
         try:
             sample = ch.sub.recv()  # releases the GIL: Zenoh's threads queue, not Python
         except zenoh.ZError:  # undeclared (closing)
-            return
+            return False
         finally:
             self.blocked = None
         self.transport._counters.loop_wakeups += 1
-        ch.take(sample)
-        # The rest of this kind's phase; the other channels were drained just before
-        # the block (and are again at the next one, or by the pump task).
-        ch.drain(self.transport._settings.max_batch)
+        took = ch.take(sample)
+        return ch.drain(most) > 0 or took
 
     def poke(self) -> None:
         """End the block soon (Zenoh's thread: a liveliness change for the loop)."""

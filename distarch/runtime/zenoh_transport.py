@@ -358,19 +358,21 @@ class ZenohTransport:
         )
         return self._register(ZenohSubscription(entry, sub, keyexpr))
 
-    def block(self, keyexpr: str, timeout: float | None) -> None:
-        """``receive="channels"``: take this session's messages on the loop thread,
-        blocking it until one comes for *keyexpr*'s subscription (or *timeout*, at
-        most :data:`MAX_BLOCK`, or a liveliness change) if none was queued.
+    def block(self, keyexpr: str, timeout: float | None) -> bool:
+        """``receive="channels"``: take *keyexpr*'s subscription's messages on the
+        loop thread, blocking it until one comes (or *timeout*, at most
+        :data:`MAX_BLOCK`, or a liveliness change) if none was queued; whether a
+        message was handed over.
 
-        The handlers of what came run before it returns, as they would on the loop.
-        For a host in lockstep, whose next step waits for that kind anyway; the
-        caller should then give the loop a turn (``await asyncio.sleep(0)``), which
-        runs the liveliness handlers and signals that came meanwhile. With
-        ``receive="loop"`` it does nothing.
+        Their handlers run before it returns, as they would on the loop. For a host
+        in lockstep, whose next step waits for that kind anyway. When it returns
+        ``False`` the caller should give the loop a turn (``await asyncio.sleep(0)``):
+        that runs the liveliness handlers, signals and the task that takes the other
+        kinds' messages. With ``receive="loop"`` it does nothing (``False``).
         """
         if self._channels is not None and self._session is not None:
-            self._channels.block(keyexpr, timeout)
+            return self._channels.block(keyexpr, timeout)
+        return False
 
     def declare_token(self, key: str) -> ZenohToken:
         """Declare a liveliness token on *key*."""

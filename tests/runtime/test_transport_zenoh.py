@@ -277,12 +277,14 @@ async def test_block_returns_once_the_message_is_handled(monkeypatch: pytest.Mon
                     session.put("phase/b", b"msg %d" % i),
                 )
             )
+            took = False
             while not got:  # woken by the phase's message (or a wake-up), never stuck
-                a.block("phase/*", None)
+                took = a.block("phase/*", None)
             sender.join(T)
+            assert took  # it says it handed a message over
             assert got == [("phase/b", b"msg %d" % i)]
-        # What came for another kind meanwhile was handed over too (before the block,
-        # or by the next block or the pump task): in order, none lost.
+        # What came for another kind meanwhile is handed over by the pump task (the
+        # loop's turn): in order, none lost.
         while len(other) < 20:
             await asyncio.sleep(zenoh_receive.PUMP_EVERY)
         assert other == [b"side %d" % i for i in range(20)]
@@ -298,7 +300,7 @@ async def test_block_without_message_ends_at_its_timeout() -> None:
         got: list[bytes] = []
         a.subscribe("quiet/*", got.append)
         t0 = asyncio.get_running_loop().time()
-        a.block("quiet/*", 0.05)
+        assert a.block("quiet/*", 0.05) is False  # woken, no message
         assert asyncio.get_running_loop().time() - t0 >= 0.05  # the waker, not before
         assert got == []
         # A key nobody blocks on and a closed transport: nothing to wait for.
@@ -322,7 +324,7 @@ async def test_a_liveliness_change_ends_a_block(monkeypatch: pytest.MonkeyPatch)
         tokens: list[object] = []
         t0 = asyncio.get_running_loop().time()
         _in_thread(lambda: tokens.append(session.liveliness().declare_token("live/x")))
-        a.block("phase/*", None)  # no message comes: only the token's news ends it
+        assert a.block("phase/*", None) is False  # only the token's news ends it
         assert asyncio.get_running_loop().time() - t0 < 30.0
         await asyncio.sleep(0)  # the loop's turn: the liveliness handler runs
         assert await asyncio.wait_for(events.get(), T) == ("live/x", True)

@@ -279,5 +279,8 @@ async def test_a_block_ends_under_the_access_policy(certs: Path, opener: Opener,
     got: list[str] = []
     me.subscribe(keys.of_kind("sec", kind), lambda key, p: got.append(key))
     for _ in range(3):
-        await asyncio.wait_for(asyncio.to_thread(me.block, keys.of_kind("sec", kind), 0.05), T)
-    assert got == []  # the wake-ups are no messages
+        took = await asyncio.wait_for(
+            asyncio.to_thread(me.block, keys.of_kind("sec", kind), 0.05), T
+        )
+        assert took is False  # the wake-ups are no messages
+    assert got == []
