@@ -205,6 +205,7 @@ class Channels:
         self.closed = False
         self.waker: threading.Thread | None = None
         self.pumping: asyncio.Task[None] | None = None
+        self.pumped_at = 0.0  # when every channel was last taken (time.monotonic())
 
     def add(self, keyexpr: str, entry: Entry, sub: zenoh.Subscriber[Any]) -> None:
         ch = Channel(entry, sub, _wake_key(keyexpr))
@@ -223,6 +224,7 @@ class Channels:
 
     def pump(self) -> int:
         """Hand every queued sample to its handler; how many there were."""
+        self.pumped_at = time.monotonic()
         most = self.transport._settings.max_batch
         return sum(ch.drain(most) for ch in list(self.all))
 
@@ -230,17 +232,20 @@ class Channels:
         """Take *keyexpr*'s channel, blocking until a sample comes if it is empty;
         whether a message (not a wake-up) was handed over.
 
-        Only that channel: the other kinds wait for their own phase's block, or for
-        the pump task (whose turn comes when the caller yields, after a block that
-        took nothing, and at the host's yield each cycle). Their messages are not
-        needed to end this phase; a host gone, a stop or a lost message are noticed
-        at the block's deadline at the latest.
+        Only that channel, and every channel once :data:`PUMP_EVERY` has passed
+        since they were last taken (here or by the pump task, whose turn comes only
+        when the caller yields): the other kinds' messages (a stop, a lost message's
+        ask-again, a hello) are not needed to end this phase, but must not wait for
+        the phase's end either.
         """
         ch = self.by_keyexpr.get(keyexpr)
         if ch is None or self.closed:
             return self.pump() > 0
         most = self.transport._settings.max_batch
-        if ch.drain(most):
+        took = ch.drain(most) > 0
+        if time.monotonic() - self.pumped_at >= PUMP_EVERY:
+            took = self.pump() > 0 or took
+        if took:
             return True
         self.deadline = time.monotonic() + min(MAX_BLOCK, MAX_BLOCK if timeout is None else timeout)
         self.blocked = ch.wake
@@ -268,6 +273,8 @@ class Channels:
         local = zenoh.Locality.SESSION_LOCAL
         while not self.closed and session is not None:
             time.sleep(_WAKE_GRANULE)
+            if self.closed:
+                return
             key = self.blocked
             if key is None or not (self.poked or time.monotonic() >= self.deadline):
                 continue
@@ -286,8 +293,15 @@ class Channels:
                 _log.exception("%s: taking the channels' samples failed", self.transport.name)
 
     def close(self) -> None:
+        """Stop taking samples, and the waker before the session closes: a daemon
+        thread caught inside Zenoh (its put) when the interpreter exits is unwound
+        through Rust's frames, which aborts the process ("FATAL: exception not
+        rethrown", exit code -6; seen when hosts stopped, before this join)."""
         self.closed = True
         self.all.clear()
         self.by_keyexpr.clear()
         if self.pumping is not None:
             self.pumping.cancel()
+        waker = self.waker
+        if waker is not None and waker is not threading.current_thread():
+            waker.join(2 * _WAKE_GRANULE + 1.0)
