@@ -265,8 +265,15 @@ async def test_block_returns_once_the_message_is_handled(monkeypatch: pytest.Mon
     try:
         got: list[tuple[str, bytes]] = []
         other: list[bytes] = []
+        all_other = asyncio.Event()
+
+        def on_other(key: str, payload: bytes) -> None:
+            other.append(payload)
+            if len(other) == 20:
+                all_other.set()
+
         a.subscribe("phase/*", lambda k, p: got.append((k, p)))
-        a.subscribe("other/*", lambda k, p: other.append(p))
+        a.subscribe("other/*", on_other)
         await _ready(b, a, "a")
         session = b.session
         for i in range(20):
@@ -285,8 +292,7 @@ async def test_block_returns_once_the_message_is_handled(monkeypatch: pytest.Mon
             assert got == [("phase/b", b"msg %d" % i)]
         # What came for another kind meanwhile is handed over by the pump task (the
         # loop's turn): in order, none lost.
-        while len(other) < 20:
-            await asyncio.sleep(zenoh_receive.PUMP_EVERY)
+        await asyncio.wait_for(all_other.wait(), T)
         assert other == [b"side %d" % i for i in range(20)]
     finally:
         await b.close()
