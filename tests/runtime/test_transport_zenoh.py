@@ -332,7 +332,6 @@ async def test_a_liveliness_change_ends_a_block(monkeypatch: pytest.MonkeyPatch)
         _in_thread(lambda: tokens.append(session.liveliness().declare_token("live/x")))
         assert a.block("phase/*", None) is False  # only the token's news ends it
         assert asyncio.get_running_loop().time() - t0 < 30.0
-        await asyncio.sleep(0)  # the loop's turn: the liveliness handler runs
         assert await asyncio.wait_for(events.get(), T) == ("live/x", True)
     finally:
         await b.close()
