@@ -115,6 +115,7 @@ def _view(args: argparse.Namespace) -> int:
         port=args.port,
         page_port=None if args.no_page else args.page_port,
         complete_from=args.complete_from,
+        nice=args.nice,
         history=args.history,
         timeout=args.timeout,
         name=args.observer,
@@ -280,6 +281,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     view.add_argument("--endpoints", help=argparse.SUPPRESS)  # set by `distarch run --view`
     view.add_argument("--complete-from", help=argparse.SUPPRESS)  # the run's record, ditto
+    view.add_argument("--nice", type=int, default=0, help=argparse.SUPPRESS)  # ditto
     view.set_defaults(func=_view)
 
     goal = sub.add_parser("goal", help="add, remove or list the goals of a running deployment")

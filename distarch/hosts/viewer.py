@@ -4,8 +4,10 @@ The launcher starts ``distarch view`` first (it connects to the clock's endpoint
 waits for it to listen), waits for its server to be up (and, with ``--view-wait``, for
 a client to subscribe), then starts the hosts, telling the clock to wait up to
 :data:`VIEWER_WAIT` seconds for the viewer's subscriber before cycle 0 (so the view
-starts at cycle 0). From then on nothing waits for the viewer: if it dies, the
-launcher says so and the run goes on; when the run ends, the viewer is stopped.
+starts at cycle 0). The viewer starts at the hosts' priority and lowers its own to
+:data:`VIEWER_NICE` once it observes. From then on nothing waits for the viewer: if it
+dies, the launcher says so and the run goes on; when the run ends, the viewer is
+stopped.
 """
 
 from __future__ import annotations
@@ -13,7 +15,6 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
-import os
 import signal
 import sys
 from collections import deque
@@ -23,10 +24,13 @@ from typing import Protocol
 
 __all__ = ["VIEWER_NICE", "VIEWER_WAIT", "Viewer"]
 
-VIEWER_WAIT = 10.0
-"""Seconds the clock waits, once before the run, for the viewer's subscriber."""
+VIEWER_WAIT = 30.0
+"""Seconds the clock waits, once before the run, for the viewer's subscriber (it
+ends as soon as the subscriber comes: only a viewer that never links costs them)."""
 VIEWER_NICE = 10
-"""The viewer's niceness (``nice``): the hosts have the CPU first."""
+"""The viewer's niceness (``nice``) once it observes: the hosts have the CPU first.
+It starts at theirs: started below them, on a machine whose cores were all busy, its
+few CPU-seconds of start-up took minutes, and the clock ran without it."""
 _READY = "view: ws://"
 _CLIENT = "view: a client subscribed"
 
@@ -77,14 +81,12 @@ class Viewer:
             *(["--no-page"] if self._page_port is None else ["--page-port", str(self._page_port)]),
             *(["--as", self._name] if self._name else []),
             *(["--complete-from", str(self._record)] if self._record else []),
+            "--nice",
+            str(VIEWER_NICE),
             stdout=asyncio.subprocess.PIPE,
             stderr=asyncio.subprocess.PIPE,
         )
         assert proc.stdout is not None and proc.stderr is not None
-        # Below the hosts: on a busy machine the robot's processes go first (threads the
-        # viewer starts later inherit it).
-        with contextlib.suppress(OSError):
-            os.setpriority(os.PRIO_PROCESS, proc.pid, VIEWER_NICE)
         self._tasks = [
             asyncio.create_task(self._pump(proc.stdout, out)),
             asyncio.create_task(self._pump(proc.stderr, err)),
@@ -128,7 +130,7 @@ class Viewer:
         if not self._stopping:
             out.put(f"[distarch run] the live view ended (exit code {code}); the run goes on")
 
-    async def stop(self, grace: float = 30.0) -> None:
+    async def stop(self, grace: float = 60.0) -> None:
         """Stop the viewer (SIGTERM, then SIGKILL after ``grace`` seconds). The viewer
         runs below the hosts' priority: on a busy machine it may be many cycles behind
         when the run ends, and is given time to show the run to its end."""

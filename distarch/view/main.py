@@ -19,9 +19,11 @@ Lines it prints, for people and for ``distarch run --view`` (which reads them):
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import dataclasses
 import datetime as _dt
 import json
+import os
 import signal
 import sys
 import threading
@@ -45,7 +47,7 @@ from distarch.runtime.transport import TransportError
 from distarch.runtime.trust import trust_of
 
 from .observer import Observer
-from .page import LivePage
+from .page import STOP_GRACE, LivePage
 from .server import FoxgloveView
 
 if TYPE_CHECKING:
@@ -58,10 +60,13 @@ DEFAULT_PORT = 8765
 """Foxglove's usual WebSocket port."""
 DEFAULT_PAGE_PORT = 8766
 """The live report page's port (:mod:`.page`)."""
+QUICK_STOP = 4.0
+"""Seconds the page has to stop on a person's Ctrl-C."""
 DRAIN_QUIET = 1.5
 """Seconds without a cycle after which a stopped viewer's drain ends."""
 DRAIN_LIMIT = 20.0
-"""The longest drain of a viewer stopped by SIGTERM (``distarch run`` gives it 30 s)."""
+"""The longest drain of a viewer stopped by SIGTERM (``distarch run`` gives it 60 s in
+all: this, the fill-in from the record and the page's last plot)."""
 
 
 def _say(text: str) -> None:
@@ -147,6 +152,7 @@ async def run_view(
     stop: asyncio.Event | None = None,
     drain: Callable[[], float] | None = None,
     complete_from: str | Path | None = None,
+    nice: int = 0,
 ) -> int:
     """Serve the deployment's live view (and, unless ``page_port`` is ``None``, the live
     report page) until ``stop`` is set (or the task is cancelled); the exit code.
@@ -154,7 +160,10 @@ async def run_view(
     ``drain``, called once stopped: the seconds to go on taking the cycles still on
     their way (0: none) before closing; then, with ``complete_from`` (the run's record,
     finished by then: ``distarch run --view`` stops the viewer once every host has
-    exited), the cycles missed live are filled in from it."""
+    exited), the cycles missed live are filled in from it. ``nice``: the niceness every
+    thread of the process takes once the viewer observes (after its start-up, which on
+    a busy machine would otherwise wait behind every other process: see
+    :func:`lower_priority`)."""
     from distarch.runtime.zenoh_transport import ZenohTransport
 
     reach = viewer_endpoints(plan, connect, endpoints)
@@ -228,6 +237,8 @@ async def run_view(
                 on_new_run=on_new_run,
             )  # fmt: skip
             _say(f"observing {plan.name} (clock {plan.clock}) at {', '.join(settings.connect)}")
+            if nice:
+                lower_priority(nice)
             try:
                 await (stop or asyncio.Event()).wait()
                 if drain is not None and (seconds := drain()) > 0:
@@ -249,9 +260,31 @@ async def run_view(
             _fill_in(complete_from, plan.clock, seen, view, page)
     finally:
         if page is not None:
-            await page.stop()
+            # The run's end (distarch run's SIGTERM): the page's last plot and messages
+            # are given time; a person's Ctrl-C: a few seconds.
+            ended = drain is not None and drain() > 0
+            await page.stop(STOP_GRACE if ended else QUICK_STOP)
         view.stop()
     return 0
+
+
+def lower_priority(nice: int) -> None:
+    """Give every thread of this process niceness ``nice`` (never a higher priority).
+
+    On Linux a niceness is a thread's, not the process's: Zenoh's threads, started
+    with the session, are each set (from ``/proc/self/task``), and threads started
+    later inherit their starter's. ``distarch run --view`` starts the viewer at the
+    hosts' priority and has it call this once it observes: started below them, on a
+    machine whose every core is busy, its start-up (a few CPU-seconds of imports and
+    serving) took minutes, past the clock's wait for its subscriber."""
+    try:
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:  # not Linux: the process's niceness (its threads share it)
+        tids = [0]
+    for tid in tids:
+        with contextlib.suppress(OSError):
+            now = os.getpriority(os.PRIO_PROCESS, tid)
+            os.setpriority(os.PRIO_PROCESS, tid, max(now, nice))
 
 
 def _fill_in(
@@ -284,6 +317,7 @@ def main(
     name: str | None = None,
     credentials: OperatorCredentials | None = None,
     complete_from: str | Path | None = None,
+    nice: int = 0,
 ) -> int:
     """Blocking entry point of ``distarch view``: 0 when stopped by a signal."""
     from distarch.runtime.deployment import load_deployment
@@ -315,6 +349,7 @@ def main(
             stop=stop,
             drain=lambda: DRAIN_LIMIT if terminated.is_set() else 0.0,
             complete_from=complete_from,
+            nice=nice,
         )
 
     try:

@@ -44,6 +44,9 @@ __all__ = ["LivePage"]
 log = logging.getLogger(__name__)
 
 _BYE = ""
+STOP_GRACE = 20.0
+"""Seconds a stopping page has for its last plot and queued messages (``distarch run``
+gives the whole viewer 60 s to stop: its drain, then this)."""
 """Put in a page's queue: its sender ends (no message is empty)."""
 
 
@@ -78,6 +81,7 @@ class LivePage:
         self._plotter: asyncio.Task[None] | None = None
         self._plot: dict[str, Any] | None = None
         self._new = asyncio.Event()
+        self._stopping = asyncio.Event()
         self._figure = threading.Lock()
         self._reset()
 
@@ -117,22 +121,27 @@ class LivePage:
         await asyncio.to_thread(_warm_matplotlib)
         self._plotter = asyncio.create_task(self._plots())
 
-    async def stop(self, grace: float = 4.0) -> None:
+    async def stop(self, grace: float = STOP_GRACE) -> None:
         """Stop: the plot of every cycle received and what is queued go to the pages
         first (for up to ``grace`` seconds), then each connection is closed cleanly (a
-        page keeps what it has)."""
-        if self._plotter is not None:
-            self._plotter.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await self._plotter
+        page keeps what it has). A plot being drawn is finished, not dropped: below
+        the hosts' priority on a busy machine, one figure takes seconds."""
+        self._stopping.set()
+        self._new.set()
 
         async def last_words() -> None:
+            if self._plotter is not None:
+                await self._plotter
             if self._clients and self._plotted != self._count:
                 await self._plot_now()
             await asyncio.gather(*(q.join() for q in self._clients.values()))
 
         with contextlib.suppress(TimeoutError):
             await asyncio.wait_for(last_words(), grace)
+        if self._plotter is not None and not self._plotter.done():
+            self._plotter.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._plotter
         for queue in self._clients.values():
             queue.put_nowait(_BYE)
         if self._server is not None:
@@ -299,11 +308,15 @@ class LivePage:
 
     async def _plots(self) -> None:
         """The activation plot again, at most every ``plot_every`` s while cycles come."""
-        while True:
+        while not self._stopping.is_set():
             await self._new.wait()
             self._new.clear()
+            if self._stopping.is_set():
+                return  # stop() draws the last one
             await self._plot_now()
-            await asyncio.sleep(self.plot_every)  # pacing: the figure costs the viewer CPU
+            # Pacing (the figure costs the viewer CPU), cut short by stop().
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(self._stopping.wait(), self.plot_every)
 
     async def _plot_now(self) -> None:
         count, cycles, head = self._count, tuple(self._cycles), self._model.head()

@@ -14,6 +14,7 @@ from __future__ import annotations
 import asyncio
 import json
 import signal
+import subprocess
 import sys
 from contextlib import AsyncExitStack
 from pathlib import Path
@@ -169,8 +170,11 @@ async def test_a_viewer_killed_or_frozen_mid_run_changes_no_award(
 ) -> None:
     dep = short_run(tmp_path, CYCLES, name="view-kill")
     viewed, seen = await _manual_run(dep, viewer=how)
-    assert seen[:20] == list(range(20))
-    assert seen == list(range(len(seen)))
+    # The viewer saw cycle 19 (it was stopped only then), each cycle once and in order.
+    # Not every cycle: on a busy machine the clock never waits for a viewer (its sender
+    # thread drops the oldest when behind, and Zenoh drops on the link's low-priority
+    # queue, congestion control DROP), and the viewer counts what it missed.
+    assert 19 in seen and seen == sorted(set(seen))
     plain, _ = await _manual_run(dep, viewer=None)
     assert len(viewed) == len(plain) == CYCLES
     assert viewed == plain
@@ -186,3 +190,27 @@ def test_view_says_so_when_the_deployment_is_not_there(tmp_path: Path) -> None:
     assert proc.wait(timeout=60) == 1
     text = out.done()
     assert "view: ws://" in text and "not reachable" in text
+
+
+def test_a_viewer_lowers_the_priority_of_every_thread_it_has() -> None:
+    # In a process of its own: a niceness cannot be taken back without privileges.
+    code = """
+import os, threading
+from distarch.view.main import lower_priority
+go = threading.Event()
+threads = [threading.Thread(target=go.wait, daemon=True) for _ in range(3)]
+for t in threads:
+    t.start()
+want = max(7, os.nice(0))  # never a higher priority than the process had
+lower_priority(7)
+late = []
+nice_of = lambda tid: os.getpriority(os.PRIO_PROCESS, tid)
+t = threading.Thread(target=lambda: late.append(nice_of(threading.get_native_id())))
+t.start()
+t.join()
+now = [nice_of(x.native_id) for x in (threading.main_thread(), *threads)]
+print(now == [want] * 4, late == [want])
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["True", "True"]
