@@ -264,7 +264,7 @@ def section_sim(cfg: dict[str, Any]) -> dict[str, Any]:
 
 def section_realtime(cfg: dict[str, Any]) -> dict[str, Any]:
     doc = realtime_latency.run(cfg["realtime_cycles"], min(cfg["warmup"], 100), 0.01)
-    if doc.get("error"):
+    if doc.get("error"):  # the run itself failed (none applied in time is a result)
         raise RuntimeError(doc["error"])
     offered = realtime_latency.run(
         cfg["realtime_cycles"], min(cfg["warmup"], 100), 0.01, act="with_requests"
@@ -458,11 +458,16 @@ def table(doc: dict[str, Any]) -> list[tuple[str, str, str, str]]:
         for label, r in (("after_award", res), ("with_requests", res.get("offered"))):
             if not r or "sense_to_actuate_p99_ms" not in r:
                 continue
+            figure = (
+                f"med {r['sense_to_actuate_median_ms']:.2f} ms, p99"
+                f" {r['sense_to_actuate_p99_ms']:.2f} ms"
+                if r.get("samples")
+                else "none applied in time"
+            )
             rows.append(
                 (
                     f"realtime 100 Hz: sensing-to-actuation ({label})",
-                    f"med {r['sense_to_actuate_median_ms']:.2f} ms, p99"
-                    f" {r['sense_to_actuate_p99_ms']:.2f} ms ({r['cycles_per_s']:.1f} c/s)",
+                    f"{figure} ({r['cycles_per_s']:.1f} c/s)",
                     "p99 < 5 ms",
                     "met" if r["meets_target"] else "MISSED",
                 )
@@ -565,7 +570,10 @@ def plot(doc: dict[str, Any], path: Path) -> None:
         lat = doc["_realtime_latencies_ms"]
         a.hist(lat, bins=60, color="#c33")
         r = s["realtime"]["result"]
-        a.axvline(r["sense_to_actuate_p99_ms"], color="k", ls="--", lw=1, label="p99")
+        if r.get("samples"):
+            a.axvline(r["sense_to_actuate_p99_ms"], color="k", ls="--", lw=1, label="p99")
+        else:
+            a.text(0.5, 0.5, "no command applied in time", ha="center", transform=a.transAxes)
         a.axvline(5.0, color="#888", ls=":", lw=1, label="target 5 ms")
         a.set_title("realtime 100 Hz: sensing-to-actuation", fontsize=10)
         a.set_xlabel("ms")

@@ -85,26 +85,33 @@ def run(
         doc["error"] = str(e)
         return doc
     rt = analyse(run_, warmup)
-    d = json.loads(lat_file.read_text()) if lat_file.exists() else {"latencies_s": []}
+    if not lat_file.exists():
+        doc["error"] = f"the device set wrote no latencies ({lat_file})"
+        return doc
+    d = json.loads(lat_file.read_text())
     all_lat = d["latencies_s"]
     # One sample per applied command; drop the warm-up cycles' (about mutexes per cycle).
     per_cycle = len(all_lat) / max(1, d.get("snapshots", 1))
     lat = sorted(all_lat[int(warmup * per_cycle) :])
     missed = {h: s.get("rejected_messages", {}) for h, s in rt["statistics"].items()}
+    stale = sum(int(st.get("stale_messages", 0)) for st in rt["statistics"].values())
+    # A machine too slow for the period applies no command in time: that is a result
+    # (the target missed, the late messages counted), not a failure of the bench.
     doc.update(
-        error=None if lat else "no command applied",
+        error=None,
         samples=len(lat),
         snapshots=d.get("snapshots"),
         commands_applied_per_cycle=per_cycle,
-        sense_to_actuate_median_ms=statistics.median(lat) * 1e3 if lat else 0.0,
-        sense_to_actuate_p99_ms=percentile(lat, 0.99) * 1e3,
-        sense_to_actuate_max_ms=(lat[-1] * 1e3) if lat else 0.0,
+        sense_to_actuate_median_ms=statistics.median(lat) * 1e3 if lat else None,
+        sense_to_actuate_p99_ms=percentile(lat, 0.99) * 1e3 if lat else None,
+        sense_to_actuate_max_ms=(lat[-1] * 1e3) if lat else None,
         cycles_per_s=rt["cycles_per_s"],
         tick_to_report_median_us=rt["median_us"],
         tick_to_report_p99_us=rt["p99_us"],
         cpu_us_per_cycle_total=rt["cpu_us_per_cycle_total"],
         statistics=rt["statistics"],
         rejected=missed,
+        stale_messages=stale,
         latencies_ms=[round(x * 1e3, 4) for x in lat],
         meets_target=bool(lat) and percentile(lat, 0.99) * 1e3 < TARGET_P99_MS,
     )
@@ -118,11 +125,20 @@ def print_table(doc: dict[str, Any]) -> None:
         return
     print(
         f"realtime {1 / c['period_s']:.0f} Hz, {c['processes']} processes, act"
-        f" {c.get('act', 'after_award')}: sensing-to-actuation"
-        f" median {doc['sense_to_actuate_median_ms']:.2f} ms, p99"
+        f" {c.get('act', 'after_award')}: {latency_text(doc)}; {doc['cycles_per_s']:.1f}"
+        f" cycles/s; {doc['commands_applied_per_cycle']:.2f} commands applied per cycle;"
+        f" {doc.get('stale_messages', 0)} messages came after their cycle"
+    )
+
+
+def latency_text(doc: dict[str, Any]) -> str:
+    """Sensing-to-actuation in a few words (or that no command was applied in time)."""
+    if not doc.get("samples"):
+        return "no command applied in time (the machine too slow for the period)"
+    return (
+        f"sensing-to-actuation median {doc['sense_to_actuate_median_ms']:.2f} ms, p99"
         f" {doc['sense_to_actuate_p99_ms']:.2f} ms, max {doc['sense_to_actuate_max_ms']:.2f} ms"
-        f" ({doc['samples']} commands); {doc['cycles_per_s']:.1f} cycles/s;"
-        f" {doc['commands_applied_per_cycle']:.2f} commands applied per cycle"
+        f" ({doc['samples']} commands)"
     )
 
 

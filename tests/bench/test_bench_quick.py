@@ -151,9 +151,16 @@ def test_all_quick_writes_json_and_pngs(bench_all: tuple[Path, str | None]) -> N
         s["sim"]["result"]["parts"].keys()
     )
     rt = s["realtime"]["result"]
-    assert rt["config"]["period_s"] == 0.01 and rt["samples"] > 0
-    assert {"sense_to_actuate_median_ms", "sense_to_actuate_p99_ms"} <= rt.keys()
-    assert rt["offered"]["config"]["act"] == "with_requests" and rt["offered"]["samples"] > 0
+    assert rt["config"]["period_s"] == 0.01 and rt["offered"]["config"]["act"] == "with_requests"
+    for r in (rt, rt["offered"]):
+        # A machine too slow for 100 Hz applies no command in time: a result (the target
+        # missed, the late messages counted), not a failure.
+        assert r["cycles_per_s"] > 0 and r["snapshots"] > 0
+        if r["samples"]:
+            assert 0 < r["sense_to_actuate_median_ms"] <= r["sense_to_actuate_p99_ms"]
+        else:
+            assert r["sense_to_actuate_p99_ms"] is None and not r["meets_target"]
+            assert r["stale_messages"] > 0
     # py_trees is in the bench extra: a plain install reports it unavailable.
     assert s["pytrees"]["status"] in {"ok", "unavailable"}
     assert doc["table"]
@@ -176,6 +183,19 @@ def test_all_quick_dora_peer(bench_all: tuple[Path, str | None]) -> None:
     assert summary["distarch-offered"]["cycles_per_s"] > 0
     assert d["result"]["distarch_over_dora"] is not None
     assert d["result"]["distarch_offered_over_dora"] is not None
+
+
+@pytest.mark.timeout(180)
+def test_realtime_bench_reports_a_period_no_machine_can_keep(tmp_path: Path) -> None:
+    # 10 kHz: no four-hop cycle between processes makes it, so no command is applied in
+    # time. That is a figure (the late messages counted), and the bench exits 0.
+    out = tmp_path / "rt.json"
+    _run(["-m", "bench.realtime_latency", "--cycles", "60", "--warmup", "10",
+          "--period", "0.0001", "--out", str(out)], timeout=170)  # fmt: skip
+    doc = json.loads(out.read_text())
+    assert doc["error"] is None and doc["samples"] == 0 and not doc["meets_target"]
+    assert doc["sense_to_actuate_p99_ms"] is None and doc["stale_messages"] > 0
+    assert doc["snapshots"] >= 60 and doc["commands_applied_per_cycle"] == 0
 
 
 @pytest.mark.timeout(300)
