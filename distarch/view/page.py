@@ -44,10 +44,10 @@ __all__ = ["LivePage"]
 log = logging.getLogger(__name__)
 
 _BYE = ""
+"""Put in a page's queue: its sender ends (no message is empty)."""
 STOP_GRACE = 20.0
 """Seconds a stopping page has for its last plot and queued messages (``distarch run``
 gives the whole viewer 60 s to stop: its drain, then this)."""
-"""Put in a page's queue: its sender ends (no message is empty)."""
 
 
 class LivePage:
