@@ -39,6 +39,11 @@ __all__ = ["Endpoint"]
 log = logging.getLogger("distarch.host")
 
 
+_NOT_FILED = frozenset({"control", "reply", "hello", "resend", "stop"})
+"""The kinds :meth:`Endpoint.accept` acts on at once; every other kind is a cycle's,
+filed in the inbox."""
+_ADDRESSED = frozenset({"scoring", "scores"})  # the kinds with a ``to`` host
+
 class Endpoint:
     """The messages of host ``name``: filed, refused, sent, asked for again.
 
@@ -158,6 +163,14 @@ class Endpoint:
 
     def accept(self, msg: M.Message, size: int = 0, digest: int = 0) -> None:
         """File a message whose sender was checked (from the network, or this host's own)."""
+        if msg.kind in _NOT_FILED:
+            self._take(msg)
+            return
+        self._file(cast(M.CycleMessage, msg), size, digest)
+
+    def _take(self, msg: M.Message) -> None:
+        """:meth:`accept` of a message that is not a cycle's: a person's, a hello, an
+        ask-again, the stop."""
         if isinstance(msg, M.Control):
             if self.on_control is not None:
                 self.on_control(msg)
@@ -188,10 +201,16 @@ class Endpoint:
                     return
                 self.stopped(msg)
             return
-        now = time.monotonic()
-        if isinstance(msg, M.Scoring | M.Scores) and msg.to != self.name:
+
+    def _file(self, msg: M.CycleMessage, size: int, digest: int) -> None:
+        """:meth:`accept` of a cycle's message: filed in the inbox, its wait woken."""
+        box = self.box
+        kind = msg.kind
+        if kind in _ADDRESSED and isinstance(msg, M.Scoring | M.Scores) and msg.to != self.name:
             return  # addressed to another host
+        now = 0.0  # only a tick's filing reads the clock
         if isinstance(msg, M.Tick):
+            now = time.monotonic()
             why = box.check_tick(msg.epoch, msg.cycle, now)
             if why is not None:
                 self.reject(why, f"tick of cycle {msg.cycle}, epoch {msg.epoch}", msg.host)
@@ -219,14 +238,14 @@ class Endpoint:
                 # will be needed (this host joins at that tick or a later one), and
                 # kept they would fill the clock's allowance in this inbox.
                 box.close(msg.cycle - 1)
-        need = self._awaited.get(msg.kind)
+        need = self._awaited.get(kind)
         if need is not None and need[0] == msg.cycle:
             members = self.mem.members
             if not members or members.get(msg.host) == msg.epoch:
                 need[1].discard(msg.host)
             if need[1]:
                 return  # the phase's wait still lacks others: no need to look yet
-        self.wake(msg.kind)
+        self.wake(kind)
 
     def awaiting(self, kind: str, cycle: int, senders: set[str] | None) -> None:
         """A phase's wait (:func:`.waiting.gather`) lacks ``senders``' ``kind`` of

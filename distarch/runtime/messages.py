@@ -77,6 +77,7 @@ __all__ = [
     "Awards",
     "Commands",
     "Control",
+    "CycleMessage",
     "Done",
     "GoalChange",
     "Hello",
@@ -278,6 +279,8 @@ Message = Annotated[
     | Stop,
     Field(discriminator="kind"),
 ]
+#: The messages of a cycle, filed in a host's inbox (the others are acted on at once).
+CycleMessage = Tick | Sense | Requests | Scoring | Scores | Awards | Auctions | Commands | Done
 _ADAPTER: TypeAdapter[Message] = TypeAdapter(Message)
 #: Each kind's model: a message is validated by its own model straight away (its
 #: ``kind`` field names it) rather than through the union (which costs about a

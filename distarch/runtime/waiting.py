@@ -134,10 +134,7 @@ def _current(
     ep: Endpoint, kind: str, cycle: int, members: Mapping[str, int]
 ) -> dict[str, M.Message]:
     """The messages of ``cycle`` from members of their current epoch."""
-    have = cast(dict[str, M.Message], ep.box.of(kind, cycle))
-    if not members:
-        return have
-    return {h: m for h, m in have.items() if members.get(h) == m.epoch}
+    return cast(dict[str, M.Message], ep.box.current(kind, cycle, members))
 
 
 def check_clock(ep: Endpoint) -> None:
@@ -146,7 +143,9 @@ def check_clock(ep: Endpoint) -> None:
     Not at once: a host that was itself frozen, or cut off, sees every other
     token go when its links expire, and the clock's comes back when the links do.
     """
-    if ep.mem.clock_lost(time.monotonic()):
+    mem = ep.mem
+    # No host dead (the usual case): no clock to read (25 calls a cycle).
+    if mem.dead_since and mem.clock_lost(time.monotonic()):
         raise HostFailure(f"host {ep.name}: the clock host {ep.layout.clock!r} is gone")
 
 

@@ -32,6 +32,7 @@ was asked to, see ``resend``) is not a refusal: :meth:`Inbox.file` returns
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -177,6 +178,17 @@ class Inbox:
             return {}
         return {h: f.msg for h, f in senders.items()}
 
+    def current(self, kind: str, cycle: int, members: Mapping[str, int]) -> dict[str, Message]:
+        """:meth:`of`, only the messages of ``members`` (host -> epoch) of their member
+        epoch (every message when ``members`` is empty: before the first tick)."""
+        senders = self._by.get(kind, {}).get(cycle)
+        if not senders:
+            return {}
+        if not members:
+            return {h: f.msg for h, f in senders.items()}
+        get = members.get
+        return {h: f.msg for h, f in senders.items() if get(h) == f.msg.epoch}
+
     def cycles(self, kind: str) -> list[int]:
         """The cycles with a message of ``kind`` filed, oldest first."""
         return sorted(self._by.get(kind, {}))
@@ -200,11 +212,17 @@ class Inbox:
         floor; returns the messages that were filed for ``cycle`` itself."""
         self.floor = max(self.floor, cycle)
         last: list[Message] = []
+        count, size = self._count, self._bytes
         for box in self._by.values():
             for c in [c for c in box if c <= cycle]:
-                senders = box.pop(c)
-                for h, f in senders.items():
-                    self._forget(h, f)
+                for h, f in box.pop(c).items():
+                    n = count[h] - 1
+                    if n <= 0:
+                        del count[h]
+                        size.pop(h, None)
+                    else:
+                        count[h] = n
+                        size[h] -= f.size
                     if c == cycle:
                         last.append(f.msg)
         return last
