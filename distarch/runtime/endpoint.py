@@ -251,11 +251,13 @@ class Endpoint:
         """A phase's wait (:func:`.waiting.gather`) lacks ``senders``' ``kind`` of
         ``cycle``: a message of it wakes the wait only once none is lacking (``None``:
         the wait is over). Only these messages are held back: anything else that may
-        end a wait (a host gone, a "none", the stop, another cycle) wakes it as ever."""
+        end a wait (a host gone, a "none", the stop, another cycle) wakes it as ever.
+
+        ``senders`` is taken, not copied (the wait's own set, emptied as they send)."""
         if senders is None:
             self._awaited.pop(kind, None)
         else:
-            self._awaited[kind] = (cycle, set(senders))
+            self._awaited[kind] = (cycle, senders)
 
     def wake(self, kind: str) -> None:
         """Wake whoever waits for ``kind``."""

@@ -77,8 +77,7 @@ async def gather(
     check_clock(ep)
     have = _current(ep, kind, cycle, members)
     if not (want - dead - none <= have.keys()) and ep.stop_msg is None:
-        await _wait_phase(ep, kind, cycle, want, deadline, none)
-        have = _current(ep, kind, cycle, members)
+        have = await _wait_phase(ep, kind, cycle, want, deadline, none)
     missing = tuple(sorted(want - have.keys()))
     if missing and ep.stop_msg is None:
         lockstep = ep.layout.cycle.mode is CycleMode.LOCKSTEP
@@ -100,9 +99,10 @@ async def gather(
 
 async def _wait_phase(
     ep: Endpoint, kind: str, cycle: int, want: set[str], deadline: float | None, none: set[str]
-) -> None:
+) -> dict[str, M.Message]:
     """:func:`gather`'s wait, once the phase is not complete on arrival: until it is,
-    or the stop, or its end (lockstep: the phase timeout; realtime: ``deadline``)."""
+    or the stop, or its end (lockstep: the phase timeout; realtime: ``deadline``);
+    the messages of the phase it has then."""
     members = ep.mem.members
     dead = ep.mem.dead
     event = ep.event(kind)
@@ -115,13 +115,13 @@ async def _wait_phase(
             check_clock(ep)
             have = _current(ep, kind, cycle, members)
             if wait.complete(have.keys(), dead, none) or ep.stop_msg is not None:
-                return
+                return have
             event.clear()
             poll = wait.poll(time.monotonic(), have.keys(), dead, none)
             if poll.ask:
                 ep.ask_again(kind, cycle, poll.ask)
             if poll.expired:
-                return
+                return _current(ep, kind, cycle, members)
             # Woken by the last of them only (or by anything else that may end the
             # wait: a host gone, a "none", the stop), not by each message that comes.
             ep.awaiting(kind, cycle, want - dead - none - have.keys())
