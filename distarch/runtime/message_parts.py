@@ -10,7 +10,7 @@ first and comes here for what a field of a message holds.
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal, NotRequired
+from typing import Annotated, Any, Final, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, with_config
 from typing_extensions import TypedDict  # pydantic needs this one before Python 3.12
@@ -20,14 +20,25 @@ from distarch.errors import DistarchError
 from distarch.goals import GoalEventKind
 
 __all__ = [
+    "C_BEHAVIOR",
+    "C_MUTEX",
+    "C_PAYLOAD",
+    "C_VIA",
     "PROTOCOL_VERSION",
+    "R_BEHAVIOR",
+    "R_COUNTERS",
+    "R_CUSTOM",
+    "R_DENIAL",
+    "R_DISTANCES",
+    "R_MUTEX",
+    "R_RANK",
     "AuctionItem",
     "AuctionMsg",
     "BidItem",
     "BidMsg",
     "CommandItem",
-    "CounterItem",
     "CounterMsg",
+    "CounterTriple",
     "Distance",
     "EventMsg",
     "FaultMsg",
@@ -41,12 +52,12 @@ __all__ = [
     "RestoreMsg",
     "Score",
     "ScoreRequest",
-    "SpecItem",
     "SpecMsg",
+    "SpecPair",
 ]
 
 #: Bumped whenever a message changes shape; hosts refuse other versions.
-PROTOCOL_VERSION = 7
+PROTOCOL_VERSION = 8
 
 
 class MessageError(DistarchError):
@@ -82,36 +93,34 @@ class SpecMsg(_Model):
     res: Annotated[float, Field(gt=0)]
 
 
-# The items a cycle's messages carry by the dozen (requests, offered commands) are
-# TypedDicts, not models: pydantic validates them just as strictly but builds no model
-# object per item (a requests message of 14 requests and 14 offers: 36 -> 23 us).
+# The small maps of a message (an auction, a refusal) are TypedDicts, not models:
+# pydantic validates them just as strictly but builds no model object per item.
 _ITEM = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
-@with_config(_ITEM)
-class SpecItem(TypedDict):
-    scalar: Annotated[float, Field(gt=0)]
-    res: Annotated[float, Field(gt=0)]
-
-
-@with_config(_ITEM)
-class CounterItem(TypedDict):
-    count: Annotated[int, Field(ge=0)]
-    scalar: Annotated[float, Field(gt=0)]
-    res: Annotated[float, Field(gt=0)]
-
-
-@with_config(_ITEM)
-class RequestItem(TypedDict):
-    """One request in a :class:`~.messages.Requests` message (fields at their defaults left out)."""
-
-    behavior: Name
-    mutex: Name
-    distances: dict[str, Distance]
-    rank: Rank
-    counters: NotRequired[dict[str, CounterItem]]
-    denial: NotRequired[SpecItem | None]
-    custom: NotRequired[bool]
+# The items a cycle carries by the hundred (a request and an offer per behavior, at
+# each mutex host) travel as arrays, not maps: no field name is packed, unpacked and
+# matched per item. Measured for a requests message of 14 requests and 14 offers:
+# 2565 -> 1515 bytes, unpacking 71 -> 29 us, validation 53 -> 27 us (protocol 8).
+_Positive = Annotated[float, Field(gt=0)]
+#: A request's counter: ``(count, scalar, res)``.
+CounterTriple = tuple[Annotated[int, Field(ge=0)], _Positive, _Positive]
+#: A request's denial spec: ``(scalar, res)``.
+SpecPair = tuple[_Positive, _Positive]
+#: One request in a :class:`~.messages.Requests` message:
+#: ``(behavior, mutex, distances, rank, counters, denial, custom)``, every element
+#: present (empty counters ``{}``, no denial ``None``, custom ``False``). Read it
+#: with the ``R_*`` indexes below, or as the core's ``Request`` (``request_from_msg``).
+RequestItem = tuple[
+    Name, Name, dict[str, Distance], Rank, dict[str, CounterTriple], SpecPair | None, bool
+]
+R_BEHAVIOR: Final = 0
+R_MUTEX: Final = 1
+R_DISTANCES: Final = 2
+R_RANK: Final = 3
+R_COUNTERS: Final = 4
+R_DENIAL: Final = 5
+R_CUSTOM: Final = 6
 
 
 class BidMsg(_Model):
@@ -139,19 +148,12 @@ class AuctionMsg(_Model):
     reason: Reason
 
 
-@with_config(_ITEM)
-class BidItem(TypedDict):
-    """One bid in an :class:`~.messages.Auctions` message: the challenger's inputs and its level.
-    The terms of eq. (6) (ratios, counter terms) are left out: they follow from these
-    and the auction's maxima, and are derived where they are read (the record)."""
-
-    behavior: Name
-    distances: dict[str, Distance]
-    counters: dict[str, CounterItem]
-    activation: Level
-    custom: bool
-    run_start: int
-    rank: Rank
+#: One bid in an :class:`~.messages.Auctions` message: the challenger's inputs and
+#: its level, ``(behavior, distances, counters, activation, custom, run_start, rank)``
+#: (counters as in a request). The terms of eq. (6) (ratios, counter terms) are left
+#: out: they follow from these and the auction's maxima, and are derived where they
+#: are read (the record).
+BidItem = tuple[Name, dict[str, Distance], dict[str, CounterTriple], Level, bool, int, Rank]
 
 
 @with_config(_ITEM)
@@ -166,15 +168,14 @@ class AuctionItem(TypedDict):
     reason: Reason
 
 
-@with_config(_ITEM)
-class CommandItem(TypedDict):
-    """One command (or offer) in a :class:`~.messages.Requests` or
-    :class:`~.messages.Commands` message."""
-
-    mutex: Name
-    behavior: Name
-    via: Name | None
-    payload: Any
+#: One command (or offer) in a :class:`~.messages.Requests` or
+#: :class:`~.messages.Commands` message: ``(mutex, behavior, via, payload)`` (the
+#: payload in its wire form, :func:`~.codec.encode_value`).
+CommandItem = tuple[Name, Name, Name | None, Any]
+C_MUTEX: Final = 0
+C_BEHAVIOR: Final = 1
+C_VIA: Final = 2
+C_PAYLOAD: Final = 3
 
 
 @with_config(_ITEM)

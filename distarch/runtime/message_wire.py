@@ -90,7 +90,7 @@ def counters_from_msg(counters: Mapping[str, CounterMsg]) -> dict[str, Counter]:
 
 def request_to_msg(r: Request) -> RequestItem:
     """A request as its :class:`RequestItem` (what :func:`request_wire` builds)."""
-    return request_wire(r)  # type: ignore[return-value]
+    return request_wire(r)
 
 
 @functools.lru_cache(maxsize=256)
@@ -102,18 +102,15 @@ def _spec(scalar: float, res: float) -> CounterSpec:
 def request_from_msg(m: RequestItem) -> Request:
     """A validated request item as the core's :class:`Request`."""
     # The validated item's maps are fresh objects of this message: no copies needed.
-    counters = m.get("counters")
-    denial = m.get("denial")
+    behavior, mutex, distances, rank, counters, denial, custom = m
     return Request(
-        m["behavior"],
-        m["mutex"],
-        m["distances"],
-        {k: Counter(c["count"], c["scalar"], c["res"]) for k, c in counters.items()}
-        if counters
-        else {},
-        m["rank"],
-        None if denial is None else _spec(denial["scalar"], denial["res"]),
-        m.get("custom", False),
+        behavior,
+        mutex,
+        distances,
+        {k: Counter(*c) for k, c in counters.items()} if counters else {},
+        rank,
+        None if denial is None else _spec(*denial),
+        custom,
     )
 
 
@@ -172,15 +169,15 @@ def auction_wire(a: AuctionResult) -> Wire:
         "mutex": a.mutex,
         "maxima": dict(a.maxima),
         "bids": [
-            {
-                "behavior": b.behavior,
-                "distances": b.distances,  # packed as it is, like a request's
-                "counters": {k: _counter_wire(c) for k, c in b.counters.items()},
-                "activation": b.activation,
-                "custom": b.custom,
-                "run_start": b.run_start,
-                "rank": b.rank,
-            }
+            (
+                b.behavior,
+                b.distances,  # packed as it is, like a request's
+                {k: (c.count, c.scalar, c.res) for k, c in b.counters.items()},
+                b.activation,
+                b.custom,
+                b.run_start,
+                b.rank,
+            )
             for b in a.bids
         ],
         "winner": a.winner,
@@ -198,16 +195,16 @@ def auction_from_item(m: AuctionItem) -> AuctionResult:
         maxima=maxima,
         bids=tuple(
             Bid.deriving(
-                b["behavior"],
-                b["distances"],
-                {k: Counter(c["count"], c["scalar"], c["res"]) for k, c in b["counters"].items()},
-                b["activation"],
-                b["custom"],
-                b["run_start"],
-                b["rank"],
+                behavior,
+                distances,
+                {k: Counter(*c) for k, c in counters.items()},
+                activation,
+                custom,
+                run_start,
+                rank,
                 maxima,
             )
-            for b in m["bids"]
+            for behavior, distances, counters, activation, custom, run_start, rank in m["bids"]
         ),
         winner=m["winner"],
         reason=m["reason"],
@@ -216,16 +213,17 @@ def auction_from_item(m: AuctionItem) -> AuctionResult:
 
 def command_to_msg(c: Command) -> CommandItem:
     """A command as its :class:`CommandItem` (what :func:`command_wire` builds)."""
-    return command_wire(c)  # type: ignore[return-value]
+    return command_wire(c)
 
 
 def command_from_msg(cycle: int, m: CommandItem) -> Command:
     """Raises :class:`MessageError` when the payload is not a registered value."""
+    mutex, behavior, via, wire = m
     try:
-        payload = decode_value(m["payload"])
+        payload = decode_value(wire)
     except WireDecodeError as e:
         raise MessageError("payload", str(e)) from None
-    return Command(cycle, m["mutex"], m["behavior"], m["via"], payload)
+    return Command(cycle, mutex, behavior, via, payload)
 
 
 def readings_to_wire(readings: dict[str, object]) -> dict[str, Any]:
@@ -276,37 +274,24 @@ def fault_from_msg(cycle: int, m: FaultMsg) -> BehaviorFault:
 # -- wire forms (plain data, the same fields as the models) ----------------------------
 
 
-def _counter_wire(c: Counter) -> Wire:
-    return {"count": c.count, "scalar": c.scalar, "res": c.res}
-
-
-def request_wire(r: Request) -> Wire:
-    """:func:`request_to_msg` as plain data; fields at their defaults are left out
+def request_wire(r: Request) -> tuple[Any, ...]:
+    """:func:`request_to_msg` as plain data: the positional :data:`RequestItem`
     (the message is on the critical path twice: built here, validated at the mutex)."""
-    out: Wire = {
-        "behavior": r.behavior,
-        "mutex": r.mutex,
-        "distances": r.distances,  # packed as it is: a request's maps are its own
-        "rank": r.rank,
-    }
-    if r.counters:
-        out["counters"] = {k: _counter_wire(c) for k, c in r.counters.items()}
     d = r.denial
-    if d is not None:
-        out["denial"] = {"scalar": d.scalar, "res": d.res}
-    if r.custom_activation:
-        out["custom"] = True
-    return out
+    return (
+        r.behavior,
+        r.mutex,
+        r.distances,  # packed as it is: a request's maps are its own
+        r.rank,
+        {k: (c.count, c.scalar, c.res) for k, c in r.counters.items()} if r.counters else {},
+        None if d is None else (d.scalar, d.res),
+        r.custom_activation,
+    )
 
 
-def command_wire(c: Command) -> Wire:
-    """:func:`command_to_msg` as plain data."""
-    return {
-        "mutex": c.mutex,
-        "behavior": c.behavior,
-        "via": c.via,
-        "payload": encode_value(c.payload),
-    }
+def command_wire(c: Command) -> tuple[Any, ...]:
+    """:func:`command_to_msg` as plain data: the positional :data:`CommandItem`."""
+    return (c.mutex, c.behavior, c.via, encode_value(c.payload))
 
 
 def _faults_wire(faults: Iterable[BehaviorFault]) -> list[Wire]:

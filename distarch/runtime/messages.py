@@ -26,17 +26,27 @@ from typing import Annotated, Any, Literal
 import msgpack
 from pydantic import Field, TypeAdapter, ValidationError
 
-from .message_parts import PROTOCOL_VERSION, GoalChange, MessageError, _Model
-
 # Re-exported (``X as X``) besides the names of __all__: every name this module held
 # before its parts and conversions moved out reads as before (``M.BidMsg``).
+from .message_parts import C_BEHAVIOR as C_BEHAVIOR
+from .message_parts import C_MUTEX as C_MUTEX
+from .message_parts import C_PAYLOAD as C_PAYLOAD
+from .message_parts import C_VIA as C_VIA
+from .message_parts import PROTOCOL_VERSION, GoalChange, MessageError, _Model
+from .message_parts import R_BEHAVIOR as R_BEHAVIOR
+from .message_parts import R_COUNTERS as R_COUNTERS
+from .message_parts import R_CUSTOM as R_CUSTOM
+from .message_parts import R_DENIAL as R_DENIAL
+from .message_parts import R_DISTANCES as R_DISTANCES
+from .message_parts import R_MUTEX as R_MUTEX
+from .message_parts import R_RANK as R_RANK
 from .message_parts import AuctionItem as AuctionItem
 from .message_parts import AuctionMsg as AuctionMsg
 from .message_parts import BidItem as BidItem
 from .message_parts import BidMsg as BidMsg
 from .message_parts import CommandItem as CommandItem
-from .message_parts import CounterItem as CounterItem
 from .message_parts import CounterMsg as CounterMsg
+from .message_parts import CounterTriple as CounterTriple
 from .message_parts import Distance as Distance
 from .message_parts import EventMsg as EventMsg
 from .message_parts import FaultMsg as FaultMsg
@@ -48,8 +58,8 @@ from .message_parts import RequestItem as RequestItem
 from .message_parts import RestoreMsg as RestoreMsg
 from .message_parts import Score as Score
 from .message_parts import ScoreRequest as ScoreRequest
-from .message_parts import SpecItem as SpecItem
 from .message_parts import SpecMsg as SpecMsg
+from .message_parts import SpecPair as SpecPair
 from .message_wire import Wire, commands_wire, requests_wire
 from .message_wire import auction_from_item as auction_from_item
 from .message_wire import auction_from_msg as auction_from_msg

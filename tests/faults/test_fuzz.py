@@ -157,11 +157,10 @@ def test_a_fed_host_never_crashes_nor_applies_garbage(payloads: list[bytes]) -> 
 
 def test_stale_and_wrong_version_are_refused_and_counted() -> None:
     good = M.Requests(v=M.PROTOCOL_VERSION, host="nav", cycle=2, requests=[])
-    stale_rq = {**good.model_dump(), "requests": [{
-        "behavior": "forged", "mutex": "motor", "distances": {"distance_m": 0.0},
-        "counters": {}, "rank": [0, 0, "forged"]}]}  # fmt: skip
+    stale_rq = {**good.model_dump(), "requests": [
+        ["forged", "motor", {"distance_m": 0.0}, [0, 0, "forged"], {}, None, False]]}  # fmt: skip
     stale_cmd = M.Commands(v=M.PROTOCOL_VERSION, host="nav", cycle=3, commands=[
-        {"mutex": "motor", "behavior": "forged", "via": None, "payload": {"$t": "Speed", "v": 9.0}}
+        ("motor", "forged", None, {"$t": "Speed", "v": 9.0})
     ])  # fmt: skip
     old_version = {**good.model_dump(), "cycle": 7, "v": M.PROTOCOL_VERSION - 1}
     payloads = [

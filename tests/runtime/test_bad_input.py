@@ -120,13 +120,7 @@ async def test_malformed_messages_are_counted_and_the_run_goes_on() -> None:
             # a NaN distance is refused by the schema
             nan = good.model_dump()
             nan["requests"] = [
-                {
-                    "behavior": "x",
-                    "mutex": "motor",
-                    "distances": {"distance_m": float("nan")},
-                    "counters": {},
-                    "rank": [0, 0, "x"],
-                }
+                ["x", "motor", {"distance_m": float("nan")}, [0, 0, "x"], {}, None, False]
             ]
             evil.publish(key, msgpack.packb(nan))
 

@@ -35,15 +35,15 @@ def _requests() -> list[Request]:
 
 # The protocol's bytes, written out by hand from docs/protocol.md and the models'
 # fields, not by any of messages.py's builders: what the builders must produce.
-GO = {
-    "behavior": "go", "mutex": "motor", "distances": {"distance_m": 2.5, "yaw_rad": -1.0},
-    "rank": [0, 1, "go"], "counters": {"attempts": {"count": 3, "scalar": 50.0, "res": 10.0}},
-    "denial": {"scalar": 100.0, "res": 100.0},
-}  # fmt: skip
-LOOK = {"behavior": "look", "mutex": "camera", "distances": {}, "rank": [2, 0, "look"],
-        "custom": True}  # fmt: skip
-MOVE = {"mutex": "motor", "behavior": "go", "via": "go",
-        "payload": {"$t": "VelocityCommand", "v": 0.3, "w": -0.1}}  # fmt: skip
+# A request: (behavior, mutex, distances, rank, counters, denial, custom), every
+# element present; a counter (count, scalar, res), a denial (scalar, res).
+GO = [
+    "go", "motor", {"distance_m": 2.5, "yaw_rad": -1.0}, [0, 1, "go"],
+    {"attempts": [3, 50.0, 10.0]}, [100.0, 100.0], False,
+]  # fmt: skip
+LOOK = ["look", "camera", {}, [2, 0, "look"], {}, None, True]
+# A command: (mutex, behavior, via, payload).
+MOVE = ["motor", "go", "go", {"$t": "VelocityCommand", "v": 0.3, "w": -0.1}]
 
 
 def _unpacked(wire: object) -> object:
@@ -81,7 +81,8 @@ def test_requests_wire_is_the_protocols_bytes() -> None:
     assert [(e.goal, e.event) for e in got.events] == [("visit", GoalEventKind.MET)]
     assert [M.request_from_msg(r) for r in got.requests] == reqs
     assert M.command_from_msg(7, got.commands[0]) == cmds[0]
-    # Fields at their defaults are left out of the bytes, and come back as defaults.
+    # The message's fields at their defaults are left out of the bytes, and come back
+    # as defaults.
     bare = M.requests_wire(host="nav", epoch=1, cycle=0, requests=reqs[1:])
     assert _unpacked(bare) == {
         "kind": "requests", "v": M.PROTOCOL_VERSION, "host": "nav", "epoch": 1, "cycle": 0,
@@ -95,7 +96,7 @@ def test_requests_wire_is_the_protocols_bytes() -> None:
 def test_commands_wire_is_the_protocols_bytes() -> None:
     cmds = [Command(3, "motor", "go", None, VelocityCommand(0.0, 0.5))]
     wire = M.commands_wire(host="nav", epoch=1, cycle=3, commands=cmds)
-    move = {**MOVE, "via": None, "payload": {"$t": "VelocityCommand", "v": 0.0, "w": 0.5}}
+    move = ["motor", "go", None, {"$t": "VelocityCommand", "v": 0.0, "w": 0.5}]
     expected = {"kind": "commands", "v": M.PROTOCOL_VERSION, "host": "nav", "epoch": 1,
                 "cycle": 3, "commands": [move]}  # fmt: skip
     assert {k: v for k, v in _unpacked(wire).items() if k != "faults"} == expected  # type: ignore[attr-defined]
@@ -162,27 +163,35 @@ def test_an_auction_crosses_the_wire_with_every_term_it_explains() -> None:
     assert back.explain() == a.explain()
     # What a record keeps (every term) is the same from either side.
     assert M.auction_to_msg(back) == M.auction_to_msg(a)
-    assert "ratios" not in msgpack.unpackb(M.encode(wire))["results"][0]["bids"][0]
+    # A bid is (behavior, distances, counters, activation, custom, run_start, rank):
+    # no ratios, no counter terms.
+    bid = msgpack.unpackb(M.encode(wire))["results"][0]["bids"][0]
+    assert bid == ["go", {"distance_m": 2.5}, {"attempts": [3, 50.0, 10.0]},
+                   a.bids[0].activation, False, a.bids[0].run_start, [0, 1, "go"]]  # fmt: skip
 
 
 @pytest.mark.parametrize(
     ("path", "value", "where"),
     [
-        (("activation",), 1.5, "activation"),
-        (("counters", "attempts", "count"), -1, "count"),
-        (("rank",), [0, 1], "rank"),
-        (("ratios",), {"distance_m": 0.5}, "ratios"),
+        ((3,), 1.5, r"bids\.0\.3: Input should be less than or equal to 1"),  # activation
+        ((2, "attempts", 0), -1, r"bids\.0\.2\.attempts\.0: Input should be greater"),  # count
+        ((6,), [0, 1], r"bids\.0\.6"),  # rank
+        ((7,), {"distance_m": 0.5}, r"bids\.0: Tuple should have at most 7 items"),  # ratios
     ],
 )
 def test_a_bad_bid_in_an_auctions_message_is_refused(
-    path: tuple[str, ...], value: object, where: str
+    path: tuple[int | str, ...], value: object, where: str
 ) -> None:
     item = M.auction_wire(_auction())
-    bid = item["bids"][0]
+    bid = msgpack.unpackb(msgpack.packb(item["bids"][0]))  # lists, to edit
+    item["bids"] = [bid]
     target = bid
     for k in path[:-1]:
         target = target[k]
-    target[path[-1]] = value
+    if path[-1] == len(target):
+        target.append(value)  # an element too many
+    else:
+        target[path[-1]] = value
     wire = {"kind": "auctions", "v": M.PROTOCOL_VERSION, "host": "nav", "epoch": 1, "cycle": 1}
     with pytest.raises(M.MessageError, match=where):
         M.decode(M.encode({**wire, "results": [item]}))

@@ -7,8 +7,8 @@ from distarch.runtime.layout import CycleMode, CycleSettings
 from distarch.runtime.protocol.device import Watchdog, candidates, too_late
 
 
-def cmd(mutex: str, behavior: str, via: str | None = None) -> dict[str, object]:
-    return {"mutex": mutex, "behavior": behavior, "via": via, "payload": {}}
+def cmd(mutex: str, behavior: str, via: str | None = None) -> tuple[object, ...]:
+    return (mutex, behavior, via, {})  # a CommandItem: (mutex, behavior, via, payload)
 
 
 def test_a_host_that_fell_behind_applies_nothing_of_the_old_cycle() -> None:
@@ -23,11 +23,11 @@ def test_only_its_own_actuators_and_with_offers_only_the_winners() -> None:
         [cmd("motor", "wander", via="go"), cmd("motor", "lose", via="lose")],
     ]
     after = candidates(batches, ("motor",), {"motor": "go"}, offered=False)
-    assert [c["behavior"] for c in after] == ["go", "wander", "lose"]  # the gate decides
+    assert [c[1] for c in after] == ["go", "wander", "lose"]  # the gate decides
     offered = candidates(batches, ("motor",), {"motor": "go"}, offered=True)
     # A loser's offer is dropped unread; the delegated one (via the winner) and the
     # one with no via (the gate checks it) stay.
-    assert [c["behavior"] for c in offered] == ["go", "wander"]
+    assert [c[1] for c in offered] == ["go", "wander"]
 
 
 def test_the_watchdog_makes_an_actuator_safe_once_when_commands_stop() -> None:

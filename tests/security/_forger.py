@@ -176,9 +176,10 @@ def main() -> int:
                 out["cycle"] = cycle
             return out
 
-        def request(behavior: str, distance: float) -> dict[str, Any]:
-            return {"behavior": behavior, "mutex": "motor",
-                    "distances": {"distance_m": distance}, "rank": [0, 0, behavior]}  # fmt: skip
+        def request(behavior: str, distance: float) -> list[Any]:
+            # (behavior, mutex, distances, rank, counters, denial, custom)
+            return [behavior, "motor", {"distance_m": distance}, [0, 0, behavior], {}, None,
+                    False]  # fmt: skip
 
         speed = {"$t": "Speed", "v": 9.0}
         attacks = args.attacks.split(",")
@@ -213,8 +214,7 @@ def main() -> int:
                         if h == clock or (tls and h == args.own):
                             continue  # (with a member's certificate, that member is us)
                         msg = {**head(h, "commands", c), "faults": [],
-                               "commands": [{"mutex": "motor", "behavior": winner,
-                                             "via": winner, "payload": speed}]}  # fmt: skip
+                               "commands": [["motor", winner, winner, speed]]}  # fmt: skip
                         put("commands", h, msg, a)
             elif a == "requests_zero":
                 for c in range(n + 1, n + 4):

@@ -12,10 +12,11 @@ from collections.abc import Container, Iterable, Mapping
 from typing import Any, TypeVar
 
 from ..layout import CycleMode, CycleSettings
+from ..message_parts import C_MUTEX, C_VIA
 
 __all__ = ["Watchdog", "candidates", "too_late"]
 
-_C = TypeVar("_C", bound=Mapping[str, Any])
+_C = TypeVar("_C", bound=tuple[Any, ...])  # a CommandItem: (mutex, behavior, via, payload)
 
 
 def too_late(newest_tick: int, cycle: int, is_clock: bool) -> bool:
@@ -37,7 +38,7 @@ def candidates(
     out = []
     for batch in batches:
         for c in batch:
-            mutex, via = c["mutex"], c["via"]
+            mutex, via = c[C_MUTEX], c[C_VIA]
             if mutex not in guarded:
                 continue  # another device host's actuator
             if offered and via is not None and via != winners.get(mutex):

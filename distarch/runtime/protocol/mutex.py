@@ -53,15 +53,17 @@ class Auctions:
         sender: dict[tuple[str, str], str] = {}
         for h in sorted(requests):
             for r in requests[h].requests:
-                mutex = r["mutex"]
+                mutex = r[M.R_MUTEX]
                 if mutex in by_mutex:
                     by_mutex[mutex].append(M.request_from_msg(r))
-                    sender[(mutex, r["behavior"])] = h
+                    sender[(mutex, r[M.R_BEHAVIOR])] = h
         if self.maxima_mode is MaximaMode.GLOBAL:
             shared = dict(
                 sorted(
                     maxima_of(
-                        r["distances"] for h in sorted(requests) for r in requests[h].requests
+                        r[M.R_DISTANCES]
+                        for h in sorted(requests)
+                        for r in requests[h].requests
                     ).items()
                 )
             )
