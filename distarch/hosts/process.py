@@ -115,7 +115,7 @@ async def run_host(
     plan = load_deployment(path)
     layout = plan.layout()
     recorder = open_recorder(plan, record) if record and layout.clock == host else None
-    transport = ZenohTransport(zenoh_settings(plan, host, endpoints), name=host)
+    transport = ZenohTransport(zenoh_settings(plan, host, endpoints, alone=True), name=host)
     feed: ViewFeed | None = None
 
     def on_cycle(r: CycleReport) -> None:

@@ -13,13 +13,23 @@ from distarch.errors import ConfigError
 from distarch.yamlfile import read_text_file
 
 from .deployment import Plan
+from .layout import CycleMode
 from .zenoh_transport import ZenohSettings
 
 __all__ = ["zenoh_settings"]
 
 
-def zenoh_settings(plan: Plan, host: str, endpoints: Mapping[str, str] | None) -> ZenohSettings:
+def zenoh_settings(
+    plan: Plan, host: str, endpoints: Mapping[str, str] | None, *, alone: bool = False
+) -> ZenohSettings:
     """The Zenoh session of ``host``: the file's settings, or the launcher's endpoints.
+
+    ``alone``: the host is the only one of this process's event loop (``distarch
+    host``). Where the file leaves ``zenoh.receive`` unset, such a host in lockstep
+    takes its messages on Zenoh's channels (its thread blocks on the channel of the
+    phase it waits for: nothing else of the loop needs it meanwhile); a host that
+    shares its loop (the test harness's, an embedding program's) or runs in realtime
+    keeps the loop's callbacks, since a block would stall the others.
 
     With ``endpoints`` (host -> its listening endpoint, from ``distarch run``), a
     host with no listen/connect of its own listens on its endpoint and connects to
@@ -32,6 +42,9 @@ def zenoh_settings(plan: Plan, host: str, endpoints: Mapping[str, str] | None) -
     one of the host's security files is missing.
     """
     spec = plan.host(host).zenoh or plan.spec.zenoh
+    receive = spec.receive or (
+        "channels" if alone and plan.spec.cycle.mode is CycleMode.LOCKSTEP else "loop"
+    )
     listen = tuple(spec.listen)
     connect = tuple(spec.connect)
     sec = plan.security(host)
@@ -51,7 +64,7 @@ def zenoh_settings(plan: Plan, host: str, endpoints: Mapping[str, str] | None) -
             connect=connect,
             lease_ms=spec.lease_ms,
             gossip=gossip,
-            receive=spec.receive,
+            receive=receive,
         )
 
     from . import security
@@ -105,6 +118,6 @@ def zenoh_settings(plan: Plan, host: str, endpoints: Mapping[str, str] | None) -
         connect=connect,
         lease_ms=spec.lease_ms,
         gossip=gossip,
-        receive=spec.receive,
+        receive=receive,
         extra=extra,
     )
