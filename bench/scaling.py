@@ -99,6 +99,13 @@ def main(argv: list[str] | None = None) -> int:
         default="after_award",
         help="the deployments' cycle.act (with_requests: commands offered with the requests)",
     )
+    p.add_argument(
+        "--receive",
+        choices=["loop", "channels"],
+        default="loop",
+        help="the hosts' zenoh.receive (default: loop, as in earlier runs; channels is"
+        " what a lockstep host of distarch run takes unless its file says otherwise)",
+    )
     p.add_argument("--quick", action="store_true", help="2 runs of 10 behaviors, 2 processes")
     p.add_argument("--out", type=Path)
     p.add_argument("--plot", type=Path)
@@ -120,9 +127,19 @@ def main(argv: list[str] | None = None) -> int:
             "mutexes": m,
             "split": split,
             "act": args.act,
+            "receive": args.receive,
         }
         try:
-            rt, _ = run_runtime(procs, m, b, args.cycles, args.warmup, split=split, act=args.act)
+            rt, _ = run_runtime(
+                procs,
+                m,
+                b,
+                args.cycles,
+                args.warmup,
+                split=split,
+                act=args.act,
+                receive=args.receive,
+            )
             row.update(figures_of(rt, "stages", "messages"))
             print(
                 f"{b:5d} {procs:4d} {m:5d} {split!s:>5} {rt['cycles_per_s']:9.0f}"
