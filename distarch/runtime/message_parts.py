@@ -54,6 +54,7 @@ __all__ = [
     "ScoreRequest",
     "SpecMsg",
     "SpecPair",
+    "WireRank",
 ]
 
 #: Bumped whenever a message changes shape; hosts refuse other versions.
@@ -76,10 +77,16 @@ class _Model(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
-Name = Annotated[str, Field(min_length=1, max_length=200, pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")]
-Distance = Annotated[float, Field(ge=-1.0)]
+# Strict where a cycle's numbers and names are read: a string is never taken for a
+# number (pydantic's lax mode would read "1.0" as 1.0 and "true" as True), nor bytes
+# for a name. An int is still a float (msgpack packs 1.0 as a float, but a user's
+# reading may be an int).
+Name = Annotated[
+    str, Field(strict=True, min_length=1, max_length=200, pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
+]
+Distance = Annotated[float, Field(strict=True, ge=-1.0)]
 #: An activation level (eq. (6)), in the wire's bids and the record's alike.
-Level = Annotated[float, Field(ge=0.0, le=1.0)]
+Level = Annotated[float, Field(strict=True, ge=0.0, le=1.0)]
 
 
 class CounterMsg(_Model):
@@ -102,9 +109,14 @@ _ITEM = ConfigDict(extra="forbid", allow_inf_nan=False)
 # each mutex host) travel as arrays, not maps: no field name is packed, unpacked and
 # matched per item. Measured for a requests message of 14 requests and 14 offers:
 # 2565 -> 1515 bytes, unpacking 71 -> 29 us, validation 53 -> 27 us (protocol 8).
-_Positive = Annotated[float, Field(gt=0)]
+_Positive = Annotated[float, Field(strict=True, gt=0)]
+_Bool = Annotated[bool, Field(strict=True)]
+_Int = Annotated[int, Field(strict=True)]
+#: A behavior's rank on the wire, ``(user goal's position, depth, name)`` (the core's
+#: ``Rank``, its elements strict).
+WireRank = tuple[_Int, _Int, Annotated[str, Field(strict=True, max_length=200)]]
 #: A request's counter: ``(count, scalar, res)``.
-CounterTriple = tuple[Annotated[int, Field(ge=0)], _Positive, _Positive]
+CounterTriple = tuple[Annotated[int, Field(strict=True, ge=0)], _Positive, _Positive]
 #: A request's denial spec: ``(scalar, res)``.
 SpecPair = tuple[_Positive, _Positive]
 #: One request in a :class:`~.messages.Requests` message:
@@ -112,7 +124,7 @@ SpecPair = tuple[_Positive, _Positive]
 #: present (empty counters ``{}``, no denial ``None``, custom ``False``). Read it
 #: with the ``R_*`` indexes below, or as the core's ``Request`` (``request_from_msg``).
 RequestItem = tuple[
-    Name, Name, dict[str, Distance], Rank, dict[str, CounterTriple], SpecPair | None, bool
+    Name, Name, dict[str, Distance], WireRank, dict[str, CounterTriple], SpecPair | None, _Bool
 ]
 R_BEHAVIOR: Final = 0
 R_MUTEX: Final = 1
@@ -153,7 +165,7 @@ class AuctionMsg(_Model):
 #: (counters as in a request). The terms of eq. (6) (ratios, counter terms) are left
 #: out: they follow from these and the auction's maxima, and are derived where they
 #: are read (the record).
-BidItem = tuple[Name, dict[str, Distance], dict[str, CounterTriple], Level, bool, int, Rank]
+BidItem = tuple[Name, dict[str, Distance], dict[str, CounterTriple], Level, _Bool, _Int, WireRank]
 
 
 @with_config(_ITEM)

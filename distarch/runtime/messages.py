@@ -60,6 +60,7 @@ from .message_parts import Score as Score
 from .message_parts import ScoreRequest as ScoreRequest
 from .message_parts import SpecMsg as SpecMsg
 from .message_parts import SpecPair as SpecPair
+from .message_parts import WireRank as WireRank
 from .message_wire import Wire, commands_wire, requests_wire
 from .message_wire import auction_from_item as auction_from_item
 from .message_wire import auction_from_msg as auction_from_msg

@@ -195,3 +195,35 @@ def test_a_bad_bid_in_an_auctions_message_is_refused(
     wire = {"kind": "auctions", "v": M.PROTOCOL_VERSION, "host": "nav", "epoch": 1, "cycle": 1}
     with pytest.raises(M.MessageError, match=where):
         M.decode(M.encode({**wire, "results": [item]}))
+
+
+@pytest.mark.parametrize(
+    ("path", "value", "where"),
+    [
+        ((2, "distance_m"), "2.5", r"0\.2\.distance_m: Input should be a valid number"),
+        ((2, "distance_m"), True, r"0\.2\.distance_m: Input should be a valid number"),
+        ((3, 0), "0", r"0\.3\.0: Input should be a valid integer"),
+        ((3, 1), False, r"0\.3\.1: Input should be a valid integer"),
+        ((4, "attempts", 0), 3.0, r"0\.4\.attempts\.0: Input should be a valid integer"),
+        ((4, "attempts", 1), "50", r"0\.4\.attempts\.1: Input should be a valid number"),
+        ((5, 0), "100", r"0\.5\.0: Input should be a valid number"),
+        ((6,), 1, r"0\.6: Input should be a valid boolean"),
+        ((6,), "true", r"0\.6: Input should be a valid boolean"),
+        ((0,), b"go", r"0\.0: Input should be a valid string"),
+        ((1,), 7, r"0\.1: Input should be a valid string"),
+    ],
+)
+def test_a_request_takes_no_string_for_a_number_and_no_number_for_a_flag(
+    path: tuple[int | str, ...], value: object, where: str
+) -> None:
+    # pydantic's lax mode would read "2.5" as 2.5, 1 and "true" as True, 3.0 as 3 and
+    # b"go" as "go": a sender's bug or a forger's probe would pass for a value.
+    item: list = msgpack.unpackb(msgpack.packb(GO))  # type: ignore[type-arg]
+    target = item
+    for k in path[:-1]:
+        target = target[k]
+    target[path[-1]] = value
+    head = {"kind": "requests", "v": M.PROTOCOL_VERSION, "host": "nav", "epoch": 1, "cycle": 1}
+    assert M.decode(msgpack.packb({**head, "requests": [GO]})).requests  # the unchanged one
+    with pytest.raises(M.MessageError, match=rf"requests\.requests\.{where}"):
+        M.decode(msgpack.packb({**head, "requests": [item]}, use_bin_type=True))
