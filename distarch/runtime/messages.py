@@ -118,11 +118,11 @@ class _Base(_Model):
     kind: str
     v: int
     host: Name
-    epoch: int = 0
+    epoch: Annotated[int, Field(strict=True)] = 0
 
 
 class _CycleMsg(_Base):
-    cycle: Annotated[int, Field(ge=0)]
+    cycle: Annotated[int, Field(strict=True, ge=0)]
 
 
 class Hello(_Base):
@@ -136,7 +136,7 @@ class Tick(_CycleMsg):
     """The clock opens a cycle: the mode's time and the clock host's readings."""
 
     kind: Literal["tick"] = "tick"
-    t: float
+    t: Annotated[float, Field(strict=True)]
     readings: dict[str, Any]
     changes: list[GoalChange] = Field(default_factory=list)
     members: dict[Name, int] = Field(default_factory=dict)
