@@ -112,6 +112,7 @@ _ITEM = ConfigDict(extra="forbid", allow_inf_nan=False)
 _Positive = Annotated[float, Field(strict=True, gt=0)]
 _Bool = Annotated[bool, Field(strict=True)]
 _Int = Annotated[int, Field(strict=True)]
+_Float = Annotated[float, Field(strict=True)]
 #: A behavior's rank on the wire, ``(user goal's position, depth, name)`` (the core's
 #: ``Rank``, its elements strict).
 WireRank = tuple[_Int, _Int, Annotated[str, Field(strict=True, max_length=200)]]
@@ -172,9 +173,9 @@ BidItem = tuple[Name, dict[str, Distance], dict[str, CounterTriple], Level, _Boo
 class AuctionItem(TypedDict):
     """One auction in an :class:`~.messages.Auctions` message."""
 
-    cycle: int
+    cycle: _Int
     mutex: Name
-    maxima: dict[str, float]
+    maxima: dict[str, _Float]
     bids: list[BidItem]
     winner: Name | None
     reason: Reason
@@ -196,7 +197,7 @@ class RefusalItem(TypedDict):
 
     reason: Annotated[str, Field(max_length=40)]
     sender: Annotated[str, Field(max_length=200)]
-    count: Annotated[int, Field(ge=1)]
+    count: Annotated[int, Field(strict=True, ge=1)]
     detail: Annotated[str, Field(max_length=200)]
 
 
@@ -222,8 +223,8 @@ class GoalChange(_Model):
     goal: Name
     host: Name | None = None
     spec: dict[str, Any] | None = None
-    cycle: Annotated[int, Field(ge=0)] | None = None
-    position: int | None = None
+    cycle: Annotated[int, Field(strict=True, ge=0)] | None = None
+    position: _Int | None = None
 
 
 class RestoreMsg(_Model):
@@ -239,18 +240,18 @@ class GoalState(_Model):
     goal: Name
     host: Name | None
     state: str
-    cycle: int
+    cycle: _Int
 
 
 class ScoreRequest(_Model):
     mutex: Name
     behavior: Name
     counters: dict[str, CounterMsg]
-    maxima: dict[str, float]
+    maxima: dict[str, _Float]
 
 
 class Score(_Model):
     mutex: Name
     behavior: Name
-    activation: Annotated[float, Field(ge=0.0, le=1.0)] | None
+    activation: Annotated[float, Field(strict=True, ge=0.0, le=1.0)] | None
     """``None``: the behavior raised or returned a bad value and is withdrawn."""

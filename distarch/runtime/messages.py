@@ -114,6 +114,9 @@ __all__ = [
 MAX_MESSAGE_BYTES = 4 * 1024 * 1024
 
 
+_Int = Annotated[int, Field(strict=True)]
+
+
 class _Base(_Model):
     kind: str
     v: int
@@ -139,13 +142,13 @@ class Tick(_CycleMsg):
     t: Annotated[float, Field(strict=True)]
     readings: dict[str, Any]
     changes: list[GoalChange] = Field(default_factory=list)
-    members: dict[Name, int] = Field(default_factory=dict)
+    members: dict[Name, _Int] = Field(default_factory=dict)
     """The hosts taking part in this cycle, with the epoch of each (a host that
     restarts, or rejoins after being declared gone, has a new epoch)."""
     joined: list[Name] = Field(default_factory=list)
     gone: list[Name] = Field(default_factory=list)
     """Membership changes at this cycle's boundary (for the record)."""
-    anew: dict[Name, int] = Field(default_factory=dict)
+    anew: dict[Name, _Int] = Field(default_factory=dict)
     """Hosts that say hello under an epoch that was declared gone (host -> that epoch):
     they must rejoin under a new one (a host that never saw the tick that left it out
     learns it here)."""
@@ -228,9 +231,9 @@ class Reply(_Base):
 
     kind: Literal["reply"] = "reply"
     request: Name
-    ok: bool
+    ok: Annotated[bool, Field(strict=True)]
     detail: str
-    cycle: int | None = None
+    cycle: _Int | None = None
     """The cycle the change takes effect (add, remove) or the current cycle (list)."""
     goals: list[GoalState] = Field(default_factory=list)
 
@@ -259,7 +262,7 @@ class Resend(_CycleMsg):
     want: Literal["tick", "sense", "requests", "scoring", "scores", "awards", "auctions",
                   "commands", "done"]  # fmt: skip
     of: Annotated[list[Name], Field(max_length=256)]
-    none: bool = False
+    none: Annotated[bool, Field(strict=True)] = False
     """The answer of a host that has no such message and will send none (it was not
     in that cycle: starting, rejoining, or the cycle is over here without it): the
     asker stops waiting for it."""
@@ -269,7 +272,7 @@ class Stop(_Base):
     """The run ends (goals met, cycle limit, or a failure)."""
 
     kind: Literal["stop"] = "stop"
-    cycle: int
+    cycle: _Int
     reason: str
 
 
