@@ -44,6 +44,7 @@ _NOT_FILED = frozenset({"control", "reply", "hello", "resend", "stop"})
 filed in the inbox."""
 _ADDRESSED = frozenset({"scoring", "scores"})  # the kinds with a ``to`` host
 
+
 class Endpoint:
     """The messages of host ``name``: filed, refused, sent, asked for again.
 

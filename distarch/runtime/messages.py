@@ -32,7 +32,7 @@ from .message_parts import C_BEHAVIOR as C_BEHAVIOR
 from .message_parts import C_MUTEX as C_MUTEX
 from .message_parts import C_PAYLOAD as C_PAYLOAD
 from .message_parts import C_VIA as C_VIA
-from .message_parts import PROTOCOL_VERSION, GoalChange, MessageError, _Model
+from .message_parts import PROTOCOL_VERSION, GoalChange, MessageError, _Int, _Model
 from .message_parts import R_BEHAVIOR as R_BEHAVIOR
 from .message_parts import R_COUNTERS as R_COUNTERS
 from .message_parts import R_CUSTOM as R_CUSTOM
@@ -114,14 +114,11 @@ __all__ = [
 MAX_MESSAGE_BYTES = 4 * 1024 * 1024
 
 
-_Int = Annotated[int, Field(strict=True)]
-
-
 class _Base(_Model):
     kind: str
     v: int
     host: Name
-    epoch: Annotated[int, Field(strict=True)] = 0
+    epoch: _Int = 0
 
 
 class _CycleMsg(_Base):

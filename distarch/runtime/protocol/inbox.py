@@ -173,10 +173,7 @@ class Inbox:
     # -- reading -----------------------------------------------------------------------
     def of(self, kind: str, cycle: int) -> dict[str, Message]:
         """The messages of ``kind`` and ``cycle`` filed so far, by sender."""
-        senders = self._by.get(kind, {}).get(cycle)
-        if not senders:
-            return {}
-        return {h: f.msg for h, f in senders.items()}
+        return self.current(kind, cycle, {})
 
     def current(self, kind: str, cycle: int, members: Mapping[str, int]) -> dict[str, Message]:
         """:meth:`of`, only the messages of ``members`` (host -> epoch) of their member
@@ -212,17 +209,10 @@ class Inbox:
         floor; returns the messages that were filed for ``cycle`` itself."""
         self.floor = max(self.floor, cycle)
         last: list[Message] = []
-        count, size = self._count, self._bytes
         for box in self._by.values():
             for c in [c for c in box if c <= cycle]:
                 for h, f in box.pop(c).items():
-                    n = count[h] - 1
-                    if n <= 0:
-                        del count[h]
-                        size.pop(h, None)
-                    else:
-                        count[h] = n
-                        size[h] -= f.size
+                    self._forget(h, f)
                     if c == cycle:
                         last.append(f.msg)
         return last

@@ -61,9 +61,7 @@ class Auctions:
             shared = dict(
                 sorted(
                     maxima_of(
-                        r[M.R_DISTANCES]
-                        for h in sorted(requests)
-                        for r in requests[h].requests
+                        r[M.R_DISTANCES] for h in sorted(requests) for r in requests[h].requests
                     ).items()
                 )
             )
