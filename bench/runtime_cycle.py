@@ -442,6 +442,7 @@ def main(argv: list[str] | None = None) -> int:
             split=args.split,
             act="with_requests" if args.act == "with_requests" else "after_award",
             profile_hosts=("dev", "b0"),
+            receive="channels" if args.receive == "channels" else "loop",
         )
         doc["profile"] = {
             "note": "py-spy record --nonblocking --rate 500, whole process; its own run",
