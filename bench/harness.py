@@ -222,7 +222,8 @@ async def _host_main(args: argparse.Namespace) -> int:
     layout = plan.layout()
     parts = host_parts(plan, args.host)
     endpoints = json.loads(args.endpoints)
-    inner = ZenohTransport(zenoh_settings(plan, args.host, endpoints), name=args.host)
+    # One host per process, as `distarch host` runs it (alone: its receive default).
+    inner = ZenohTransport(zenoh_settings(plan, args.host, endpoints, alone=True), name=args.host)
     timed = TimedTransport(inner, is_clock=layout.clock == args.host)
 
     def on_cycle(r: CycleReport) -> None:

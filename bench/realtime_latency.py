@@ -49,9 +49,12 @@ def run(
     mutexes: int = 3,
     behaviors: int = 10,
     act: str = "after_award",
+    receive: str | None = None,
 ) -> dict[str, Any]:
     """``act``: the deployment's ``cycle.act``; with ``with_requests`` the winner's
-    command is applied as soon as the requests are in (no awards/commands hops)."""
+    command is applied as soon as the requests are in (no awards/commands hops).
+    ``receive``: the hosts' ``zenoh.receive`` (``None``: unset, the runtime's choice
+    for a host alone in its process)."""
     tmp = Path(tempfile.mkdtemp(prefix="distarch-rt-"))
     lat_file = tmp / "latencies.json"
     spec = stub_deployment(
@@ -65,6 +68,8 @@ def run(
         behavior="bench.stubs:StampedSeek",
         cycle={"mode": "realtime", "period": period, "step": period, "act": act},
     )
+    if receive is not None:
+        spec["zenoh"] = {**spec.get("zenoh", {}), "receive": receive}
     doc: dict[str, Any] = {
         "bench": "realtime_latency",
         "config": {
@@ -76,6 +81,7 @@ def run(
             "period_s": period,
             "mode": "realtime",
             "act": act,
+            "receive": receive or "default",
         },
         "target": f"p99 sensing-to-actuation < {TARGET_P99_MS} ms at a 100 Hz period",
     }
@@ -109,6 +115,8 @@ def run(
         tick_to_report_median_us=rt["median_us"],
         tick_to_report_p99_us=rt["p99_us"],
         cpu_us_per_cycle_total=rt["cpu_us_per_cycle_total"],
+        cpu_us_per_cycle=rt["cpu_us_per_cycle"],
+        thread_cpu_us_per_cycle=rt.get("thread_cpu_us_per_cycle"),
         statistics=rt["statistics"],
         rejected=missed,
         stale_messages=stale,
@@ -125,9 +133,11 @@ def print_table(doc: dict[str, Any]) -> None:
         return
     print(
         f"realtime {1 / c['period_s']:.0f} Hz, {c['processes']} processes, act"
-        f" {c.get('act', 'after_award')}: {latency_text(doc)}; {doc['cycles_per_s']:.1f}"
+        f" {c.get('act', 'after_award')}, receive {c.get('receive', 'default')}:"
+        f" {latency_text(doc)}; {doc['cycles_per_s']:.1f}"
         f" cycles/s; {doc['commands_applied_per_cycle']:.2f} commands applied per cycle;"
-        f" {doc.get('stale_messages', 0)} messages came after their cycle"
+        f" {doc.get('stale_messages', 0)} messages came after their cycle; CPU per cycle"
+        f" {doc.get('cpu_us_per_cycle_total', 0):.0f} us (all processes)"
     )
 
 
@@ -151,12 +161,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--mutexes", type=int, default=3)
     p.add_argument("--behaviors", type=int, default=10)
     p.add_argument("--act", choices=("after_award", "with_requests"), default="after_award")
+    p.add_argument(
+        "--receive",
+        choices=("loop", "channels"),
+        help="the hosts' zenoh.receive (default: unset, what distarch host takes)",
+    )
     p.add_argument("--quick", action="store_true", help="500 cycles (5 s at 100 Hz)")
     p.add_argument("--out", type=Path)
     a = p.parse_args(argv)
     cycles = a.cycles or (500 if a.quick else 3000)
     warmup = a.warmup if a.warmup is not None else (50 if a.quick else 100)
-    doc = run(cycles, warmup, a.period, a.processes, a.mutexes, a.behaviors, a.act)
+    doc = run(cycles, warmup, a.period, a.processes, a.mutexes, a.behaviors, a.act, a.receive)
     doc.pop("latencies_ms", None)
     print_table(doc)
     if a.out:

@@ -18,7 +18,6 @@ from distarch.yamlfile import ConfigIssue, FileConfigError, Loc, line_of
 
 from .deployment import ParamsError, Plan, _call
 from .deployment_schema import GoalSpec
-from .layout import CycleMode
 
 __all__ = ["check"]
 
@@ -105,17 +104,6 @@ def _static_checks(plan: Plan) -> Iterator[ConfigIssue]:
                 yield _issue(plan, ("hosts", i, "guards", j), f"mutex {m!r} runs on no host")
     if d.world is not None and not any(h.simulator for h in d.hosts):
         yield _issue(plan, ("world",), "a world is given but no host has simulator: true")
-    if d.cycle.mode is not CycleMode.LOCKSTEP:
-        for where_, z in [(("zenoh",), d.zenoh)] + [
-            (("hosts", i, "zenoh"), h.zenoh) for i, h in enumerate(d.hosts)
-        ]:
-            if z is not None and z.receive == "channels":
-                yield _issue(
-                    plan,
-                    (*where_, "receive"),
-                    "receive: channels is for lockstep mode (a realtime host's deadlines"
-                    " need the event loop's wake-ups); use receive: loop",
-                )
     clocks = [h.name for h in d.hosts if h.clock]
     if len(clocks) > 1:
         yield _issue(plan, ("hosts",), f"only one host may be the clock, got {clocks}")

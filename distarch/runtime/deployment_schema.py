@@ -149,14 +149,16 @@ class ZenohSpec(_Model):
     lease_ms: Annotated[int, Field(gt=0, le=3_600_000)] = 500
     receive: Literal["loop", "channels"] | None = None
     """How a host takes its messages. ``loop``: Zenoh's thread hands each burst to
-    the event loop. ``channels`` (lockstep only): no Python on Zenoh's threads; a host
-    waiting for a phase blocks on that kind's Zenoh channel (bench/README.md, "Taking
+    the event loop. ``channels``: no Python on Zenoh's threads; a host waiting for a
+    phase blocks on that kind's Zenoh channel (in realtime until the phase's deadline
+    at the latest) (bench/README.md, "Taking
     messages on the host's thread": about a quarter less CPU per cycle, 1.2-1.6x the
     cycles/s in the paper's order); anything else the host awaits (start-up, control)
     gets its messages within 10 ms, and the process's other tasks wait up to about
     0.1 s while a phase waits for a late host (docs/deployments.md). Unset: ``channels``
     for a lockstep host alone in its process (``distarch host``, so ``distarch run``),
-    ``loop`` in realtime and wherever hosts share a process's event loop (the test
+    ``loop`` in realtime (no clear gain measured there) and wherever hosts share a
+    process's event loop (the test
     harness, your own asyncio program): see :func:`~distarch.runtime.sessions.zenoh_settings`."""
     gossip: bool | None = None
     """Zenoh's gossip scouting (peers tell each other of the peers they know and connect

@@ -69,9 +69,10 @@ class Endpoint:
         self.is_clock = layout.clock == name
         rt = layout.cycle.mode is CycleMode.REALTIME
         # A transport that takes its messages on this thread (Zenoh's receive=
-        # "channels"): a phase's wait blocks on its kind's channel (waiting.wait_kind).
+        # "channels"): a phase's wait blocks on its kind's channel (waiting.wait_kind),
+        # in realtime until the phase's deadline at the latest.
         block = getattr(transport, "block", None) if getattr(transport, "blocks", False) else None
-        self.block: Callable[[str, float | None], bool] | None = None if rt else block
+        self.block: Callable[[str, float | None], bool] | None = block
         self.box = Inbox(min_cycle=layout.cycle.period / 2 if rt else 0.001)
         """What this host filed (:mod:`.protocol.inbox`)."""
         self._changed: dict[str, asyncio.Event] = {}  # a wake-up per kind

@@ -28,8 +28,11 @@ def zenoh_settings(
     host``). Where the file leaves ``zenoh.receive`` unset, such a host in lockstep
     takes its messages on Zenoh's channels (its thread blocks on the channel of the
     phase it waits for: nothing else of the loop needs it meanwhile); a host that
-    shares its loop (the test harness's, an embedding program's) or runs in realtime
-    keeps the loop's callbacks, since a block would stall the others.
+    shares its loop (the test harness's, an embedding program's) keeps the loop's
+    callbacks, since a block would stall the others, and so does a realtime host
+    unless its file says ``channels`` (allowed: a block ends at the phase's deadline;
+    measured, it gained no clear latency there, and a device set's own tasks on the
+    loop would wait for the block).
 
     With ``endpoints`` (host -> its listening endpoint, from ``distarch run``), a
     host with no listen/connect of its own listens on its endpoint and connects to

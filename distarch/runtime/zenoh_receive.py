@@ -9,10 +9,11 @@
   for that phase
   (:meth:`~.zenoh_transport.ZenohTransport.block`), else drained every
   :data:`PUMP_EVERY` seconds by a task. A waker thread ends a block at its deadline
-  or on a liveliness change (:meth:`Channels.poke`) by putting an empty sample on the
-  channel's own ``~wake`` key, to this session only. A block lasts at most
-  :data:`MAX_BLOCK` (so signals and the loop's other tasks get their turn: they wait
-  up to about 0.1 s while a phase waits for a late host).
+  (to within a fraction of a millisecond: a realtime phase's deadline is a few
+  milliseconds away) or on a liveliness change (:meth:`Channels.poke`) by putting an
+  empty sample on the channel's own ``~wake`` key, to this session only. A block
+  lasts at most :data:`MAX_BLOCK` (so signals and the loop's other tasks get their
+  turn: they wait up to about 0.1 s while a phase waits for a late host).
 
 Both hand each sample to :meth:`Entry.dispatch`, the transport's one delivery path
 (:func:`~.transport.deliver`). The session itself is :mod:`.zenoh_transport`.
@@ -43,7 +44,10 @@ PUMP_EVERY = 0.01
 """``receive="channels"``: seconds between two drains of every channel by the loop."""
 MAX_BLOCK = 0.05
 """``receive="channels"``: the longest :meth:`ZenohTransport.block` holds the thread."""
-_WAKE_GRANULE = 0.02  # the waker thread looks this often whether a block is due to end
+# The waker thread looks at least this often whether a block is due to end; a block
+# whose deadline is sooner tells it so (one wake-up of that thread: realtime's short
+# phases), a lockstep block (MAX_BLOCK away) never needs to.
+_WAKE_GRANULE = 0.02
 _WAKE_CHUNK = "~wake"  # never a host's name (keys.validate_name): a wake-up's last chunk
 CHANNEL_SIZE = 4096  # samples a channel holds before Zenoh's thread waits for room
 
@@ -204,6 +208,10 @@ class Channels:
         self.poked = False
         self.closed = False
         self.waker: threading.Thread | None = None
+        # Guards blocked/deadline/poked/closed against the waker's reading of them, and
+        # lets the waker sleep until the block's deadline exactly.
+        self._cond = threading.Condition(threading.Lock())
+        self._looks_at = 0.0  # when the waker next looks (time.monotonic()), if asleep
         self.pumping: asyncio.Task[None] | None = None
         self.pumped_at = 0.0  # when every channel was last taken (time.monotonic())
 
@@ -247,8 +255,12 @@ class Channels:
             took = self.pump() > 0 or took
         if took:
             return True
-        self.deadline = time.monotonic() + min(MAX_BLOCK, MAX_BLOCK if timeout is None else timeout)
-        self.blocked = ch.wake
+        wait = MAX_BLOCK if timeout is None else min(MAX_BLOCK, max(0.0, timeout))
+        with self._cond:
+            self.deadline = deadline = time.monotonic() + wait
+            self.blocked = ch.wake
+            if deadline < self._looks_at:
+                self._cond.notify()  # the waker sleeps past this deadline: it must look
         if self.waker is None:
             self.waker = threading.Thread(
                 target=self._wake_loop, name="distarch-waker", daemon=True
@@ -265,20 +277,34 @@ class Channels:
         return ch.drain(most) > 0 or took
 
     def poke(self) -> None:
-        """End the block soon (Zenoh's thread: a liveliness change for the loop)."""
-        self.poked = True
+        """End the block now (Zenoh's thread: a liveliness change for the loop)."""
+        with self._cond:
+            self.poked = True
+            self._cond.notify()
 
     def _wake_loop(self) -> None:
+        """The waker thread: sleeps until the current block's deadline (or a poke),
+        then puts the wake-up sample on that block's channel."""
         session = self.transport._session
         local = zenoh.Locality.SESSION_LOCAL
-        while not self.closed and session is not None:
-            time.sleep(_WAKE_GRANULE)
-            if self.closed:
-                return
-            key = self.blocked
-            if key is None or not (self.poked or time.monotonic() >= self.deadline):
-                continue
-            self.poked = False
+        cond = self._cond
+        while session is not None:
+            with cond:
+                if self.closed:
+                    return
+                key = self.blocked
+                now = time.monotonic()
+                if key is None or not (self.poked or now >= self.deadline):
+                    # Until the block's deadline, or a granule when nothing blocks (a
+                    # block that starts meanwhile and ends sooner notifies).
+                    ahead = self.deadline - now if key is not None else _WAKE_GRANULE
+                    self._looks_at = now + min(ahead, _WAKE_GRANULE)
+                    cond.wait(min(ahead, _WAKE_GRANULE))
+                    self._looks_at = 0.0
+                    continue
+                self.poked = False
+                # This block is woken once: looked at again only at its next deadline.
+                self.deadline = now + _WAKE_GRANULE
             with contextlib.suppress(zenoh.ZError):  # the session closed meanwhile
                 session.put(key, b"", allowed_destination=local)
 
@@ -297,7 +323,9 @@ class Channels:
         thread caught inside Zenoh (its put) when the interpreter exits is unwound
         through Rust's frames, which aborts the process ("FATAL: exception not
         rethrown", exit code -6; seen when hosts stopped, before this join)."""
-        self.closed = True
+        with self._cond:
+            self.closed = True
+            self._cond.notify()
         self.all.clear()
         self.by_keyexpr.clear()
         if self.pumping is not None:

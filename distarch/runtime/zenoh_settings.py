@@ -87,11 +87,12 @@ class ZenohSettings:
     """How samples reach the host. ``loop`` (the default): a callback on Zenoh's
     thread hands each burst of samples to the event loop (``call_soon_threadsafe``),
     so every subscriber works whatever the host awaits. ``channels``: no Python runs
-    on Zenoh's threads; each subscription has a Zenoh FIFO channel, and a host in
-    lockstep waiting for a phase blocks its thread on that kind's channel
-    (:meth:`ZenohTransport.block`), drained otherwise every
+    on Zenoh's threads; each subscription has a Zenoh FIFO channel, and a host
+    waiting for a phase blocks its thread on that kind's channel
+    (:meth:`ZenohTransport.block`, in realtime until the phase's deadline at the
+    latest), drained otherwise every
     :data:`~distarch.runtime.zenoh_transport.PUMP_EVERY` seconds. Half the CPU of
-    Zenoh's receiving threads (bench/README.md); lockstep only."""
+    Zenoh's receiving threads (bench/README.md)."""
     extra: Mapping[str, Any] = field(default_factory=dict)
     """More configuration, path -> JSON value, inserted last (TLS, access control,
     ``connect/retry`` as a whole object, ...)."""

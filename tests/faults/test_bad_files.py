@@ -193,20 +193,6 @@ def _cases(d: Path) -> Iterator[tuple[str, Case]]:
         "FIFO": (fifo, "is a FIFO, not a regular deployment file"),
         "directory": (d, "is a directory, not a regular deployment file"),
         "missing": (d / "nope.yaml", "no such deployment file"),
-        "receive: channels in realtime": (
-            write(
-                "rt-channels.yaml",
-                yaml.safe_dump(
-                    dict(
-                        corridor(),
-                        cycle=dict(corridor().get("cycle") or {}, mode="realtime", period=0.05),
-                        zenoh={"receive": "channels"},
-                    ),
-                    sort_keys=False,
-                ),
-            ),
-            "receive: channels is for lockstep mode",
-        ),
         "integer of 5000 digits": (
             write("int.yaml", "name: x\ncycle: {max_cycles: " + "9" * 5000 + "}\n"),
             "Exceeds the limit (4300 digits)",

@@ -12,8 +12,8 @@ from distarch.testing import start_deployment
 PERIOD = 0.1
 
 
-def deployment(tmp_path: Path, act: str = "after_award") -> Path:
-    spec = {
+def deployment(tmp_path: Path, act: str = "after_award", receive: str | None = None) -> Path:
+    spec: dict[str, object] = {
         "name": "realtime",
         "plugins": ["tests.runtime.behaviors_for_tests"],
         "cycle": {"mode": "realtime", "period": PERIOD, "deadline": 0.5, "act": act},
@@ -50,15 +50,24 @@ def deployment(tmp_path: Path, act: str = "after_award") -> Path:
             },
         ],
     }
+    if receive is not None:
+        spec["zenoh"] = {"receive": receive}
     path = tmp_path / "realtime.yaml"
     path.write_text(yaml.safe_dump(spec, sort_keys=False))
     return path
 
 
 @pytest.mark.asyncio
-@pytest.mark.parametrize("act", ["after_award", "with_requests"])
-async def test_a_slow_behavior_is_left_out_and_the_period_holds(tmp_path: Path, act: str) -> None:
-    path = deployment(tmp_path, act)
+@pytest.mark.parametrize(
+    ("act", "receive"),
+    [("after_award", None), ("with_requests", None), ("after_award", "channels")],
+)
+async def test_a_slow_behavior_is_left_out_and_the_period_holds(
+    tmp_path: Path, act: str, receive: str | None
+) -> None:
+    # receive: channels: each host's thread blocks on the channel of the phase it
+    # waits for, and the waker must end that block at the phase's deadline.
+    path = deployment(tmp_path, act, receive)
     async with start_deployment(path, transport="zenoh", processes=True) as dep:
         await dep.step(40)
         reports = list(dep.reports)

@@ -1,6 +1,7 @@
 """Which way a host takes its messages (``zenoh.receive``) when the file says nothing:
 Zenoh's channels for a lockstep host alone in its process, the loop's callbacks
-wherever a block would stall someone else (hosts sharing a loop, realtime)."""
+wherever a block would stall someone else (hosts sharing a loop) and in realtime
+(where the file may still choose channels)."""
 
 from __future__ import annotations
 
@@ -28,24 +29,29 @@ def _plan(tmp_path: Path, **changes: Any) -> Any:
     return load_deployment(path)
 
 
+RT = {"mode": "realtime", "period": 0.1}
+
+
 @pytest.mark.parametrize(
-    ("changes", "alone", "expected"),
+    ("changes", "alone", "robot", "nav"),
     [
-        ({}, True, "channels"),  # distarch host: one host, lockstep
-        ({}, False, "loop"),  # hosts sharing one event loop
-        ({"cycle": {"mode": "realtime", "period": 0.1}}, True, "loop"),
-        ({"zenoh": {"receive": "loop"}}, True, "loop"),  # the file's word wins
-        ({"zenoh": {"receive": "channels"}}, False, "channels"),
-        ({"host_zenoh": {"receive": "loop"}}, True, "loop"),  # a host's own section
+        ({}, True, "channels", "channels"),  # distarch host: one host, lockstep
+        ({}, False, "loop", "loop"),  # hosts sharing one event loop
+        # Realtime keeps the loop unless the file says channels (measured: no clear
+        # gain in latency there, bench/README.md).
+        ({"cycle": RT}, True, "loop", "loop"),
+        ({"cycle": RT}, False, "loop", "loop"),
+        ({"cycle": RT, "zenoh": {"receive": "channels"}}, True, "channels", "channels"),
+        ({"zenoh": {"receive": "loop"}}, True, "loop", "loop"),  # the file's word wins
+        ({"zenoh": {"receive": "channels"}}, False, "channels", "channels"),
+        ({"host_zenoh": {"receive": "loop"}}, True, "loop", "channels"),  # a host's own
+        ({"cycle": RT, "host_zenoh": {"receive": "channels"}}, True, "channels", "loop"),
     ],
 )
 def test_receive_when_the_file_says_nothing(
-    tmp_path: Path, changes: dict[str, Any], alone: bool, expected: str
+    tmp_path: Path, changes: dict[str, Any], alone: bool, robot: str, nav: str
 ) -> None:
     plan = _plan(tmp_path, **changes)
     eps = {h: f"tcp/127.0.0.1:{7100 + i}" for i, h in enumerate(plan.host_names)}
-    assert zenoh_settings(plan, "robot", eps, alone=alone).receive == expected
-    # The other hosts follow the deployment's section (the first host's own aside).
-    assert zenoh_settings(plan, "nav", eps, alone=alone).receive == (
-        expected if "host_zenoh" not in changes else ("channels" if alone else "loop")
-    )
+    assert zenoh_settings(plan, "robot", eps, alone=alone).receive == robot
+    assert zenoh_settings(plan, "nav", eps, alone=alone).receive == nav

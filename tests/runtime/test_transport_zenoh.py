@@ -318,6 +318,31 @@ async def test_block_without_message_ends_at_its_timeout() -> None:
 
 
 @pytest.mark.asyncio
+async def test_a_short_block_ends_at_its_deadline_not_at_the_wakers_next_look(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # A realtime phase's deadline is a few milliseconds away: the waker must look at
+    # the block's own deadline, not at its next periodic look (here an hour away, so
+    # a block that waited for it would fail the wait below by far).
+    monkeypatch.setattr(zenoh_receive, "MAX_BLOCK", 60.0)
+    monkeypatch.setattr(zenoh_receive, "_WAKE_GRANULE", 3600.0)
+    a, b = await _channels_pair()
+    try:
+        a.subscribe("quiet/*", lambda k, p: None)
+        loop = asyncio.get_running_loop()
+        # The first block starts the waker thread; later ones find it asleep (until
+        # the granule) and must tell it of their sooner deadline.
+        for timeout in (0.01, 0.005, 0.02, 0.0):
+            t0 = loop.time()
+            assert a.block("quiet/*", timeout) is False
+            took = loop.time() - t0
+            assert timeout <= took < 30.0
+    finally:
+        await b.close()
+        await a.close()
+
+
+@pytest.mark.asyncio
 async def test_a_liveliness_change_ends_a_block(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(zenoh_receive, "MAX_BLOCK", 60.0)
     a, b = await _channels_pair()
