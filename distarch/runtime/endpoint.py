@@ -146,16 +146,20 @@ class Endpoint:
             self.reject(e.kind, f"{key}: {e}", host)
             return
         kind = msg.kind
-        wrong = self._senders.check(key, host, msg.host, kind)
-        if wrong is not None:
-            self.reject(wrong[0], wrong[1], host)
-            return
-        if self._senders.relabeled(key, kind, host):
-            # The key's host sent it, under another kind's key (seen after a link came
-            # back, a frozen host's): taken, the payload's kind is the message's.
-            self.relabeled += 1
-            if self.relabeled == 1:
-                log.info("host %s: a %s message came on %s", self.name, kind, key)
+        senders = self._senders
+        if msg.host != host or senders.passed.get(key) != kind:
+            wrong = senders.check(key, host, msg.host, kind)
+            if wrong is not None:
+                self.reject(wrong[0], wrong[1], host)
+                return
+            if senders.relabeled(key, kind, host):
+                # The key's host sent it, under another kind's key (seen after a link
+                # came back, a frozen host's): taken, the payload's kind is the message's.
+                self.relabeled += 1
+                if self.relabeled == 1:
+                    log.info("host %s: a %s message came on %s", self.name, kind, key)
+            else:
+                senders.passes(key, kind)
         # Proof of life, whatever liveliness said (after a link came back, Zenoh may
         # not announce a token again); protocol.members says when it is not.
         mem = self.mem

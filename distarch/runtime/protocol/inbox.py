@@ -31,10 +31,8 @@ was asked to, see ``resend``) is not a refusal: :meth:`Inbox.file` returns
 
 from __future__ import annotations
 
-from collections import Counter
 from collections.abc import Mapping
-from dataclasses import dataclass
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 __all__ = ["AGAIN", "Filed", "Inbox", "Message"]
 
@@ -55,13 +53,17 @@ class Message(Protocol):
     def cycle(self) -> int: ...
 
 
-@dataclass(slots=True)
-class Filed:
-    """A filed message, its size on the wire and a digest of its bytes."""
+class Filed(NamedTuple):
+    """A filed message, its size on the wire and a digest of its bytes (a tuple: one
+    is made per message, and a class's ``__init__`` would be a Python call each)."""
 
     msg: Message
     size: int
     digest: int
+
+
+# Filed(msg, size, digest) without the Python-level __new__ of a named tuple.
+_new_filed = tuple.__new__
 
 
 class Inbox:
@@ -93,8 +95,9 @@ class Inbox:
         self.clock_epoch: int | None = None
         """The clock's epoch, once heard (its hello, or its first tick)."""
         self._by: dict[str, dict[int, dict[str, Filed]]] = {}
-        self._count: Counter[str] = Counter()
-        self._bytes: Counter[str] = Counter()
+        # What each sender has waiting here (a host with nothing waiting has no entry).
+        self._count: dict[str, int] = {}
+        self._bytes: dict[str, int] = {}
 
     # -- the clock's epoch and ticks ---------------------------------------------------
     def clock_heard(self, epoch: int) -> str | None:
@@ -142,33 +145,40 @@ class Inbox:
         if msg.kind != "tick" and cycle > self.horizon:
             return "future"
         host = msg.host
-        senders = self._by.setdefault(msg.kind, {}).setdefault(cycle, {})
+        by_cycle = self._by.get(msg.kind)
+        if by_cycle is None:
+            by_cycle = self._by[msg.kind] = {}
+        senders = by_cycle.get(cycle)
+        if senders is None:
+            senders = by_cycle[cycle] = {}
         old = senders.get(host)
+        count = self._count.get(host, 0)
+        held_bytes = self._bytes.get(host, 0)
         if old is not None:
             if old.msg.epoch == msg.epoch:
                 return AGAIN if old.digest == digest and old.size == size else "conflict"
             if member_epoch == old.msg.epoch:
                 return "epoch"  # the member's message stays; this one is of another epoch
-        held = self._count[host] - (old is not None)
-        held_bytes = self._bytes[host] - (old.size if old is not None else 0)
-        if held + 1 > self.max_messages or held_bytes + size > self.max_bytes:
+            count -= 1
+            held_bytes -= old.size
+        if count + 1 > self.max_messages or held_bytes + size > self.max_bytes:
             if not senders:
-                self._by[msg.kind].pop(cycle, None)
+                by_cycle.pop(cycle, None)
             return "budget"
-        if old is not None:
-            self._forget(host, old)
-        senders[host] = Filed(msg, size, digest)
-        self._count[host] += 1
-        self._bytes[host] += size
+        senders[host] = _new_filed(Filed, (msg, size, digest))
+        self._count[host] = count + 1
+        self._bytes[host] = held_bytes + size
         # A replaced message of an old epoch is reported by the caller as "epoch".
         return None if old is None else "replaced"
 
     def _forget(self, host: str, filed: Filed) -> None:
-        self._count[host] -= 1
-        self._bytes[host] -= filed.size
-        if self._count[host] <= 0:
-            del self._count[host]
+        n = self._count.get(host, 0) - 1
+        if n <= 0:
+            self._count.pop(host, None)
             self._bytes.pop(host, None)
+        else:
+            self._count[host] = n
+            self._bytes[host] -= filed.size
 
     # -- reading -----------------------------------------------------------------------
     def of(self, kind: str, cycle: int) -> dict[str, Message]:

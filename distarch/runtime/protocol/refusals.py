@@ -37,6 +37,15 @@ class Senders:
         self.operators = None if operators is None else frozenset(operators)
         self._by_key: dict[str, str] = {}
         self._may_send: dict[str, set[str]] = {}
+        self.passed: dict[str, str] = {}
+        """Key -> the kind of the last message that passed :meth:`check` on it, named
+        its key's host and was not :meth:`relabeled`: the next such message needs
+        neither (the hot path's one look-up)."""
+
+    def passes(self, key: str, kind: str) -> None:
+        """A message of ``kind`` passed both checks on ``key`` (see :attr:`passed`)."""
+        if key in self.passed or len(self.passed) < MAX_KEYS:
+            self.passed[key] = kind
 
     def of_key(self, key: str) -> tuple[str | None, tuple[str, str, str] | None]:
         """(the host or operator ``key`` names, ``None``) if it may speak here, else
