@@ -30,14 +30,16 @@ reason. Exit code 1 if a section failed.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
 import statistics
+import subprocess
 import sys
 import time
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -65,8 +67,39 @@ RUNTIME_ACTS = {
 RUNTIME_RECEIVE = {"runtime channels": "channels", "offered channels": "channels"}
 
 
+# Issue 17's targets (bench/README.md): the runtime against the bare asyncio cycle of
+# the same round, CPU per cycle of all four processes, and how much one CPU burner may
+# move a ratio.
+TARGET_RATIO = {"after_award": 0.9, "with_requests": 1.3}
+TARGET_WORST_OFFERED = 1.0
+TARGET_CPU_US = {"after_award": 2500.0, "with_requests": 1500.0}
+TARGET_LOADED_WITHIN = 0.2
+TARGET_100X8 = 250.0
+TARGET_DORA = {"after_award": 1.0, "with_requests": 1.3}
+# The variants measured again with a CPU burner beside them (--burner): the headline
+# ones (the all-to-all bare variants are left out to keep the run short).
+LOADED_BARE = ("asyncio", "callback", "channel")
+
+
 class Unavailable(Exception):
     """The section's peer cannot run here; the message says why."""
+
+
+@contextlib.contextmanager
+def cpu_burner(n: int = 1) -> Iterator[None]:
+    """``n`` processes that spin on a CPU each while the block runs (a robot's
+    computer busy with perception and planning beside the arbitration)."""
+    procs = [
+        subprocess.Popen([sys.executable, "-c", "while True: pass"], stdin=subprocess.DEVNULL)
+        for _ in range(n)
+    ]
+    try:
+        yield
+    finally:
+        for pr in procs:
+            pr.kill()
+        for pr in procs:
+            pr.wait()
 
 
 # --- sections ----------------------------------------------------------------------
@@ -96,12 +129,27 @@ def section_cycle(cfg: dict[str, Any]) -> dict[str, Any]:
         r["load_after"] = list(os.getloadavg())
         # The headline ratios of this round: each runtime against the bare cycles of
         # the same round (so a burst of load hits both sides of a ratio).
-        r["ratios"] = {
-            _ratio_name(rt, n): r[rt]["cycles_per_s"] / b["cycles_per_s"]
-            for rt in RUNTIME_ACTS
-            for n, b in r["bare"].items()
-            if not b.get("error") and b.get("cycles_per_s")
-        }
+        r["ratios"] = _round_ratios(r)
+        if cfg.get("burner"):
+            # The same round again beside one CPU burner: how much a busy machine
+            # moves each ratio (issue 17: within 20 % of its quiet value).
+            loaded: dict[str, Any] = {"bare": {}}
+            with cpu_burner(cfg["burner"]):
+                for v in LOADED_BARE:
+                    try:
+                        got = bare_cycle.run_variant(v, processes - 1, False, cycles, warmup)
+                        res = asdict(got)
+                    except TimeoutError as e:
+                        res = {"error": str(e)}
+                    loaded["bare"][v] = res
+                for name, act in RUNTIME_ACTS.items():
+                    receive = RUNTIME_RECEIVE.get(name, "loop")
+                    rt, _ = run_runtime(
+                        processes, mutexes, behaviors, cycles, warmup, act=act, receive=receive
+                    )
+                    loaded[name] = figures_of(rt, "stages")
+            loaded["ratios"] = _round_ratios(loaded)
+            r["loaded"] = loaded
         per_round.append(r)
     rows: dict[str, dict[str, float]] = {}
     names = [*RUNTIME_ACTS, *per_round[0]["bare"]]
@@ -124,6 +172,32 @@ def section_cycle(cfg: dict[str, Any]) -> dict[str, Any]:
     }
     worst = {k: min(r["ratios"][k] for r in per_round if k in r["ratios"]) for k in keys}
     load = [x for r in per_round for x in (r["load_before"][0], r["load_after"][0])]
+    loaded_rounds = [r["loaded"] for r in per_round if "loaded" in r]
+    loaded: dict[str, Any] = {}
+    if loaded_rounds:
+        lkeys = sorted({k for r in loaded_rounds for k in r["ratios"]})
+        lr = {
+            k: statistics.median(r["ratios"][k] for r in loaded_rounds if k in r["ratios"])
+            for k in lkeys
+        }
+        loaded = {
+            "burners": cfg["burner"],
+            "ratios": lr,
+            "worst_ratios": {
+                k: min(r["ratios"][k] for r in loaded_rounds if k in r["ratios"]) for k in lkeys
+            },
+            # Each loaded median over the quiet median of the same ratio.
+            "over_quiet": {k: lr[k] / ratios[k] for k in lkeys if ratios.get(k)},
+            "cpu_us_per_cycle_total": {
+                n: statistics.median(
+                    r[n]["cpu_us_per_cycle_total"]
+                    for r in loaded_rounds
+                    if r[n].get("cpu_us_per_cycle_total") is not None
+                )
+                for n in RUNTIME_ACTS
+                if any(r[n].get("cpu_us_per_cycle_total") is not None for r in loaded_rounds)
+            },
+        }
     return {
         "config": {
             "processes": processes,
@@ -140,7 +214,19 @@ def section_cycle(cfg: dict[str, Any]) -> dict[str, Any]:
         "ratios": ratios,
         "worst_ratios": worst,
         "load_1min": {"min": min(load), "max": max(load)},
+        "loaded": loaded,
         "rounds": per_round,
+    }
+
+
+def _round_ratios(r: dict[str, Any]) -> dict[str, float]:
+    """Each runtime variant of a round over each bare variant of the same round."""
+    return {
+        _ratio_name(rt, n): r[rt]["cycles_per_s"] / b["cycles_per_s"]
+        for rt in RUNTIME_ACTS
+        if rt in r and r[rt].get("cycles_per_s")
+        for n, b in r["bare"].items()
+        if not b.get("error") and b.get("cycles_per_s")
     }
 
 
@@ -166,23 +252,36 @@ def section_scaling(cfg: dict[str, Any]) -> dict[str, Any]:
         todo = [(10, 8, 3, False), (100, 8, 3, False)]
     else:
         todo = combos([10, 30, 100, 300], [2, 4, 8], [1, 3])
-    runs = [(*t, "with_requests") for t in todo] + [
-        (*t, "after_award") for t in todo if t[0] == 100 and t[1] == 8
-    ]
+    # The grid on the loop (as earlier runs, so the exponents compare); the 100 x 8
+    # points also on channels (what a host of distarch run takes in lockstep).
+    big = [t for t in todo if t[0] == 100 and t[1] == 8]
+    runs = (
+        [(*t, "with_requests", "loop") for t in todo]
+        + [(*t, "after_award", "loop") for t in big]
+        + [(*t, act, "channels") for act in ("with_requests", "after_award") for t in big]
+    )
     results: list[dict[str, Any]] = []
-    for b, procs, m, split, act in runs:
+    for b, procs, m, split, act, receive in runs:
         row: dict[str, Any] = {
             "behaviors": b,
             "processes": procs,
             "mutexes": m,
             "split": split,
             "act": act,
+            "receive": receive,
         }
         # Fewer cycles for the big ones (hundreds of behaviors run at tens of cycles/s).
         n = max(cfg["scaling_cycles_min"], cfg["scaling_cycles"] * 30 // max(30, b))
         try:
             rt, _ = run_runtime(
-                procs, m, b, n, min(cfg["warmup"], n // 5 + 1), split=split, act=act
+                procs,
+                m,
+                b,
+                n,
+                min(cfg["warmup"], n // 5 + 1),
+                split=split,
+                act=act,
+                receive=receive,
             )
             row.update(figures_of(rt))
         except RuntimeError as e:
@@ -190,7 +289,7 @@ def section_scaling(cfg: dict[str, Any]) -> dict[str, Any]:
         results.append(row)
         print(
             f"  scaling {b:4d} behaviors {procs} processes {m} mutexes"
-            f"{' split' if split else ''} ({act}): "
+            f"{' split' if split else ''} ({act}, {receive}): "
             + (
                 f"{row['cycles_per_s']:.0f} cycles/s, CPU {row['cpu_us_per_cycle_total']:.0f}"
                 " us/cycle"
@@ -202,7 +301,7 @@ def section_scaling(cfg: dict[str, Any]) -> dict[str, Any]:
     fits: dict[str, dict[str, Any]] = {}
     groups: dict[str, list[dict[str, Any]]] = {}
     for r in results:
-        if "error" in r or r["act"] != "with_requests":
+        if "error" in r or r["act"] != "with_requests" or r["receive"] != "loop":
             continue
         label = f"{r['processes']}p {r['mutexes']}m" + (" split" if r["split"] else "")
         groups.setdefault(label, []).append(r)
@@ -227,10 +326,11 @@ def section_scaling(cfg: dict[str, Any]) -> dict[str, Any]:
         "max_exponent": max(exps) if exps else None,
         "meets_linear": bool(exps) and max(exps) <= 1.0,
         "at_100_behaviors_8_processes": [
-            {k: r[k] for k in ("mutexes", "split", "act", "cycles_per_s")} for r in at100x8
+            {k: r[k] for k in ("mutexes", "split", "act", "receive", "cycles_per_s")}
+            for r in at100x8
         ],
-        "meets_200_at_100x8": bool(at100x8)
-        and min(r["cycles_per_s"] for r in at100x8 if r["act"] == "with_requests") >= 200,
+        "meets_250_at_100x8": bool(at100x8)
+        and min(r["cycles_per_s"] for r in at100x8) >= TARGET_100X8,
     }
 
 
@@ -320,23 +420,51 @@ def table(doc: dict[str, Any]) -> list[tuple[str, str, str, str]]:
                     "",
                 )
             )
-        for n in RUNTIME_ACTS:
-            res = s["cycle"]["result"]
-            rat = res["ratios"].get(_ratio_name(n, "asyncio"))
-            low = res.get("worst_ratios", {}).get(_ratio_name(n, "asyncio"))
-            load = res.get("load_1min")
+        res = s["cycle"]["result"]
+        load = res.get("load_1min")
+        loaded = res.get("loaded") or {}
+        for n, act in RUNTIME_ACTS.items():
+            key = _ratio_name(n, "asyncio")
+            rat = res["ratios"].get(key)
+            low = res.get("worst_ratios", {}).get(key)
+            want = TARGET_RATIO[act]
+            ok = rat is not None and rat >= want
+            if act == "with_requests":
+                ok = ok and low is not None and low >= TARGET_WORST_OFFERED
             rows.append(
                 (
                     f"cycle: {n} / bare asyncio",
-                    f"{_f(rat, '.1%')} median of {len(res['rounds'])} rounds,"
-                    f" worst {_f(low, '.1%')}"
+                    f"{_f(rat, '.2f')}x median of {len(res['rounds'])} rounds,"
+                    f" worst {_f(low, '.2f')}x"
                     + (f"; load {load['min']:.1f}-{load['max']:.1f}" if load else ""),
-                    ">= 70 % (issue 4), >= 90 % (issue 7)",
-                    "-"
-                    if rat is None
-                    else ("met" if rat >= 0.9 else "issue 4 met" if rat >= 0.7 else "MISSED"),
+                    f">= {want}x"
+                    + (f", worst >= {TARGET_WORST_OFFERED}x" if act == "with_requests" else ""),
+                    "-" if rat is None else ("met" if ok else "MISSED"),
                 )
             )
+            cpu = c.get(n, {}).get("cpu_us_per_cycle_total")
+            rows.append(
+                (
+                    f"cycle: {n}, CPU per cycle (4 processes)",
+                    f"{_f(cpu)} us",
+                    f"<= {TARGET_CPU_US[act]:.0f} us",
+                    "-" if cpu is None else ("met" if cpu <= TARGET_CPU_US[act] else "MISSED"),
+                )
+            )
+            if loaded:
+                lr = loaded["ratios"].get(key)
+                oq = loaded["over_quiet"].get(key)
+                rows.append(
+                    (
+                        f"cycle: {n} / bare asyncio, {loaded['burners']} CPU burner(s)",
+                        f"{_f(lr, '.2f')}x (worst {_f(loaded['worst_ratios'].get(key), '.2f')}x),"
+                        f" {_f(oq, '.2f')} of quiet",
+                        f"within {TARGET_LOADED_WITHIN:.0%} of quiet",
+                        "-"
+                        if oq is None
+                        else ("met" if abs(oq - 1) <= TARGET_LOADED_WITHIN else "MISSED"),
+                    )
+                )
     if not bad("scaling"):
         sc = s["scaling"]["result"]
         for label, f in sc["fits"].items():
@@ -362,10 +490,10 @@ def table(doc: dict[str, Any]) -> list[tuple[str, str, str, str]]:
                 (
                     f"scaling: 100 behaviors, 8 processes, {r['mutexes']}m"
                     + (" split" if r["split"] else "")
-                    + f" ({r.get('act', 'after_award')})",
+                    + f" ({r.get('act', 'after_award')}, {r.get('receive', 'loop')})",
                     f"{r['cycles_per_s']:.0f} c/s",
-                    ">= 200 c/s",
-                    "met" if r["cycles_per_s"] >= 200 else "MISSED",
+                    f">= {TARGET_100X8:.0f} c/s",
+                    "met" if r["cycles_per_s"] >= TARGET_100X8 else "MISSED",
                 )
             )
     if not bad("pytrees"):
@@ -401,17 +529,23 @@ def table(doc: dict[str, Any]) -> list[tuple[str, str, str, str]]:
                 else f"ERROR {str(r.get('error'))[:60]}"
             )
             rows.append((f"arbitration 1m+3b: {n}", fig, "", ""))
-        for label, key in (
-            ("after_award", "distarch_over_dora"),
-            ("with_requests", "distarch_offered_over_dora"),
+        for label, act, key in (
+            ("after_award", "after_award", "distarch_over_dora"),
+            ("with_requests", "with_requests", "distarch_offered_over_dora"),
+            ("after_award, channels", "after_award", "distarch_channels_over_dora"),
+            ("with_requests, channels", "with_requests", "distarch_offered_channels_over_dora"),
         ):
+            if key not in d:
+                continue
             ratio = d.get(key)
+            want = TARGET_DORA[act]
+            ok = ratio is not None and (ratio > want if want == 1.0 else ratio >= want)
             rows.append(
                 (
                     f"arbitration: distarch ({label}) / dora-rs",
                     _f(ratio, ".2f") + "x",
-                    "> 1",
-                    "-" if ratio is None else ("met" if ratio > 1 else "MISSED"),
+                    f"> {want}x" if want == 1.0 else f">= {want}x",
+                    "-" if ratio is None else ("met" if ok else "MISSED"),
                 )
             )
     if not bad("sim"):
@@ -468,7 +602,7 @@ def table(doc: dict[str, Any]) -> list[tuple[str, str, str, str]]:
                 (
                     f"realtime 100 Hz: sensing-to-actuation ({label})",
                     f"{figure} ({r['cycles_per_s']:.1f} c/s)",
-                    "p99 < 5 ms",
+                    f"p99 < {realtime_latency.TARGET_P99_MS:g} ms",
                     "met" if r["meets_target"] else "MISSED",
                 )
             )
@@ -626,6 +760,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--cycles", type=int, help="measured cycles of the cross-process benches")
     p.add_argument("--warmup", type=int)
     p.add_argument("--rounds", type=int)
+    p.add_argument(
+        "--burner",
+        type=int,
+        default=0,
+        metavar="N",
+        help="run each round of the cycle section again beside N CPU burners (issue 17: 1)",
+    )
     a = p.parse_args(argv)
     only = [x for x in (a.only or ",".join(SECTIONS)).split(",") if x]
     skip = {x for x in a.skip.split(",") if x}
@@ -646,6 +787,7 @@ def main(argv: list[str] | None = None) -> int:
         # shrugs off a burst of load on this shared machine.
         "pytrees_rounds": 2 if a.quick else 5,
         "realtime_cycles": cycles if a.quick else 3000,
+        "burner": a.burner,
     }
     doc: dict[str, Any] = {"bench": "all", "machine": machine(), "config": cfg, "sections": {}}
     t_all = time.perf_counter()

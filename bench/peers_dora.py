@@ -130,16 +130,20 @@ def run_dora(cycles: int, warmup: int, timeout: float = 120.0) -> dict[str, Any]
     return res
 
 
-def run_distarch(cycles: int, warmup: int, act: str = "after_award") -> dict[str, Any]:
+def run_distarch(
+    cycles: int, warmup: int, act: str = "after_award", receive: str = "loop"
+) -> dict[str, Any]:
     """The runtime's lockstep cycle: 4 processes, 1 mutex, 3 behaviors, one per host.
 
     ``act``: ``after_award`` (tick, requests, awards, commands: the same 4 hops as
     the dora dataflow) or ``with_requests`` (commands offered with the requests: 2).
+    ``receive``: the hosts' ``zenoh.receive`` (``channels``: what a lockstep host of
+    ``distarch run`` takes).
     """
     from bench.runtime_cycle import figures_of, run_runtime
 
     try:
-        rt, _ = run_runtime(4, 1, 3, cycles, warmup, act=act)
+        rt, _ = run_runtime(4, 1, 3, cycles, warmup, act=act, receive=receive)
     except RuntimeError as e:
         return {"error": str(e)}
     return figures_of(rt, "wall_s") | {"error": None}
@@ -157,12 +161,18 @@ def run(cycles: int = 2000, warmup: int = 200, rounds: int = 2) -> dict[str, Any
         "dora-rs": [],
         "distarch-runtime": [],
         "distarch-offered": [],
+        "distarch-channels": [],
+        "distarch-offered-channels": [],
         "bare-asyncio": [],
     }
     for _ in range(rounds):
         res["dora-rs"].append(run_dora(cycles, warmup))
         res["distarch-runtime"].append(run_distarch(cycles, warmup))
         res["distarch-offered"].append(run_distarch(cycles, warmup, "with_requests"))
+        res["distarch-channels"].append(run_distarch(cycles, warmup, receive="channels"))
+        res["distarch-offered-channels"].append(
+            run_distarch(cycles, warmup, "with_requests", "channels")
+        )
         res["bare-asyncio"].append(run_bare(cycles, warmup))
     summary: dict[str, Any] = {}
     for name, rs in res.items():
@@ -204,6 +214,8 @@ def run(cycles: int = 2000, warmup: int = 200, rounds: int = 2) -> dict[str, Any
         "summary": summary,
         "distarch_over_dora": ratio,
         "distarch_offered_over_dora": ratio_offered,
+        "distarch_channels_over_dora": over_dora("distarch-channels"),
+        "distarch_offered_channels_over_dora": over_dora("distarch-offered-channels"),
         "target": "distarch's cross-process arbitration cycle faster than dora-rs's",
         "meets_target": None if ratio is None else ratio > 1.0,
         "offered_meets_target": None if ratio_offered is None else ratio_offered > 1.0,
@@ -221,11 +233,13 @@ def print_table(doc: dict[str, Any]) -> None:
             print(f"{name:28} {s['cycles_per_s']:9.0f} {s['median_us']:10.0f} {s['p99_us']:9.0f}")
     if doc["distarch_over_dora"] is not None:
         print(f"distarch (act after_award) / dora-rs cycles/s: {doc['distarch_over_dora']:.2f}x")
-    if doc.get("distarch_offered_over_dora") is not None:
-        print(
-            "distarch (act with_requests) / dora-rs cycles/s:"
-            f" {doc['distarch_offered_over_dora']:.2f}x"
-        )
+    for key, label in (
+        ("distarch_offered_over_dora", "act with_requests"),
+        ("distarch_channels_over_dora", "act after_award, receive channels"),
+        ("distarch_offered_channels_over_dora", "act with_requests, receive channels"),
+    ):
+        if doc.get(key) is not None:
+            print(f"distarch ({label}) / dora-rs cycles/s: {doc[key]:.2f}x")
 
 
 def main(argv: list[str] | None = None) -> int:

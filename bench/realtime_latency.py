@@ -38,7 +38,7 @@ if str(ROOT) not in sys.path:  # run as a script from a checkout
 from bench.deployments import stub_deployment  # noqa: E402
 from bench.harness import analyse, percentile, run_deployment  # noqa: E402
 
-TARGET_P99_MS = 5.0
+TARGET_P99_MS = 3.0  # issue 17 (it was 5 ms before)
 
 
 def run(

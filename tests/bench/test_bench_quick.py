@@ -141,8 +141,15 @@ def test_all_quick_writes_json_and_pngs(bench_all: tuple[Path, str | None]) -> N
     assert "runtime_offered_over_bare_asyncio" in s["cycle"]["result"]["ratios"]
     assert "offered_channels_over_bare_channel" in s["cycle"]["result"]["ratios"]
     sc = s["scaling"]["result"]
-    # the grid (offered commands) and the 100 x 8 point in the paper's order too
-    assert [r["act"] for r in sc["results"]] == ["with_requests"] * 2 + ["after_award"]
+    # the grid (offered commands, on the loop), the 100 x 8 point in the paper's order
+    # too, and both again on channels
+    assert [(r["act"], r["receive"]) for r in sc["results"]] == [
+        ("with_requests", "loop"),
+        ("with_requests", "loop"),
+        ("after_award", "loop"),
+        ("with_requests", "channels"),
+        ("after_award", "channels"),
+    ]
     assert "max_exponent" in sc
     for key in ("experiment_c_processes", "experiment_c_processes_offered"):
         c = s["sim"]["result"][key]
