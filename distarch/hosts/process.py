@@ -26,10 +26,10 @@ from distarch.runtime.sessions import zenoh_settings
 from distarch.runtime.transport import TransportError
 from distarch.runtime.zenoh_transport import ZenohTransport
 
-from .view_feed import ViewFeed
-
 if TYPE_CHECKING:
     from distarch.record.writer import RunRecorder
+
+    from .view_feed import ViewFeed
 
 __all__ = [
     "EXIT_GOALS_UNMET",
@@ -153,6 +153,10 @@ async def run_host(
         try:
             await transport.start()
             if layout.clock == host:
+                # Imported here: the record's schemas behind it cost the other hosts
+                # about 45 ms of start-up CPU each, for nothing.
+                from .view_feed import ViewFeed
+
                 feed = ViewFeed(plan, host, transport, recorder)
                 if wait_viewer:
                     await feed.wait(wait_viewer)
