@@ -89,11 +89,14 @@ class Unavailable(Exception):
 def cpu_burner(n: int = 1) -> Iterator[None]:
     """``n`` processes that spin on a CPU each while the block runs (a robot's
     computer busy with perception and planning beside the arbitration)."""
-    procs = [
-        subprocess.Popen([sys.executable, "-c", "while True: pass"], stdin=subprocess.DEVNULL)
-        for _ in range(n)
-    ]
+    procs: list[subprocess.Popen[bytes]] = []
     try:
+        for _ in range(n):
+            procs.append(
+                subprocess.Popen(
+                    [sys.executable, "-c", "while True: pass"], stdin=subprocess.DEVNULL
+                )
+            )
         yield
     finally:
         for pr in procs:
@@ -144,9 +147,13 @@ def section_cycle(cfg: dict[str, Any]) -> dict[str, Any]:
                     loaded["bare"][v] = res
                 for name, act in RUNTIME_ACTS.items():
                     receive = RUNTIME_RECEIVE.get(name, "loop")
-                    rt, _ = run_runtime(
-                        processes, mutexes, behaviors, cycles, warmup, act=act, receive=receive
-                    )
+                    try:
+                        rt, _ = run_runtime(
+                            processes, mutexes, behaviors, cycles, warmup, act=act, receive=receive
+                        )
+                    except RuntimeError as e:  # the quiet rounds already run stay
+                        loaded[name] = {"error": str(e)}
+                        continue
                     loaded[name] = figures_of(rt, "stages")
             loaded["ratios"] = _round_ratios(loaded)
             r["loaded"] = loaded
@@ -197,6 +204,9 @@ def section_cycle(cfg: dict[str, Any]) -> dict[str, Any]:
                 for n in RUNTIME_ACTS
                 if any(r[n].get("cpu_us_per_cycle_total") is not None for r in loaded_rounds)
             },
+            # The 1-minute load lags: after a loaded part, the next quiet round's
+            # figure still carries the burners'.
+            "note": "load_1min of the quiet rounds includes the burners' lagging load",
         }
     return {
         "config": {

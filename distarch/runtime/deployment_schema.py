@@ -150,8 +150,9 @@ class ZenohSpec(_Model):
     receive: Literal["loop", "channels"] | None = None
     """How a host takes its messages. ``loop``: Zenoh's thread hands each burst to
     the event loop. ``channels``: no Python on Zenoh's threads; a host waiting for a
-    phase blocks on that kind's Zenoh channel (in realtime until the phase's deadline
-    at the latest) (bench/README.md, "Taking
+    phase blocks on that kind's Zenoh channel (in realtime only a host alone in its
+    process, and a block ends by the phase's deadline or, on a device host, by its
+    watchdog's next look) (bench/README.md, "Taking
     messages on the host's thread": about a quarter less CPU per cycle, 1.2-1.6x the
     cycles/s in the paper's order); anything else the host awaits (start-up, control)
     gets its messages within 10 ms, and the process's other tasks wait up to about

@@ -73,6 +73,9 @@ class Endpoint:
         # in realtime until the phase's deadline at the latest.
         block = getattr(transport, "block", None) if getattr(transport, "blocks", False) else None
         self.block: Callable[[str, float | None], bool] | None = block
+        self.block_cap: float | None = None
+        """The longest one :attr:`block` may hold the thread (``None``: the phase's own
+        timeout): a realtime device host's watchdog must get its turns."""
         self.box = Inbox(min_cycle=layout.cycle.period / 2 if rt else 0.001)
         """What this host filed (:mod:`.protocol.inbox`)."""
         self._changed: dict[str, asyncio.Event] = {}  # a wake-up per kind

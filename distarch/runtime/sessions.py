@@ -20,7 +20,12 @@ __all__ = ["zenoh_settings"]
 
 
 def zenoh_settings(
-    plan: Plan, host: str, endpoints: Mapping[str, str] | None, *, alone: bool = False
+    plan: Plan,
+    host: str,
+    endpoints: Mapping[str, str] | None,
+    *,
+    alone: bool = False,
+    sharing: bool | None = None,
 ) -> ZenohSettings:
     """The Zenoh session of ``host``: the file's settings, or the launcher's endpoints.
 
@@ -32,7 +37,11 @@ def zenoh_settings(
     callbacks, since a block would stall the others, and so does a realtime host
     unless its file says ``channels`` (allowed: a block ends at the phase's deadline;
     measured, it gained no clear latency there, and a device set's own tasks on the
-    loop would wait for the block).
+    loop would wait for the block; such a host must not share its event loop with
+    other hosts, or this raises :class:`ConfigError`: they would hold each other past
+    their deadlines). ``sharing``: whether other hosts run on this host's event loop
+    (``None``: the opposite of ``alone``; the test harness's one host in the test's
+    process shares it with the test only).
 
     With ``endpoints`` (host -> its listening endpoint, from ``distarch run``), a
     host with no listen/connect of its own listens on its endpoint and connects to
@@ -45,9 +54,14 @@ def zenoh_settings(
     one of the host's security files is missing.
     """
     spec = plan.host(host).zenoh or plan.spec.zenoh
-    receive = spec.receive or (
-        "channels" if alone and plan.spec.cycle.mode is CycleMode.LOCKSTEP else "loop"
-    )
+    realtime = plan.spec.cycle.mode is not CycleMode.LOCKSTEP
+    receive = spec.receive or ("channels" if alone and not realtime else "loop")
+    if receive == "channels" and realtime and (not alone if sharing is None else sharing):
+        raise ConfigError(
+            f"host {host}: receive: channels in realtime mode needs the host alone in its"
+            " process (distarch host, distarch run): hosts that share an event loop would"
+            " hold each other past their deadlines; use receive: loop"
+        )
     listen = tuple(spec.listen)
     connect = tuple(spec.connect)
     sec = plan.security(host)

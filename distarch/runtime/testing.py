@@ -193,7 +193,9 @@ async def start_deployment(
             from .sessions import zenoh_settings
 
             for h in local:
-                transports[h] = ZenohTransport(zenoh_settings(plan, h, endpoints), name=h)
+                transports[h] = ZenohTransport(
+                    zenoh_settings(plan, h, endpoints, sharing=len(local) > 1), name=h
+                )
             op_transport = ZenohTransport(
                 ZenohSettings(
                     mode="client",

@@ -274,6 +274,9 @@ async def wait_kind(ep: Endpoint, kind: str, event: asyncio.Event, timeout: floa
     if block is None or key is None or event.is_set():
         await wait_for(event, timeout)
         return
+    cap = ep.block_cap
+    if cap is not None:
+        timeout = cap if timeout is None else min(timeout, cap)
     if not block(key, timeout):
         # Woken by no message (its deadline, a host gone): the loop's turn, for the
         # liveliness handlers, signals and the other kinds' messages.

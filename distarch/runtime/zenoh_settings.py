@@ -89,8 +89,8 @@ class ZenohSettings:
     so every subscriber works whatever the host awaits. ``channels``: no Python runs
     on Zenoh's threads; each subscription has a Zenoh FIFO channel, and a host
     waiting for a phase blocks its thread on that kind's channel
-    (:meth:`ZenohTransport.block`, in realtime until the phase's deadline at the
-    latest), drained otherwise every
+    (:meth:`ZenohTransport.block`, at most until the timeout its caller gives: a
+    realtime phase's deadline), drained otherwise every
     :data:`~distarch.runtime.zenoh_transport.PUMP_EVERY` seconds. Half the CPU of
     Zenoh's receiving threads (bench/README.md)."""
     extra: Mapping[str, Any] = field(default_factory=dict)

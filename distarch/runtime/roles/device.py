@@ -41,6 +41,10 @@ class DeviceRole:
         # The other hosts whose auctions guard this host's actuators.
         self.award_sources = tuple(sorted({lay.mutexes[m] for m in self.guarded} - {ep.name}))
         self.watch = Watchdog.of(lay.cycle)
+        if self.watch.runs(lay.cycle):
+            # A host taking its messages on channels blocks its thread while it waits:
+            # never longer than the watchdog's look (a tick wait would last 50 ms).
+            ep.block_cap = self.watch.check_every
         self.expired = 0
         self.rejected_commands = 0
 
