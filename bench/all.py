@@ -76,9 +76,9 @@ TARGET_CPU_US = {"after_award": 2500.0, "with_requests": 1500.0}
 TARGET_LOADED_WITHIN = 0.2
 TARGET_100X8 = 250.0
 TARGET_DORA = {"after_award": 1.0, "with_requests": 1.3}
-# The variants measured again with a CPU burner beside them (--burner): the headline
-# ones (the all-to-all bare variants are left out to keep the run short).
-LOADED_BARE = ("asyncio", "callback", "channel")
+# The bare cycle's variants; with a CPU burner beside them (--burner) only without the
+# all-to-all phase, to keep the run short.
+BARE_VARIANTS = ("asyncio", "callback", "channel")
 
 
 class Unavailable(Exception):
@@ -114,49 +114,14 @@ def section_cycle(cfg: dict[str, Any]) -> dict[str, Any]:
     processes, mutexes, behaviors = 4, 3, 10
     per_round: list[dict[str, Any]] = []
     for _ in range(rounds):
-        r: dict[str, Any] = {"bare": {}, "load_before": list(os.getloadavg())}
-        for a2a in (False, True):
-            for v in ("asyncio", "callback", "channel"):
-                name = f"{v}{' a2a' if a2a else ''}"
-                try:
-                    res = asdict(bare_cycle.run_variant(v, processes - 1, a2a, cycles, warmup))
-                except TimeoutError as e:
-                    res = {"error": str(e)}
-                r["bare"][name] = res
-        for name, act in RUNTIME_ACTS.items():
-            receive = RUNTIME_RECEIVE.get(name, "loop")
-            rt, _ = run_runtime(
-                processes, mutexes, behaviors, cycles, warmup, act=act, receive=receive
-            )
-            r[name] = figures_of(rt, "stages")
+        r: dict[str, Any] = {"load_before": list(os.getloadavg())}
+        r.update(_measure_round(cfg, (False, True), BARE_VARIANTS))
         r["load_after"] = list(os.getloadavg())
-        # The headline ratios of this round: each runtime against the bare cycles of
-        # the same round (so a burst of load hits both sides of a ratio).
-        r["ratios"] = _round_ratios(r)
         if cfg.get("burner"):
-            # The same round again beside one CPU burner: how much a busy machine
-            # moves each ratio (issue 17: within 20 % of its quiet value).
-            loaded: dict[str, Any] = {"bare": {}}
+            # The same round again beside CPU burners: how much a busy machine moves
+            # each ratio (issue 17: within 20 % of its quiet value).
             with cpu_burner(cfg["burner"]):
-                for v in LOADED_BARE:
-                    try:
-                        got = bare_cycle.run_variant(v, processes - 1, False, cycles, warmup)
-                        res = asdict(got)
-                    except TimeoutError as e:
-                        res = {"error": str(e)}
-                    loaded["bare"][v] = res
-                for name, act in RUNTIME_ACTS.items():
-                    receive = RUNTIME_RECEIVE.get(name, "loop")
-                    try:
-                        rt, _ = run_runtime(
-                            processes, mutexes, behaviors, cycles, warmup, act=act, receive=receive
-                        )
-                    except RuntimeError as e:  # the quiet rounds already run stay
-                        loaded[name] = {"error": str(e)}
-                        continue
-                    loaded[name] = figures_of(rt, "stages")
-            loaded["ratios"] = _round_ratios(loaded)
-            r["loaded"] = loaded
+                r["loaded"] = _measure_round(cfg, (False,), BARE_VARIANTS)
         per_round.append(r)
     rows: dict[str, dict[str, float]] = {}
     names = [*RUNTIME_ACTS, *per_round[0]["bare"]]
@@ -227,6 +192,37 @@ def section_cycle(cfg: dict[str, Any]) -> dict[str, Any]:
         "loaded": loaded,
         "rounds": per_round,
     }
+
+
+def _measure_round(
+    cfg: dict[str, Any], a2a_options: tuple[bool, ...], bare_variants: tuple[str, ...]
+) -> dict[str, Any]:
+    """One round of the cycle section: the bare cycles, then every runtime variant,
+    and each runtime's ratio over each bare cycle of the round (so a burst of load hits
+    both sides of a ratio). A run that fails is kept as its error; the round goes on."""
+    processes, mutexes, behaviors = 4, 3, 10
+    cycles, warmup = cfg["cycles"], cfg["warmup"]
+    r: dict[str, Any] = {"bare": {}}
+    for a2a in a2a_options:
+        for v in bare_variants:
+            name = f"{v}{' a2a' if a2a else ''}"
+            try:
+                got = bare_cycle.run_variant(v, processes - 1, a2a, cycles, warmup)
+                r["bare"][name] = asdict(got)
+            except TimeoutError as e:
+                r["bare"][name] = {"error": str(e)}
+    for name, act in RUNTIME_ACTS.items():
+        receive = RUNTIME_RECEIVE.get(name, "loop")
+        try:
+            rt, _ = run_runtime(
+                processes, mutexes, behaviors, cycles, warmup, act=act, receive=receive
+            )
+        except RuntimeError as e:
+            r[name] = {"error": str(e)}
+            continue
+        r[name] = figures_of(rt, "stages")
+    r["ratios"] = _round_ratios(r)
+    return r
 
 
 def _round_ratios(r: dict[str, Any]) -> dict[str, float]:
