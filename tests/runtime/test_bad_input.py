@@ -10,6 +10,7 @@ import pytest
 from distarch.runtime import keys
 from distarch.runtime import messages as M
 from distarch.runtime.deployment import DeploymentError, parse_deployment
+from distarch.runtime.endpoint import Endpoint
 from distarch.runtime.host import Host, HostParts
 from distarch.runtime.layout import CycleSettings, Layout
 from distarch.runtime.memory import MemoryBus
@@ -141,3 +142,41 @@ async def test_malformed_messages_are_counted_and_the_run_goes_on() -> None:
     assert {b.behavior for r in robot.reports for a in r.auctions.values() for b in a.bids} == {
         "go"
     }
+
+
+def test_a_key_that_passed_the_sender_checks_still_refuses_what_they_refuse() -> None:
+    # The hot path skips the sender checks for a key whose last message of the same
+    # kind, naming the key's host, passed them: anything else on that key is checked.
+    layout = Layout(
+        deployment="t",
+        hosts=("robot", "nav"),
+        behavior_hosts=("nav",),
+        mutex_hosts={"robot": ("motor",)},
+        device_hosts={"robot": ("motor",)},
+        clock="robot",
+        cycle=CycleSettings(step=0.5, max_cycles=40, until_goals_met=False, phase_timeout=10),
+    )
+    ep = Endpoint(layout, "robot", MemoryBus().transport("robot"))
+    key = keys.key("t", "requests", "nav")
+    head = {"v": M.PROTOCOL_VERSION, "host": "nav", "epoch": 7}
+
+    def requests(cycle: int, **changes: object) -> bytes:
+        return M.encode({"kind": "requests", **head, "cycle": cycle, "requests": [], **changes})
+
+    ep.on_message(key, requests(0))  # passes the checks: the key is remembered
+    assert ep.refusals.counts == {}
+    # Naming another host on nav's key.
+    ep.on_message(key, requests(1, host="robot"))
+    assert ep.refusals.counts == {"sender": 1}
+    # A kind nav may not send (a tick), on the same key, naming nav.
+    tick = {"kind": "tick", **head, "cycle": 1, "t": 0.5, "readings": {}}
+    ep.on_message(key, M.encode(tick))
+    assert ep.refusals.counts == {"sender": 1, "role": 1}
+    # Another kind nav may send, under the requests key: taken, and counted as such.
+    ep.on_message(key, M.encode({"kind": "commands", **head, "cycle": 1, "commands": []}))
+    assert ep.relabeled == 1
+    # And the key's own kind again: taken without a refusal.
+    ep.on_message(key, requests(1))
+    assert ep.refusals.counts == {"sender": 1, "role": 1}
+    assert set(ep.box.of("requests", 1)) == {"nav"}
+    assert set(ep.box.of("commands", 1)) == {"nav"}
