@@ -205,6 +205,25 @@ def test_realtime_bench_reports_a_period_no_machine_can_keep(tmp_path: Path) -> 
     assert doc["snapshots"] >= 60 and doc["commands_applied_per_cycle"] == 0
 
 
+@pytest.mark.timeout(120)
+def test_shared_memory_probe_gets_every_payload_back_in_every_configuration(
+    tmp_path: Path,
+) -> None:
+    # The probe checks each echoed payload byte for byte; a small one and one far over
+    # Zenoh's shared-memory threshold (3072 B), with shared memory off, as Zenoh ships
+    # it, and for every message.
+    out = tmp_path / "shm.json"
+    _run(["-m", "bench.zenoh_shm", "--round-trips", "20", "--warmup", "5",
+          "--sizes", "256,1048576", "--out", str(out)], timeout=110)  # fmt: skip
+    doc = json.loads(out.read_text())
+    got = {(r["config"], r["bytes"]) for r in doc["results"]}
+    assert got == {(c, s) for c in ("off", "default", "every message") for s in (256, 1048576)}
+    for r in doc["results"]:
+        assert r["round_trips"] == 20
+        # CPU is counted in clock ticks (10 ms): 20 small round trips may count none.
+        assert 0 < r["median_us"] <= r["p99_us"] and r["cpu_us_per_round_trip"] >= 0
+
+
 @pytest.mark.timeout(300)
 def test_view_cost_quick_writes_json(tmp_path: Path) -> None:
     pytest.importorskip("foxglove")
