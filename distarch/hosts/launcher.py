@@ -29,6 +29,7 @@ from typing import Any, TextIO
 from distarch.runtime.deployment import load_deployment
 from distarch.runtime.ports import free_tcp_port, loopback_endpoint
 
+from .forks import Forked, ForkedProcess, fork_hosts, release
 from .viewer import VIEWER_WAIT, Viewer
 
 __all__ = ["launch", "main"]
@@ -88,7 +89,11 @@ async def _pump(name: str, stream: asyncio.StreamReader, tail: deque[str], out: 
         out.put(f"[{name}] {text}")
 
 
-async def _stop(procs: dict[str, asyncio.subprocess.Process], grace: float = 5.0) -> None:
+#: A host's process: started anew, or forked from the launcher (:mod:`.forks`).
+HostProcess = asyncio.subprocess.Process | ForkedProcess
+
+
+async def _stop(procs: dict[str, HostProcess], grace: float = 5.0) -> None:
     for p in procs.values():
         if p.returncode is None:
             p.send_signal(signal.SIGTERM)
@@ -110,17 +115,22 @@ PORT_ATTEMPTS = 3
 
 
 async def launch(
-    path: str | Path, record: str | Path | None = None, view: Mapping[str, Any] | None = None
+    path: str | Path,
+    record: str | Path | None = None,
+    view: Mapping[str, Any] | None = None,
+    forks: dict[str, Forked] | None = None,
 ) -> int:
     """Run every host of the deployment at ``path``; 0 when all ended cleanly.
 
     ``record``: the clock host writes the run record there (MCAP, a cycle at a time).
     ``view``: also run the live view (``distarch view``, :mod:`.viewer`) with these
-    settings (``port``, ``wait_client``).
+    settings (``port``, ``wait_client``). ``forks``: children forked for the hosts
+    (:func:`.forks.fork_hosts`); each is taken by the first attempt that starts its
+    host, the hosts without one are started as new processes.
     """
     for attempt in range(1, PORT_ATTEMPTS + 1):
         code, port_taken = await _launch_once(
-            path, record, last=attempt == PORT_ATTEMPTS, view=view
+            path, record, last=attempt == PORT_ATTEMPTS, view=view, forks=forks
         )
         if not port_taken:
             return code
@@ -138,11 +148,12 @@ async def _launch_once(
     *,
     last: bool,
     view: Mapping[str, Any] | None = None,
+    forks: dict[str, Forked] | None = None,
 ) -> tuple[int, bool]:
     """One launch; the exit code, and whether it failed only for a port taken."""
     plan = load_deployment(path)
     endpoints = {h: loopback_endpoint(free_tcp_port()) for h in plan.host_names}
-    procs: dict[str, asyncio.subprocess.Process] = {}
+    procs: dict[str, HostProcess] = {}
     tails: dict[str, deque[str]] = {}
     console_out, console_err = _Console(sys.stdout), _Console(sys.stderr)
     pumps: list[asyncio.Task[None]] = []
@@ -167,10 +178,7 @@ async def _launch_once(
             console_err.close()
             return 1, False
     for h in plan.host_names:
-        procs[h] = await asyncio.create_subprocess_exec(
-            sys.executable,
-            "-m",
-            "distarch.cli",
+        argv = [
             "host",
             str(path),
             "--host",
@@ -179,9 +187,19 @@ async def _launch_once(
             json.dumps(endpoints),
             *(["--record", str(record)] if record and h == clock else []),
             *(["--wait-viewer", str(VIEWER_WAIT)] if viewer is not None and h == clock else []),
-            stdout=asyncio.subprocess.PIPE,
-            stderr=asyncio.subprocess.PIPE,
-        )
+        ]
+        forked = forks.pop(h, None) if forks else None
+        if forked is not None:
+            procs[h] = await forked.start(argv)
+        else:
+            procs[h] = await asyncio.create_subprocess_exec(
+                sys.executable,
+                "-m",
+                "distarch.cli",
+                *argv,
+                stdout=asyncio.subprocess.PIPE,
+                stderr=asyncio.subprocess.PIPE,
+            )
         tails[h] = deque(maxlen=20)
         out, err = procs[h].stdout, procs[h].stderr
         assert out is not None and err is not None
@@ -313,10 +331,20 @@ def main(
     if not no_record:
         rec, figs = record_path(load_deployment(path).name, record, out)
         rec.parent.mkdir(parents=True, exist_ok=True)
+    # What every host imports first, imported once here: the hosts are forked from
+    # this process with it (.forks), unless forking is not safe here.
+    import distarch.hosts.process  # noqa: F401
+
+    with contextlib.suppress(ImportError):
+        import uvloop  # noqa: F401  (the hosts' event loop, where installed)
+
+    forks = fork_hosts(load_deployment(path).host_names)
     try:
-        code = asyncio.run(launch(path, rec, view))
+        code = asyncio.run(launch(path, rec, view, forks))
     except KeyboardInterrupt:
         code = 130
+    finally:
+        release(forks)
     if rec is not None and figs is not None and rec.exists():
         _figures(rec, figs)
     return code

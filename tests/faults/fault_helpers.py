@@ -530,12 +530,19 @@ def with_endpoints(spec: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, s
 
 
 def children(pid: int) -> dict[str, int]:
-    """``distarch run``'s host processes: host name -> pid (from /proc)."""
+    """``distarch run``'s host processes: host name -> pid (from /proc).
+
+    A host forked by the launcher (distarch.hosts.forks) has the launcher's command
+    line and the process name ``distarch-<host>``; one started anew, ``--host NAME``.
+    """
     out: dict[str, int] = {}
     for task in Path(f"/proc/{pid}/task").iterdir():
         with contextlib.suppress(OSError):
             for c in (task / "children").read_text().split():
                 args = Path(f"/proc/{c}/cmdline").read_bytes().split(b"\0")
+                comm = Path(f"/proc/{c}/comm").read_text().strip()
                 if b"--host" in args:
                     out[args[args.index(b"--host") + 1].decode()] = int(c)
+                elif comm.startswith("distarch-"):
+                    out[comm.removeprefix("distarch-")] = int(c)
     return out

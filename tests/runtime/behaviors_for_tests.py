@@ -92,6 +92,22 @@ class LoggingCorridor(Corridor):
         logging.getLogger("distarch.devices").warning("corridor devices built")
 
 
+class ProcessCorridor(Corridor):
+    """The corridor's devices, logging which process built them: its name and whether
+    its command line is a ``distarch host`` one (a host started anew, not forked)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        import logging
+        from pathlib import Path
+
+        comm = Path("/proc/self/comm").read_text().strip()
+        anew = b"--host" in Path("/proc/self/cmdline").read_bytes().split(b"\0")
+        logging.getLogger("distarch.devices").warning(
+            "corridor devices built in %s, %s", comm, "started anew" if anew else "forked"
+        )
+
+
 def _stub_seek() -> type:
     from bench.stubs import StubSeek
 
