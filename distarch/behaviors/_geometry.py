@@ -6,12 +6,14 @@ Pure arithmetic on the readings of :mod:`distarch.devices`; no simulator, no num
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from ..devices import Blob, Blobs, LaserScan, Odometry, wrap_angle
 
 __all__ = [
+    "End",
     "ObjectMemory",
     "Point",
     "ScanMemory",
@@ -21,6 +23,7 @@ __all__ = [
     "find_blob",
     "obstacle_ends",
     "scan_points",
+    "way_round",
 ]
 
 
@@ -84,6 +87,19 @@ def corridor_free(
     return free
 
 
+class End(NamedTuple):
+    """One end of the obstacle across the way (:func:`obstacle_ends`), robot frame."""
+
+    x: float
+    y: float
+    cost: float
+    """Tangent Bug's heuristic length of the way round this end (m)."""
+    seen: bool
+    """Whether the obstacle was seen to end there, something further behind it (False:
+    it runs on out of the field of view or the laser's range, and the point is only
+    where the laser stops seeing it)."""
+
+
 def obstacle_ends(
     scan: LaserScan,
     dist: float,
@@ -92,17 +108,18 @@ def obstacle_ends(
     *,
     jump: float = 0.6,
     unseen: float = 3.0,
-) -> dict[int, tuple[float, float, float]]:
+) -> dict[int, End]:
     """Where the obstacle across the way to a target ends, on each side (Tangent Bug).
 
     The target is ``dist`` m away at ``bearing`` rad (robot frame). From the ray
     nearest the bearing, the scan is walked to each side (+1: to the left, -1: to the
     right) along the obstacle (neighbouring returns less than ``jump`` m apart) to the
     last return on it; the *end* is that return pushed ``clearance`` m further to that
-    side, square to its ray. Returns ``{side: (x, y, cost)}`` in the robot's frame,
-    ``cost = |robot end| + |end target|`` (the heuristic distance of Tangent Bug),
-    ``unseen`` m more for an obstacle that runs out of the field of view; empty when
-    the target is out of the field of view or its ray meets nothing before it.
+    side, square to its ray. Returns ``{side: End}`` in the robot's frame, ``cost =
+    |robot end| + |end target|`` (the heuristic distance of Tangent Bug), ``unseen`` m
+    more for an obstacle that runs out of the field of view or the laser's range
+    (``seen`` False); empty
+    when the target is out of the field of view or its ray meets nothing before it.
     """
     n = len(scan.ranges)
     lo, inc = scan.angle_min, scan.angle_increment
@@ -112,21 +129,37 @@ def obstacle_ends(
     if scan.ranges[i0] >= min(dist, scan.range_max):
         return {}
     tx, ty = dist * math.cos(bearing), dist * math.sin(bearing)
-    out: dict[int, tuple[float, float, float]] = {}
+    out: dict[int, End] = {}
     for side in (1, -1):
         i = i0
-        extra = unseen
+        seen = False
         while 0 <= i + side < n:
             r0, r1 = scan.ranges[i], scan.ranges[i + side]
             if r1 >= scan.range_max or r1 - r0 > jump:
-                extra = 0.0
+                # Free space or something further behind it: the obstacle ends here,
+                # unless it only faded out of the laser's range.
+                seen = r0 < scan.range_max - jump
                 break
             i += side
         a, r = scan.angle(i), scan.ranges[i]
         ex = r * math.cos(a) - side * clearance * math.sin(a)
         ey = r * math.sin(a) + side * clearance * math.cos(a)
-        out[side] = (ex, ey, math.hypot(ex, ey) + math.hypot(tx - ex, ty - ey) + extra)
+        cost = math.hypot(ex, ey) + math.hypot(tx - ex, ty - ey) + (0.0 if seen else unseen)
+        out[side] = End(ex, ey, cost, seen)
     return out
+
+
+def way_round(ends: Mapping[int, End]) -> int:
+    """The side to go round the obstacle by (+1 left, -1 right; ``ends`` not empty).
+
+    An end seen beats one that is not: an obstacle that runs on out of the field of
+    view (along the arena's wall, say) has no end to head for there, and heading for
+    the edge of the view turns the robot away from its target and back again. Between
+    two ends alike, the cheaper way (ties: the left)."""
+    left, right = ends[1], ends[-1]
+    if left.seen != right.seen:
+        return 1 if left.seen else -1
+    return 1 if left.cost <= right.cost else -1
 
 
 def find_blob(

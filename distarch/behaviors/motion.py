@@ -15,7 +15,15 @@ from ..activation import CounterSpec
 from ..behavior import Behavior, Snapshot
 from ..devices import LASER, POSITION2D, LaserScan, Odometry, VelocityCommand, wrap_angle
 from ..errors import ConfigError
-from ._geometry import ScanMemory, bearing_to, clamp, corridor_free, obstacle_ends, scan_points
+from ._geometry import (
+    ScanMemory,
+    bearing_to,
+    clamp,
+    corridor_free,
+    obstacle_ends,
+    scan_points,
+    way_round,
+)
 from .conditions import DEFAULT_MARGIN, ROBOT_RADIUS
 
 __all__ = ["DEFAULT_TIME_TO_START", "GoToTarget", "SmartWander", "TargetRef", "target_ref"]
@@ -171,6 +179,7 @@ class GoToTarget(Behavior):
         self.margin = float(margin)
         self.robot_radius = float(robot_radius)
         self._side = 0
+        self._end: tuple[float, float] | None = None  # the end headed for (odometry frame)
         self.denial = CounterSpec(scalar=denial_scalar, res=denial_scalar)
         self.arrive_radius = float(arrive_radius)
         self.time_to_start = float(time_to_start)
@@ -192,8 +201,11 @@ class GoToTarget(Behavior):
         """The direction to drive in (rad, relative to the heading): the target's bearing,
         or, while the laser shows an obstacle across the straight way (a corridor as
         wide as the robot plus ``margin``), the nearer end of it by Tangent Bug's
-        heuristic (:func:`~distarch.behaviors._geometry.obstacle_ends`), keeping the
-        side it chose until the way is clear. Computed from the snapshot alone, whether
+        heuristic (:func:`~distarch.behaviors._geometry.obstacle_ends`; an end it sees
+        before one the laser only loses out of its field of view,
+        :func:`~distarch.behaviors._geometry.way_round`), keeping the side it chose
+        until the way is clear, and heading on for that end while the turn toward it
+        has put the target out of view. Computed from the snapshot alone, whether
         or not the behavior owns the motor."""
         pose = snap.reading(POSITION2D, Odometry)
         dist, bearing = bearing_to(pose, self.target.x, self.target.y)
@@ -204,18 +216,32 @@ class GoToTarget(Behavior):
         length = min(dist, scan.range_max)
         lo, hi = scan.angle_min, scan.angle(len(scan.ranges) - 1)
         if not lo <= bearing <= hi:
+            if self._end is not None:
+                # Heading for an end, the target went out of view: turning back toward
+                # it would face the obstacle again, and the end away again (the two
+                # rules took turns, the robot turned in place for ever). Go on to the
+                # end, then look.
+                to_end, at = bearing_to(pose, *self._end)
+                if to_end > half:
+                    return at
+                self._end = None
             return bearing  # behind: turn toward it first, then look
         points = scan_points(scan, within=length + half + 0.01)
         if corridor_free(points, bearing, half) >= length:
             self._side = 0
+            self._end = None
             return bearing
         ends = obstacle_ends(scan, dist, bearing, half + 0.05)
         if not ends:
+            self._end = None
             return bearing
         if self._side not in ends:
-            self._side = 1 if ends[1][2] <= ends[-1][2] else -1
-        ex, ey, _ = ends[self._side]
-        return math.atan2(ey, ex)
+            self._side = way_round(ends)
+        end = ends[self._side]
+        # Where it is in the odometry frame, for the cycles it is out of view.
+        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+        self._end = (pose.x + c * end.x - s * end.y, pose.y + s * end.x + c * end.y)
+        return math.atan2(end.y, end.x)
 
     def act(self, snap: Snapshot, owned: frozenset[str]) -> Mapping[str, Any]:
         direction = self.heading(snap)
@@ -257,9 +283,11 @@ class SmartWander(Behavior):
        closer to the target than ``progress`` m beyond its best, while staying
        within ``roam`` m of where the side was chosen (a trap: a dead end, a gap it
        cannot pass, a corner it turns in), it takes the other side. Once the robot
-       is more than ``roam`` m from that place the memory is dropped and the next
-       wall gets a fresh choice. :attr:`revisions` counts the revisions, a measure
-       of how often it was trapped.
+       is more than ``roam`` m from that place, the place moves on with it while it
+       is still going round (it steered in the cycle before: a long wall), and
+       otherwise the memory is dropped and the next wall gets a fresh choice.
+       :attr:`revisions` counts the revisions, a measure of how often it was
+       trapped.
 
     With no free direction at all it turns in place toward its side. Everything it
     remembers comes from the snapshots (pose, laser, time), never from whether its
@@ -314,14 +342,27 @@ class SmartWander(Behavior):
         self._anchor: tuple[float, float] | None = None
         self._best = math.inf
         self._since = 0.0
+        self._last_cycle: int | None = None  # the last snapshot it steered in
         self.memory = ScanMemory(radius=self.lookahead + self.robot_radius + self.margin + 0.5)
 
-    def _remember(self, pose: Odometry, dist: float, t: float) -> None:
-        """Keep, drop or revise the side (rule 4), from the pose and the time alone."""
+    def _remember(self, pose: Odometry, dist: float, t: float, following: bool = False) -> None:
+        """Keep, drop or revise the side (rule 4), from the pose and the time alone.
+
+        ``following``: it also steered in the cycle before, so it is still going round
+        the same obstacle. Then leaving ``roam`` of the anchor is progress along it (a
+        wall longer than ``roam``): the anchor moves on with the robot, the side stays.
+        A fresh choice there would be made with the target behind the robot, out of the
+        laser's view, and sent it back the way it came (it went up and down one long
+        wall for ever)."""
         if (
             self._anchor is not None
             and math.hypot(pose.x - self._anchor[0], pose.y - self._anchor[1]) > self.roam
         ):
+            if following and self.side != 0:
+                self._anchor = (pose.x, pose.y)
+                self._best = dist
+                self._since = t
+                return
             self.side = 0
             self._anchor = None
         if self.side == 0:
@@ -370,13 +411,18 @@ class SmartWander(Behavior):
         ends = obstacle_ends(scan, dist, bearing, self.robot_radius + self.margin)
         if not ends:
             return 0
-        return 1 if ends[1][2] <= ends[-1][2] else -1
+        return way_round(ends)
 
-    def choose(self, pose: Odometry, scan: LaserScan, t: float = 0.0) -> float | None:
+    def choose(
+        self, pose: Odometry, scan: LaserScan, t: float = 0.0, cycle: int | None = None
+    ) -> float | None:
         """The direction (rad, relative to the heading) to drive in now, or ``None``
-        when no direction is free (then turn toward the side)."""
+        when no direction is free (then turn toward the side). ``cycle``: the snapshot's
+        (whether it steered in the one before, see :meth:`_remember`)."""
         dist, bearing = bearing_to(pose, self.target.x, self.target.y)
-        self._remember(pose, dist, t)
+        following = cycle is not None and self._last_cycle == cycle - 1
+        self._last_cycle = cycle
+        self._remember(pose, dist, t, following)
         self.memory.update(pose, scan, t)
         free = self._free(pose, scan, dist, bearing)
 
@@ -406,7 +452,7 @@ class SmartWander(Behavior):
     def act(self, snap: Snapshot, owned: frozenset[str]) -> Mapping[str, Any]:
         pose = snap.reading(POSITION2D, Odometry)
         scan = snap.reading(LASER, LaserScan)
-        direction = self.choose(pose, scan, snap.t)
+        direction = self.choose(pose, scan, snap.t, snap.cycle)
         if MOTOR not in owned:
             return {}
         if direction is None:
