@@ -36,7 +36,6 @@ import asyncio
 import atexit
 import contextlib
 import ctypes
-import ctypes.util
 import gc
 import json
 import os
@@ -48,7 +47,19 @@ import traceback
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-__all__ = ["Forked", "ForkedProcess", "fork_hosts", "fork_possible", "release"]
+__all__ = ["Forked", "ForkedProcess", "die_with_parent", "fork_hosts", "fork_possible", "release"]
+
+
+def _load_libc() -> ctypes.CDLL | None:
+    # The process's own symbols (libc's prctl among them on Linux), opened here, in the
+    # launcher, once: a child between fork and exec must not look for libraries.
+    try:
+        return ctypes.CDLL(None, use_errno=True)
+    except OSError:
+        return None
+
+
+_LIBC = _load_libc() if sys.platform == "linux" else None
 
 #: The exit code of a forked child whose host failed in a way no handler reported
 #: (an exception escaping ``distarch.cli.main``): the interpreter's own code for it.
@@ -186,6 +197,7 @@ def fork_hosts(hosts: Sequence[str]) -> dict[str, Forked]:
             stream.flush()  # what is buffered here would be written again by every child
     gc.freeze()  # the children's collectors leave the shared pages alone (no copies)
     out: dict[str, Forked] = {}
+    parent = os.getpid()
     for host in hosts:
         control_r, control_w = os.pipe()
         out_r, out_w = os.pipe()
@@ -193,7 +205,7 @@ def fork_hosts(hosts: Sequence[str]) -> dict[str, Forked]:
         pid = os.fork()
         if pid == 0:  # the child: never returns
             inherited = [fd for f in out.values() for fd in (f.control, f.stdout, f.stderr)]
-            _child(host, control_r, out_w, err_w, [control_w, out_r, err_r, *inherited])
+            _child(host, parent, control_r, out_w, err_w, [control_w, out_r, err_r, *inherited])
         os.close(control_r)
         os.close(out_w)
         os.close(err_w)
@@ -215,18 +227,31 @@ def release(forks: dict[str, Forked]) -> None:
         f.started = True
 
 
+def die_with_parent() -> None:
+    """Have the kernel send this process SIGTERM when the launcher dies (Linux's
+    ``PR_SET_PDEATHSIG``), whatever kills it (SIGKILL included): a host must not drive
+    on, unsupervised, once ``distarch run`` is gone. Called in the child, before it
+    runs anything else; nothing where prctl is missing."""
+    if _LIBC is not None:
+        with contextlib.suppress(Exception):
+            _LIBC.prctl(1, signal.SIGTERM, 0, 0, 0)  # PR_SET_PDEATHSIG
+
+
 def _name(host: str) -> None:
     """The process's name (``/proc/<pid>/comm``: top, ps -o comm, pgrep), 15 bytes."""
-    with contextlib.suppress(Exception):
-        libc = ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True)
-        libc.prctl(15, f"distarch-{host}".encode()[:15], 0, 0, 0)  # PR_SET_NAME
+    if _LIBC is not None:
+        with contextlib.suppress(Exception):
+            _LIBC.prctl(15, f"distarch-{host}".encode()[:15], 0, 0, 0)  # PR_SET_NAME
 
 
-def _child(host: str, control: int, out_w: int, err_w: int, close: list[int]) -> None:
+def _child(host: str, parent: int, control: int, out_w: int, err_w: int, close: list[int]) -> None:
     """The forked child: wait for the command line, run it as ``distarch`` would,
     leave with its exit code. Never returns, whatever happens."""
     code = EXIT_UNCAUGHT
     try:
+        die_with_parent()
+        if os.getppid() != parent:  # the launcher died before that: stop at once
+            os._exit(130)
         for fd in close:
             with contextlib.suppress(OSError):
                 os.close(fd)

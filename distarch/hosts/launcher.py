@@ -29,7 +29,8 @@ from typing import Any, TextIO
 from distarch.runtime.deployment import load_deployment
 from distarch.runtime.ports import free_tcp_port, loopback_endpoint
 
-from .forks import Forked, ForkedProcess, fork_hosts, release
+from .forks import Forked, ForkedProcess, die_with_parent, fork_hosts, release
+from .process import STOP_SIGNALS
 from .viewer import VIEWER_WAIT, Viewer
 
 __all__ = ["launch", "main"]
@@ -199,6 +200,7 @@ async def _launch_once(
                 *argv,
                 stdout=asyncio.subprocess.PIPE,
                 stderr=asyncio.subprocess.PIPE,
+                preexec_fn=die_with_parent,
             )
         tails[h] = deque(maxlen=20)
         out, err = procs[h].stdout, procs[h].stderr
@@ -223,9 +225,22 @@ async def _launch_once(
     # Ctrl-C reaches the launcher and every host at once (one process group). A host
     # that exits 130 first must not be taken for a host that failed: the launcher's
     # own SIGINT, already delivered, is read in the loop's next turn.
+    # SIGTERM (kill, systemctl stop, docker stop), SIGHUP (the terminal closed) and
+    # SIGQUIT reach the launcher alone, or first: it stops every host as on Ctrl-C
+    # (each publishes its safe state), instead of dying and leaving them to run on.
     loop = asyncio.get_running_loop()
     interrupted = asyncio.Event()
-    loop.add_signal_handler(signal.SIGINT, interrupted.set)
+    signals: list[int] = []
+
+    def on_signal(sig: int) -> None:
+        if not signals and sig != signal.SIGINT:
+            name = signal.Signals(sig).name
+            console_err.put(f"distarch run: stopped by {name}; stopping the hosts")
+        signals.append(sig)
+        interrupted.set()
+
+    for sig in STOP_SIGNALS:
+        loop.add_signal_handler(sig, on_signal, sig)
     ctrl_c = asyncio.create_task(interrupted.wait())
     try:
         waiters: dict[asyncio.Task[Any], str] = {
@@ -244,7 +259,8 @@ async def _launch_once(
             if failed is not None:
                 break
     finally:
-        loop.remove_signal_handler(signal.SIGINT)
+        for sig in STOP_SIGNALS:
+            loop.remove_signal_handler(sig)
         ctrl_c.cancel()
         await _stop(procs)
         if viewer is not None:

@@ -145,7 +145,7 @@ async def run_host(
         # run is cancelled (then cleaned up: tokens removed, the session closed). A
         # Ctrl-C left to asyncio.Runner's handler under uvloop was now and then never
         # acted on (a host that went on cycling after SIGINT, seen in the fault tests).
-        for sig in (signal.SIGTERM, signal.SIGINT):
+        for sig in STOP_SIGNALS:
             loop.add_signal_handler(sig, _stopped_by, sig, task)
         # SIGUSR1: say what the host is doing (a stuck run's first question).
         loop.add_signal_handler(signal.SIGUSR1, lambda: log.warning("%s", node.state()))
@@ -165,6 +165,10 @@ async def run_host(
             settle_memory()
             stats = await node.run()
         finally:
+            # A signal from now on (the launcher's SIGTERM after the terminal's Ctrl-C)
+            # must not cancel the close below: a session left half-closed can abort
+            # the interpreter's exit (SIGABRT, "exception not rethrown").
+            _CLOSING.append(True)
             if close is not None:
                 close()
             if feed is not None:
@@ -201,7 +205,20 @@ async def run_host(
 #: limit with user goals unmet (``until: goals_met``): it did not do what it was for.
 EXIT_GOALS_UNMET = 3
 
-_STOP_SIGNAL: list[int] = []  # the signal that stopped this process's run, if any
+_STOP_SIGNAL: list[int] = []  # the signals that came to stop this process's run, in order
+_CLOSING: list[bool] = []  # non-empty once the run is being closed
+
+#: The signals that stop a host the way SIGTERM does: the run is cancelled, the devices
+#: closed (a real robot's safe state published), the tokens withdrawn and the session
+#: closed. A closed terminal or a dropped ssh connection (SIGHUP) and SIGQUIT too: a
+#: robot must not be left driving because its controller was stopped some other way.
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGINT, signal.SIGHUP, signal.SIGQUIT)
+_SIGNAL_NAMES = {
+    signal.SIGTERM: "SIGTERM",
+    signal.SIGINT: "SIGINT (Ctrl-C)",
+    signal.SIGHUP: "SIGHUP (terminal closed)",
+    signal.SIGQUIT: "SIGQUIT",
+}
 
 
 def _leave_at_once(sig: int, frame: object) -> None:
@@ -212,8 +229,12 @@ def _leave_at_once(sig: int, frame: object) -> None:
 
 
 def _stopped_by(sig: int, task: asyncio.Task[Any]) -> None:
+    """A stop signal cancels the run, unless the run is closing already (see
+    run_host's ``finally``; the close is bounded in time): then it is only noted, so that
+    the launcher's SIGTERM after the terminal's SIGINT cannot cut the close short."""
     _STOP_SIGNAL.append(sig)
-    task.cancel()
+    if not _CLOSING:
+        task.cancel()
 
 
 def settle_memory() -> None:
@@ -279,8 +300,8 @@ def main(
         print(f"{prefix}{text}", file=sys.stderr, flush=True)
         return 1
     except (KeyboardInterrupt, asyncio.CancelledError) as e:  # a signal cancels the run
-        if _STOP_SIGNAL:
-            name = "SIGTERM" if _STOP_SIGNAL[-1] == signal.SIGTERM else "SIGINT (Ctrl-C)"
+        if _STOP_SIGNAL:  # the first: what the person did (the launcher's SIGTERM follows)
+            name = _SIGNAL_NAMES.get(signal.Signals(_STOP_SIGNAL[0]), str(_STOP_SIGNAL[0]))
         else:  # before run_host took the signals over: asyncio's own Ctrl-C handling
             name = "SIGINT (Ctrl-C)" if isinstance(e, KeyboardInterrupt) else "cancellation"
         print(f"host {host}: stopped by {name}", file=sys.stderr, flush=True)

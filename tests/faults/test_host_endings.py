@@ -12,6 +12,7 @@ import signal
 import socket
 import sys
 import time
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -176,8 +177,25 @@ def test_goal_builder_failure_is_a_deployment_error(tmp_path: Path) -> None:
         load_deployment(broken(tmp_path))
 
 
+STOPS = [signal.SIGTERM, signal.SIGINT, signal.SIGHUP, signal.SIGQUIT]
+
+
+async def ended(pidfds: Iterable[int], timeout: float) -> None:
+    """Until every process of ``pidfds`` (pidfds of processes that are not this one's
+    children: ``os.pidfd_open``) has exited; the fds are closed."""
+    loop = asyncio.get_running_loop()
+    for fd in pidfds:
+        done = loop.create_future()
+        loop.add_reader(fd, lambda f=done: f.done() or f.set_result(None))
+        try:
+            await asyncio.wait_for(done, timeout)
+        finally:
+            loop.remove_reader(fd)
+            os.close(fd)
+
+
 @pytest.mark.asyncio
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+@pytest.mark.parametrize("sig", STOPS, ids=[signal.Signals(s).name for s in STOPS])
 async def test_one_host_signalled_under_the_launcher(sig: int, tmp_path: Path) -> None:
     path, eps = launched(
         tmp_path, far=True, devices=PACED, cycle={"max_cycles": None, "until": "never"}
@@ -240,6 +258,59 @@ async def test_ctrl_c_stops_the_whole_run(tmp_path: Path) -> None:
 
 
 @pytest.mark.asyncio
+@pytest.mark.parametrize(
+    "sig", [signal.SIGTERM, signal.SIGHUP], ids=["SIGTERM (kill, systemctl stop)", "SIGHUP"]
+)
+async def test_the_launcher_signalled_alone_stops_every_host(sig: int, tmp_path: Path) -> None:
+    # Not the terminal's Ctrl-C (which reaches every host too): a signal to the launcher
+    # only. It stops every host itself, as on Ctrl-C, and the record is whole; before,
+    # it died and its hosts drove on until their next progress line met a closed pipe.
+    path, eps = launched(
+        tmp_path, far=True, devices=PACED, cycle={"max_cycles": None, "until": "never"}
+    )
+    async with watcher(eps.values(), "faults") as watch:
+        run = await Launch.start(path, tmp_path)
+        await run.hosts_up(watch)
+        await watch.wait_cycle(2, timeout=60)
+        pids = children(run.proc.pid)
+        assert set(pids) == set(HOSTS)
+        os.kill(run.proc.pid, sig)
+        code = await run.wait(20)
+        for h in HOSTS:
+            await watch.wait(h, False, timeout=5)
+    err = run.stderr()
+    assert code == 130, err
+    assert f"distarch run: stopped by {signal.Signals(sig).name}; stopping the hosts" in err
+    for h in HOSTS:
+        assert f"host {h}: stopped by SIGTERM" in err, err
+    rec = read_record(tmp_path / "run.mcap")
+    assert rec.complete and [c.cycle for c in rec.cycles] == list(range(len(rec.cycles)))
+
+
+@pytest.mark.asyncio
+async def test_hosts_stop_when_the_launcher_is_killed(tmp_path: Path) -> None:
+    # SIGKILL leaves the launcher no say: the kernel sends each host SIGTERM as its
+    # parent dies (PR_SET_PDEATHSIG), and each stops as on SIGTERM.
+    path, eps = launched(
+        tmp_path, far=True, devices=PACED, cycle={"max_cycles": None, "until": "never"}
+    )
+    async with watcher(eps.values(), "faults") as watch:
+        run = await Launch.start(path, tmp_path)
+        await run.hosts_up(watch)
+        await watch.wait_cycle(2, timeout=60)  # under way: cycles 0 and 1 are recorded
+        pids = children(run.proc.pid)
+        assert set(pids) == set(HOSTS)
+        fds = {h: os.pidfd_open(pid) for h, pid in pids.items()}  # not our children
+        os.kill(run.proc.pid, signal.SIGKILL)
+        assert await run.wait(20) == -signal.SIGKILL
+        for h in HOSTS:
+            await watch.wait(h, False, timeout=10)
+        await ended(fds.values(), timeout=20)  # the clock writes the record's end last
+    rec = read_record(tmp_path / "run.mcap")
+    assert rec.complete and [c.cycle for c in rec.cycles] == list(range(len(rec.cycles)))
+
+
+@pytest.mark.asyncio
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
 async def test_a_signalled_host_ends_promptly_and_is_declared_gone(
     sig: int, tmp_path: Path
@@ -266,6 +337,33 @@ async def test_a_signalled_host_ends_promptly_and_is_declared_gone(
     figure(fault, "signal to process exit", t_exit - t_sig, "s", test)
     figure(fault, "signal to token gone", t_gone - t_sig, "s", test)
     figure(fault, "cycles until declared gone", gone.cycle - 3, "cycles", test)
+
+
+@pytest.mark.asyncio
+async def test_a_second_signal_during_the_close_does_not_abort_the_host(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # What distarch run does after a terminal's Ctrl-C: the host has its SIGINT, then the
+    # launcher's SIGTERM comes while it closes. That SIGTERM used to cancel the close
+    # too, and the half-closed Zenoh session aborted the interpreter's exit ("FATAL:
+    # exception not rethrown", exit -6) in about half the runs. Here the second signal
+    # goes when the host's token is gone: its session is closing, or closed.
+    monkeypatch.setenv("DISTARCH_TEST_LOGS", str(tmp_path))  # the host's stderr, kept
+    path = write_deployment(tmp_path, corridor(far=True))
+    async with (
+        start_deployment(path, transport="zenoh", processes=True) as dep,
+        watcher(dep.endpoints.values(), dep.plan.name) as watch,
+    ):
+        await watch.wait("nav2", True)
+        await dep.step(3)
+        dep.signal("nav2", signal.SIGINT)
+        await watch.wait("nav2", False, timeout=10)
+        with contextlib.suppress(ProcessLookupError):
+            dep.signal("nav2", signal.SIGTERM)
+        code = await asyncio.wait_for(dep.processes["nav2"].wait(), 10)
+    err = next(tmp_path.glob("nav2.*.log")).read_text()
+    assert code == 130, err
+    assert "host nav2: stopped by SIGINT (Ctrl-C)" in err, err
 
 
 @pytest.mark.asyncio
