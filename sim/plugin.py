@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from distarch.devices import ACTUATOR_MUTEX
 from sim.config import WorldConfig, load_world_config
 from sim.deviceset import SimDeviceSet
 from sim.world import World
@@ -20,6 +21,10 @@ __all__ = ["SIMULATOR", "Simulator"]
 
 class Simulator:
     """``devices: sim``: ``world`` (the world file), ``step`` (the cycle's step, s)."""
+
+    drives = tuple(ACTUATOR_MUTEX.values())
+    """The mutexes whose actuators the simulated robot has (``distarch check`` refuses
+    a simulator host that guards another)."""
 
     def __call__(self, *, world: str | Path, step: float | None = None) -> SimDeviceSet:
         return SimDeviceSet(World(self._config(world, step)))

@@ -47,6 +47,8 @@ class TargetRef:
         self.label = label
         self.x = float(x)
         self.y = float(y)
+        if not (math.isfinite(self.x) and math.isfinite(self.y)):
+            raise ConfigError(f"target {label!r}: x and y must be finite, got {x!r}, {y!r}")
 
     def __repr__(self) -> str:
         return f"TargetRef({self.label!r}, {self.x}, {self.y})"

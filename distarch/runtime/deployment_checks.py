@@ -14,7 +14,8 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 from distarch.errors import ConfigError
-from distarch.yamlfile import ConfigIssue, FileConfigError, Loc, line_of
+from distarch.goal import Goal
+from distarch.yamlfile import ConfigIssue, FileConfigError, Loc, format_loc, line_of
 
 from .deployment import ParamsError, Plan, _call
 from .deployment_schema import GoalSpec
@@ -33,10 +34,11 @@ def check(plan: Plan) -> list[ConfigIssue]:
         return issues
     # Build every goal and rule once: constructors reject bad params here, not later
     # (whatever they raise is one line naming the goal and its line).
+    built: list[tuple[Loc, str, Goal]] = []
     for i, h in enumerate(plan.spec.hosts):
         for k, g in enumerate(h.goals):
             try:
-                plan.build_goal(g)
+                built.append((("hosts", i, "goals", k), h.name, plan.build_goal(g)))
             except ConfigError as e:
                 issues.append(_issue(plan, ("hosts", i, "goals", k), str(e)))
         for k, r in enumerate(h.discovery):
@@ -44,9 +46,52 @@ def check(plan: Plan) -> list[ConfigIssue]:
                 plan._rule(r)
             except ConfigError as e:
                 issues.append(_issue(plan, ("hosts", i, "discovery", k), str(e)))
+    issues.extend(_name_checks(plan, built))
     if not issues:
         issues.extend(_device_checks(plan))
     return issues
+
+
+def _name_checks(plan: Plan, built: list[tuple[Loc, str, Goal]]) -> Iterator[ConfigIssue]:
+    """Goal and behavior names given twice in the deployment, on one host or two.
+
+    A goal's name is how the clock counts it met, and a behavior's name is how a mutex
+    tells its requests from the others' (a behavior requests a mutex once a cycle): two
+    of either, anywhere in the file, would be one goal met and unmet, or a mutex that
+    refuses the run. A goal tree that holds one goal object twice is fine."""
+    goals: dict[str, tuple[int, Loc, str]] = {}
+    behaviors: dict[str, tuple[int, Loc, str]] = {}
+    for loc, host, tree in built:
+        for g in tree.walk():
+            for kind, table, name, obj in (
+                ("goal", goals, g.name, g),
+                ("behavior", behaviors, g.behavior.name, g.behavior),
+            ):
+                first = table.setdefault(name, (id(obj), loc, host))
+                if first[0] == id(obj):
+                    continue
+                where = "this goal's tree" if first[1] == loc else format_loc(first[1])
+                hint = "" if kind == "goal" else " (give one a behavior_name)"
+                yield _issue(
+                    plan,
+                    loc,
+                    f"{kind} name {name!r} is used twice: here and in {where} (host"
+                    f" {first[2]!r}){hint}",
+                )
+        yield from _needs(plan, loc, tree)
+    rules: dict[tuple[str, str], Loc] = {}
+    for i, h in enumerate(plan.spec.hosts):
+        for k, r in enumerate(h.discovery):
+            key = (r.type, repr(sorted(r.params.items())))
+            first_rule = rules.setdefault(key, ("hosts", i, "discovery", k))
+            if first_rule != ("hosts", i, "discovery", k):
+                where = format_loc(first_rule)
+                yield _issue(
+                    plan,
+                    ("hosts", i, "discovery", k),
+                    f"discovery rule {r.name!r} is the same rule as {where}: both would add"
+                    " the same goals",
+                )
 
 
 def _device_checks(plan: Plan) -> Iterator[ConfigIssue]:
@@ -102,8 +147,23 @@ def _static_checks(plan: Plan) -> Iterator[ConfigIssue]:
         for j, m in enumerate(h.guards or []):
             if m not in where and m not in {x for hh in d.hosts for x in hh.mutexes}:
                 yield _issue(plan, ("hosts", i, "guards", j), f"mutex {m!r} runs on no host")
+        if h.guards and not (h.simulator or h.devices is not None):
+            yield _issue(
+                plan,
+                ("hosts", i, "guards"),
+                f"host {h.name!r} guards {', '.join(h.guards)} but has no devices to drive"
+                " them: list the guards on the host whose devices drive the actuators",
+            )
     if d.world is not None and not any(h.simulator for h in d.hosts):
         yield _issue(plan, ("world",), "a world is given but no host has simulator: true")
+    sims = [i for i, h in enumerate(d.hosts) if h.simulator]
+    for i in sims[1:]:
+        yield _issue(
+            plan,
+            ("hosts", i, "simulator"),
+            f"only one host runs the world (also hosts[{sims[0]}]): two would be two robots",
+        )
+    yield from _drive_checks(plan, where)
     clocks = [h.name for h in d.hosts if h.clock]
     if len(clocks) > 1:
         yield _issue(plan, ("hosts",), f"only one host may be the clock, got {clocks}")
@@ -125,6 +185,69 @@ def _static_checks(plan: Plan) -> Iterator[ConfigIssue]:
                 loc: Loc = ("hosts", i, "devices", "type") if h.devices else ("hosts", i)
                 yield _issue(plan, loc, str(e))
     yield from _security_checks(plan)
+
+
+def _needs(plan: Plan, loc: Loc, tree: Goal) -> Iterator[ConfigIssue]:
+    """The mutexes a built goal tree's behaviors need (their own, which a behavior may
+    set in its constructor), against those the deployment runs."""
+    have = set(plan.mutexes)
+    for g in tree.walk():
+        for m in g.behavior.mutexes:
+            if m not in have:
+                yield _issue(
+                    plan,
+                    loc,
+                    f"behavior {g.behavior.name!r} of goal {g.name!r} needs mutex {m!r}, which"
+                    f" no host runs (mutexes: {', '.join(sorted(have)) or 'none'})",
+                )
+
+
+def _drive_checks(plan: Plan, where: dict[str, str]) -> Iterator[ConfigIssue]:
+    """Every mutex drives one actuator: some host's devices drive it (a host with
+    devices drives its own mutexes, or those it lists in ``guards``), and only one; a
+    device type that says which mutexes it can drive (``drives``) is held to that."""
+    d = plan.spec
+    driver: dict[str, int] = {}
+    for i, h in enumerate(d.hosts):
+        if not (h.simulator or h.devices is not None):
+            continue
+        guards = plan.guards(h)
+        field = "guards" if h.guards is not None else "mutexes"
+        for j, m in enumerate(guards):
+            loc: Loc = ("hosts", i, field, j)
+            if m in driver:
+                yield _issue(
+                    plan,
+                    loc,
+                    f"mutex {m!r} is driven by hosts {d.hosts[driver[m]].name!r} and {h.name!r}:"
+                    " one actuator, one driver (set guards on one of them)",
+                )
+            driver.setdefault(m, i)
+        try:
+            factory = plan.registry.resolve("devices", plan._device_type(h))
+        except ConfigError:
+            continue  # said where the type is resolved
+        drives = getattr(factory, "drives", None)
+        if isinstance(drives, tuple | list | frozenset | set):
+            for j, m in enumerate(guards):
+                if m not in drives:
+                    yield _issue(
+                        plan,
+                        ("hosts", i, field, j),
+                        f"host {h.name!r}'s devices ({plan._device_type(h)!r}) drive no actuator"
+                        f" behind mutex {m!r} (they drive: {', '.join(drives)})",
+                    )
+    for m, host in where.items():
+        if m not in driver:
+            i = next(k for k, h in enumerate(d.hosts) if h.name == host)
+            j = d.hosts[i].mutexes.index(m)
+            yield _issue(
+                plan,
+                ("hosts", i, "mutexes", j),
+                f"mutex {m!r} is driven by no host's devices: its winner's commands would go"
+                " nowhere (run it on the host with the devices, or list it in that host's"
+                " guards)",
+            )
 
 
 def _check_goals(

@@ -11,9 +11,10 @@ plan. Every name is re-exported there (``deployment.GoalSpec``).
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field
 
 from distarch.engine import ActMode, MaximaMode
 
@@ -50,11 +51,30 @@ class _Model(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
+def _finite(value: Any, where: str = "") -> None:
+    """Refuse a NaN or an infinity anywhere in ``value`` (params are free-form, so
+    ``allow_inf_nan`` does not reach them): a goal at ``x: .nan`` was "met" at once
+    (``max(0, nan - r)`` is 0) and held the motor for the rest of the run."""
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ValueError(f"{where or 'a number'}: must be a finite number, not {value!r}")
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _finite(v, f"{where}.{k}" if where else str(k))
+    elif isinstance(value, list | tuple):
+        for i, v in enumerate(value):
+            _finite(v, f"{where}[{i}]")
+
+
+def _finite_params(params: dict[str, Any]) -> dict[str, Any]:
+    _finite(params)
+    return params
+
+
 class ThingSpec(_Model):
     """A registered type and its keyword arguments."""
 
     type: str
-    params: dict[str, Any] = {}
+    params: Annotated[dict[str, Any], AfterValidator(_finite_params)] = {}
 
 
 class GoalSpec(_Model):
@@ -80,7 +100,7 @@ class DiscoverySpec(_Model):
 
     name: Name
     type: str
-    params: dict[str, Any] = {}
+    params: Annotated[dict[str, Any], AfterValidator(_finite_params)] = {}
 
 
 class UsrPwdSpec(_Model):

@@ -59,3 +59,22 @@ def test_custom_levels_are_asked_of_their_host_and_a_missing_one_is_left_out() -
     b = Auctions(["motor"], MaximaMode.GLOBAL)
     (with_level,) = b.run(4, b.bids(cycle), {("motor", "own"): 0.9})
     assert with_level.winner == "own"
+
+
+def test_a_behavior_name_two_hosts_request_for_is_taken_once_and_the_other_refused() -> None:
+    # Two hosts whose behaviors share a name (the same discovery rule on both, adding
+    # the same goal): the auction would refuse the cycle ("requested twice"), and the
+    # mutex host with it. The first host in host order keeps its request; the other's
+    # is left out and reported, and the auction runs.
+    a = Auctions(["motor"], MaximaMode.GLOBAL)
+    cycle = {
+        "nav": requests("nav", req("face", "motor", 2.0)),
+        "vision": requests("vision", req("face", "motor", 1.0), req("look", "motor", 3.0)),
+    }
+    bids = a.bids(cycle)
+    assert [r.behavior for r in bids.by_mutex["motor"]] == ["face", "look"]
+    assert bids.sender[("motor", "face")] == "nav"
+    assert bids.refused == [("vision", "motor", "face")]
+    (result,) = a.run(4, bids, {})
+    assert result.winner in {"face", "look"}
+    assert {b.behavior for b in result.bids} == {"face", "look"}

@@ -31,6 +31,11 @@ class Bids:
     """(mutex, behavior) -> the behavior host that sent the request."""
     maxima: dict[str, dict[str, float]] = field(default_factory=dict)
     """Mutex -> the maxima its auction scores with."""
+    refused: list[tuple[str, str, str]] = field(default_factory=list)
+    """``(host, mutex, behavior)``: a request left out, because a host that comes
+    earlier in host order sent one for the same behavior at that mutex (two hosts
+    whose behaviors share a name: a discovery rule on both adding the same goal, say).
+    A behavior requests a mutex once a cycle; the auction would refuse the cycle."""
 
 
 class Auctions:
@@ -51,12 +56,17 @@ class Auctions:
         host order, with the maxima each auction uses."""
         by_mutex: dict[str, list[Request]] = {m: [] for m in self.houses}
         sender: dict[tuple[str, str], str] = {}
+        refused: list[tuple[str, str, str]] = []
         for h in sorted(requests):
             for r in requests[h].requests:
                 mutex = r[M.R_MUTEX]
                 if mutex in by_mutex:
+                    key = (mutex, r[M.R_BEHAVIOR])
+                    if key in sender:
+                        refused.append((h, mutex, r[M.R_BEHAVIOR]))
+                        continue
                     by_mutex[mutex].append(M.request_from_msg(r))
-                    sender[(mutex, r[M.R_BEHAVIOR])] = h
+                    sender[key] = h
         if self.maxima_mode is MaximaMode.GLOBAL:
             shared = dict(
                 sorted(
@@ -70,7 +80,7 @@ class Auctions:
             maxima = {
                 m: dict(sorted(MutexAuction.local_maxima(rs).items())) for m, rs in by_mutex.items()
             }
-        return Bids(by_mutex, sender, maxima)
+        return Bids(by_mutex, sender, maxima, refused)
 
     def wanted(self, cycle: int, bids: Bids) -> dict[str, list[M.ScoreRequest]]:
         """Behavior host -> the custom activation levels to ask it for (each with the

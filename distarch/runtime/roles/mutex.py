@@ -40,6 +40,13 @@ class MutexRole:
         """Phases 3-4: the shared maxima, custom levels if any, every auction here."""
         ep = self.ep
         bids = self.auctions.bids(cyc.requests)
+        for h, m, b in bids.refused:
+            ep.reject(
+                "duplicate",
+                f"cycle {cyc.n}: host {h}'s request of {m!r} for behavior {b!r} left out:"
+                f" host {bids.sender[(m, b)]} requested it for a behavior of that name",
+                h,
+            )
         custom: dict[tuple[str, str], float | None] = {}
         wanted = self.auctions.wanted(cyc.n, bids)
         if wanted:
