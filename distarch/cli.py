@@ -131,6 +131,10 @@ def _goal(args: argparse.Namespace) -> int:
     from .runtime.transport import TransportError
     from .yamlfile import load_yaml, parse_yaml
 
+    at = getattr(args, "at_cycle", None)
+    if at is not None and at < 0:
+        print(f"distarch goal {args.op}: --at-cycle must be 0 or more, not {at}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     plan = load_deployment(args.deployment)
     spec = None
     if args.op == "add":

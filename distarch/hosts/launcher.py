@@ -33,6 +33,8 @@ from .forks import Forked, ForkedProcess, die_with_parent, fork_hosts, release
 from .process import STOP_SIGNALS
 from .viewer import VIEWER_WAIT, Viewer
 
+EXIT_BAD_INPUT = 2  # distarch.cli's (not imported here: the CLI imports this module)
+
 __all__ = ["launch", "main"]
 
 
@@ -346,7 +348,11 @@ def main(
     figs: Path | None = None
     if not no_record:
         rec, figs = record_path(load_deployment(path).name, record, out)
-        rec.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            rec.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as e:  # a path that cannot be a folder: one line, exit 2
+            print(f"distarch run: cannot write the record in {rec.parent}: {e}", file=sys.stderr)
+            return EXIT_BAD_INPUT
     # What every host imports first, imported once here: the hosts are forked from
     # this process with it (.forks), unless forking is not safe here.
     import distarch.hosts.process  # noqa: F401

@@ -213,20 +213,13 @@ def _activation_panel(ax: Any, record: Record, mutex: str, colours: Mapping[str,
         ys = [_activation(c, mutex, b) for c in record.cycles]
         ax.plot(ts, ys, color=colours.get(b, _NONE_COLOUR), lw=1.4, label=b, drawstyle="steps-post")
     ax.set_ylabel(f"{mutex}\nactivation", fontsize=9)
-    ax.set_ylim(
-        -0.02,
-        max(
-            0.05,
-            *(
-                b.activation
-                for c in record.cycles
-                for a in [c.auctions.get(mutex)]
-                if a
-                for b in a.bids
-            ),
-        )
-        * 1.08,
+    # A mutex that no behavior bid for in the whole run (its goals all met, or every
+    # bid withdrawn) still gets its panel, empty.
+    top = max(
+        (b.activation for c in record.cycles for a in [c.auctions.get(mutex)] if a for b in a.bids),
+        default=0.0,
     )
+    ax.set_ylim(-0.02, max(0.05, top) * 1.08)
     ax.grid(alpha=0.3)
     if bidders:
         ax.legend(loc="upper right", fontsize=7, ncol=min(3, len(bidders)))

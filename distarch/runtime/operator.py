@@ -21,6 +21,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
+from pydantic import ValidationError
+
 from . import keys
 from . import messages as M
 from .signing import SignatureError, Signer, Verifier
@@ -41,6 +43,17 @@ __all__ = [
     "run_goal_command",
     "write_endpoints",
 ]
+
+
+def _change(**fields: Any) -> M.GoalChange:
+    """The change to send, or :class:`OperatorError` saying which field is wrong (a
+    negative cycle, a name that is no name)."""
+    try:
+        return M.GoalChange(**fields)
+    except ValidationError as e:
+        first = e.errors()[0]
+        where = ".".join(str(x) for x in first["loc"])
+        raise OperatorError(f"bad goal change: {where}: {first['msg']}") from None
 
 
 class OperatorError(RuntimeError):
@@ -145,12 +158,12 @@ class Operator:
         if not isinstance(name, str):
             raise OperatorError("a goal spec needs a name")
         return await self.request(
-            "add", M.GoalChange(op="add", goal=name, host=host, spec=dict(spec), cycle=cycle)
+            "add", _change(op="add", goal=name, host=host, spec=dict(spec), cycle=cycle)
         )
 
     async def remove(self, goal: str, *, cycle: int | None = None) -> M.Reply:
         """Take user goal ``goal`` away."""
-        return await self.request("remove", M.GoalChange(op="remove", goal=goal, cycle=cycle))
+        return await self.request("remove", _change(op="remove", goal=goal, cycle=cycle))
 
     async def list(self) -> M.Reply:
         """The goals the clock knows of, with their last state."""

@@ -40,7 +40,8 @@ def test_where_a_run_is_recorded(tmp_path: Path) -> None:
     assert record_path("c", None, tmp_path) == (tmp_path / "run.mcap", tmp_path)
     assert record_path("c", tmp_path / "x.mcap", None) == (tmp_path / "x.mcap", tmp_path)
     assert record_path("c", tmp_path / "x.mcap", tmp_path / "f") == (
-        tmp_path / "x.mcap", tmp_path / "f"
+        tmp_path / "x.mcap",
+        tmp_path / "f",
     )
     args = build_parser().parse_args(["run", "d.yaml", "--no-record", "--out", "o"])
     assert args.no_record and args.out == "o"
@@ -101,11 +102,14 @@ def test_summary_command(corridor_run: tuple[Path, str]) -> None:
     proc = cli("summary", str(corridor_run[0] / "run.mcap"))
     assert proc.returncode == 0, proc.stderr
     c = CORRIDOR
-    for want in (f"{c.cycles} cycles",
-                 f"1. visit_blue at t = {c.blue * c.dt:.2f} s (cycle {c.blue})",
-                 f"2. visit_red at t = {c.red * c.dt:.2f} s (cycle {c.red})",
-                 "ownership switches: motor 1", f"path length: {c.path_m:.2f} m",
-                 f"completion time: {c.red * c.dt:.2f} s"):
+    for want in (
+        f"{c.cycles} cycles",
+        f"1. visit_blue at t = {c.blue * c.dt:.2f} s (cycle {c.blue})",
+        f"2. visit_red at t = {c.red * c.dt:.2f} s (cycle {c.red})",
+        "ownership switches: motor 1",
+        f"path length: {c.path_m:.2f} m",
+        f"completion time: {c.red * c.dt:.2f} s",
+    ):
         assert want in proc.stdout, want
 
 
@@ -163,3 +167,50 @@ def test_a_record_path_that_is_not_mcap_is_refused(tmp_path: Path) -> None:
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert "give a path ending in .mcap" in proc.stderr
+
+
+def test_plot_draws_a_mutex_no_behavior_ever_bid_for(tmp_path: Path) -> None:
+    # The corridor's engine runs with a third mutex ("gripper") that no goal needs: its
+    # timeline panel is empty. It used to stop the figures: max() of no activations.
+    from distarch.engine import Engine
+    from distarch.examples.corridor import Corridor
+    from distarch.record import RunRecorder
+
+    from .helpers import corridor_goals
+
+    path = tmp_path / "run.mcap"
+    mutexes = ["motor", "camera", "gripper"]
+    engine = Engine(corridor_goals(), mutexes=mutexes)
+    world = Corridor()
+    with RunRecorder(path, deployment="corridor", meta={"mutexes": mutexes}) as rec:
+        for n in range(20):
+            snap = world.snapshot(n)
+            result = engine.step(snap)
+            rec.record_engine_cycle(result, snap.readings)
+            world.apply_result(result)
+    record = read_record(path)
+    assert all(not c.auctions["gripper"].bids for c in record.cycles if "gripper" in c.auctions)
+    figs = plot_run(record, tmp_path / "figs")
+    assert [p.name for p in figs] == ["path.png", "timeline.png"]
+    for p in figs:
+        assert _png_size(p)[0] > 500
+
+
+@pytest.mark.parametrize(
+    ("args", "says"),
+    [
+        (
+            ["run", str(DEPLOY / "corridor.yaml"), "--record", "/proc/nope/run.mcap"],
+            "cannot write the record in /proc/nope",
+        ),
+        (
+            ["goal", "add", str(DEPLOY / "corridor.yaml"), "--at-cycle", "-5", "--spec", "x"],
+            "--at-cycle must be 0 or more",
+        ),
+    ],
+    ids=["record under /proc", "a negative cycle"],
+)
+def test_a_bad_argument_is_one_line_and_exit_code_2(args: list[str], says: str) -> None:
+    proc = cli(*args)
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    assert proc.stderr.count("\n") == 1 and says in proc.stderr, proc.stderr
