@@ -17,6 +17,8 @@ __all__ = [
     "PositionSpec",
     "QoSSpec",
     "Ros2Params",
+    "SensorQoSSpec",
+    "SensorTopicSpec",
     "TopicSpec",
     "parse_params",
 ]
@@ -32,7 +34,8 @@ TopicName = Annotated[
         pattern=r"^(~/?|/)?[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*$",
     ),
 ]
-Namespace = Annotated[str, Field(max_length=200, pattern=r"^(/[A-Za-z_][A-Za-z0-9_]*)*/?$")]
+# "", "/" or "/a/b": rclpy refuses a namespace that ends in "/" (but the root).
+Namespace = Annotated[str, Field(max_length=200, pattern=r"^(/|(/[A-Za-z_][A-Za-z0-9_]*)+)?$")]
 NodeName = Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[A-Za-z_][A-Za-z0-9_]*$")]
 FrameId = Annotated[str, Field(min_length=1, max_length=200, pattern=r"^[^\s]+$")]
 InputName = Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[A-Za-z_][A-Za-z0-9_]*$")]
@@ -56,7 +59,16 @@ class QoSSpec(_Model):
     depth: int = Field(default=10, ge=1, le=1000)
 
 
-_SENSOR_QOS = QoSSpec(reliability="best_effort", depth=5)
+class SensorQoSSpec(QoSSpec):
+    """A reading's QoS: ``best_effort`` and a depth of 5 unless the file says (most
+    lidars and many odometry publishers are best effort; a reliable subscription
+    would hear none of them)."""
+
+    reliability: Literal["reliable", "best_effort"] = "best_effort"
+    depth: int = Field(default=5, ge=1, le=1000)
+
+
+_SENSOR_QOS = SensorQoSSpec()
 
 
 class TopicSpec(_Model):
@@ -66,13 +78,21 @@ class TopicSpec(_Model):
     qos: QoSSpec = QoSSpec()
 
 
+class SensorTopicSpec(_Model):
+    """A reading's topic: as :class:`TopicSpec`, its QoS best effort unless the file
+    says otherwise, also when the file renames the topic or sets only the depth."""
+
+    topic: TopicName
+    qos: SensorQoSSpec = SensorQoSSpec()
+
+
 class InputSpec(_Model):
     """A velocity topic of another command source, made a reading of its own."""
 
     topic: TopicName
     stamped: bool = False
     """``geometry_msgs/msg/TwistStamped`` instead of ``Twist``."""
-    qos: QoSSpec = _SENSOR_QOS
+    qos: SensorQoSSpec = _SENSOR_QOS
 
 
 class PositionSpec(_Model):
@@ -101,9 +121,9 @@ class Ros2Params(_Model):
     """The node's namespace: relative topic names resolve in it (``/tb3_0``)."""
     domain_id: int | None = Field(default=None, ge=0, le=232)
     """The ROS domain (default: ``ROS_DOMAIN_ID`` of the environment, else 0)."""
-    odom: TopicSpec = TopicSpec(topic="odom", qos=_SENSOR_QOS)
+    odom: SensorTopicSpec = SensorTopicSpec(topic="odom")
     """``nav_msgs/msg/Odometry`` -> reading ``position2d``."""
-    scan: TopicSpec | None = TopicSpec(topic="scan", qos=_SENSOR_QOS)
+    scan: SensorTopicSpec | None = SensorTopicSpec(topic="scan")
     """``sensor_msgs/msg/LaserScan`` -> reading ``laser`` (``null``: no laser)."""
     laser_fov_deg: float = Field(default=180.0, gt=0.0, le=360.0)
     """The part of the scan behaviors see, centred straight ahead (the paper's robot

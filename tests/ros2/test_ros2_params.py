@@ -30,11 +30,30 @@ from .helpers import REPO
         ({"domain_id": 500}, "domain_id: Input should be less than or equal to 232"),
         ({"max_speed": float("nan")}, "max_speed: Input should be a finite number"),
         ({"frobnicate": 1}, "frobnicate: Extra inputs are not permitted"),
+        ({"namespace": "/rover1/"}, "namespace: String should match pattern"),
     ],
 )
 def test_bad_params_are_one_clear_line(params: dict[str, Any], message: str) -> None:
     with pytest.raises(ConfigError, match=f"devices ros2: .*{message}"):
         ROS2.check(**params)
+
+
+@pytest.mark.parametrize(
+    "scan",
+    [{"topic": "sensors/lidar/scan"}, {"topic": "scan", "qos": {"depth": 20}}],
+    ids=["renamed", "depth only"],
+)
+def test_a_reading_topic_stays_best_effort_unless_the_file_says(scan: dict[str, Any]) -> None:
+    # The first thing a user with their own robot does is rename the scan topic; a
+    # renamed topic used to be reliable, and heard nothing from a best-effort lidar.
+    from distarch.ros2.params import parse_params
+
+    p = parse_params({"scan": scan, "odom": {"topic": "wheel/odometry"}})
+    assert p.scan is not None and p.scan.qos.reliability == "best_effort"
+    assert p.odom.qos.reliability == "best_effort" and p.odom.qos.depth == 5
+    assert p.cmd_vel.qos.reliability == "reliable"
+    given = parse_params({"scan": {"topic": "s", "qos": {"reliability": "reliable"}}})
+    assert given.scan is not None and given.scan.qos.reliability == "reliable"
 
 
 def _deployment(robot_params: dict[str, Any], goal_params: dict[str, Any]) -> str:
