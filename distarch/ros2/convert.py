@@ -7,6 +7,7 @@ uses them on the event loop's thread.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from typing import Any
@@ -91,12 +92,31 @@ def laser_from_msg(msg: Any, fov: float = math.pi) -> LaserScan:
     if not rays:
         raise ValueError(f"no ray of the scan within {math.degrees(fov):.0f} deg ahead")
     rays.sort()
+    rays = _one_piece(rays, abs(inc))
     return LaserScan(
         angle_min=rays[0][0],
         angle_increment=abs(inc),
         range_max=rmax,
         ranges=tuple(r for _, r in rays),
     )
+
+
+def _one_piece(rays: list[tuple[float, float]], inc: float) -> list[tuple[float, float]]:
+    """The rays of one unbroken stretch of bearings: a scan that leaves part of the
+    field of view out (a 300 deg lidar whose gap lies ahead, or its ``angle_min`` put
+    the wrap there) would otherwise be read as evenly spaced from its first ray, every
+    obstacle on one side of the gap turned by the gap's width. The stretch that holds
+    straight ahead is kept (else the widest); the behaviors then see a narrower view,
+    as the lidar does."""
+    pieces: list[list[tuple[float, float]]] = [[rays[0]]]
+    for prev, ray in itertools.pairwise(rays):
+        if ray[0] - prev[0] > 1.5 * inc:
+            pieces.append([])
+        pieces[-1].append(ray)
+    if len(pieces) == 1:
+        return rays
+    ahead = [p for p in pieces if p[0][0] <= inc / 2 and p[-1][0] >= -inc / 2]
+    return ahead[0] if ahead else max(pieces, key=len)
 
 
 def twist_of(msg: Any, stamped: bool) -> tuple[float, float]:
