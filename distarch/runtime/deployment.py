@@ -375,6 +375,21 @@ class Plan:
         except (TypeError, ValueError) as e:
             raise ConfigError(_one_line(f"goal {spec.name!r}: {e}")) from None
 
+    def goal_names(self) -> dict[str, str]:
+        """Every goal and behavior name of the file's goal trees -> the user goal that
+        holds it (the clock refuses a goal added later that would take one)."""
+        out: dict[str, str] = {}
+        for h in self.spec.hosts:
+            for g in h.goals:
+                try:
+                    tree = self.build_goal(g)
+                except ConfigError:
+                    continue  # the file's check says so
+                for sub in tree.walk():
+                    out.setdefault(sub.name, g.name)
+                    out.setdefault(sub.behavior.name, g.name)
+        return out
+
     def goal_builder(self, spec: Mapping[str, Any]) -> Goal:
         """A goal from a goal entry given as data (a person's ``distarch goal add``,
         received over the network): registered types only, nothing imported."""

@@ -24,7 +24,7 @@ import contextlib
 import logging
 import time
 from collections import deque
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from typing import TYPE_CHECKING, Any
 
 from distarch.engine import ActMode
@@ -85,6 +85,7 @@ class Host:
         signer: Signer | None = None,
         verifier: Verifier | None = None,
         operators: Iterable[str] | None = None,
+        goal_names: Mapping[str, str] | None = None,
     ) -> None:
         if parts.name not in layout.hosts:
             raise HostFailure(f"host {parts.name!r} is not in deployment {layout.deployment!r}")
@@ -122,6 +123,7 @@ class Host:
                 on_cycle=on_cycle,
                 manual=manual,
                 keep_reports=keep_reports,
+                goal_names=goal_names,
             )
             if self.is_clock
             else None
@@ -149,6 +151,8 @@ class Host:
         spec = plan.host(name)
         parts = HostParts(name, plan.goal_set(name), tuple(spec.mutexes), plan.device_set(name))
         kwargs.setdefault("goal_builder", plan.goal_builder)
+        if name == plan.clock:
+            kwargs.setdefault("goal_names", plan.goal_names())
         return cls(
             plan.layout(),
             parts,

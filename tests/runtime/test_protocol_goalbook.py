@@ -3,6 +3,7 @@ with scripted control and requests messages: no event loop, no transport."""
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 from distarch.runtime import messages as M
@@ -89,3 +90,28 @@ def test_a_silent_host_keeps_its_goals_unmet() -> None:
     removed = requests("nav", {}, [], events=[{"goal": "a", "event": "removed"}])
     book.reported(3, {"nav": removed})
     assert book.states["a"].state == "removed"
+
+
+def test_an_added_goal_that_takes_a_name_in_use_is_refused_not_dropped_later() -> None:
+    # The corridor's file: visit_red's behavior is go_to_red. An added goal whose
+    # behavior has that name was answered "ok", then refused on its host (two behaviors
+    # of one name), and the goal silently never ran.
+    from distarch.runtime.deployment import load_deployment
+
+    plan = load_deployment(Path(__file__).resolve().parents[2] / "deploy" / "corridor.yaml")
+    names = plan.goal_names()
+    assert names["go_to_red"] == "visit_red" and names["visit_blue"] == "visit_blue"
+    book = GoalBook(["nav", "nav2"], goal_builder=plan.goal_builder, goal_names=names)
+    clash = {
+        "name": "visit_blue_too",
+        "behavior": {"type": "corridor_go_to", "params": {"target": 3.0}},
+        "behavior_name": "go_to_red",
+    }
+    r = book.on_control(ctl("r1", "add", goal="visit_blue_too", spec=clash), HEAD)
+    assert not r.ok and "behavior name 'go_to_red' is taken by goal 'visit_red'" in r.detail
+    fine = {**clash, "name": "visit_blue_2", "behavior_name": "go_to_blue_2"}
+    assert book.on_control(ctl("r2", "add", goal="visit_blue_2", spec=fine), HEAD).ok
+    # Its names are taken from now on.
+    again = {**fine, "name": "visit_blue_3"}
+    r3 = book.on_control(ctl("r3", "add", goal="visit_blue_3", spec=again), HEAD)
+    assert not r3.ok and "taken by goal 'visit_blue_2'" in r3.detail

@@ -31,6 +31,19 @@ MAX_PENDING_CHANGES = 1000
 KEPT_REPLIES = 256
 
 
+def _names_of(goal: object) -> list[tuple[str, str]]:
+    """``(kind, name)`` of every goal and behavior in a built goal's tree."""
+    walk = getattr(goal, "walk", None)
+    if walk is None:
+        return []
+    out: list[tuple[str, str]] = []
+    for g in walk():
+        out.append(("goal", g.name))
+        if g.behavior.name != g.name:
+            out.append(("behavior", g.behavior.name))
+    return out
+
+
 class GoalBook:
     """The clock's goals: changes waiting for their cycle, states, replies given.
 
@@ -42,9 +55,14 @@ class GoalBook:
         self,
         behavior_hosts: Sequence[str],
         goal_builder: Callable[[Mapping[str, Any]], object] | None = None,
+        goal_names: Mapping[str, str] | None = None,
     ) -> None:
         self.behavior_hosts = tuple(behavior_hosts)
         self.goal_builder = goal_builder
+        self.names: dict[str, str] = dict(goal_names or {})
+        """Every goal and behavior name in use -> the user goal whose tree holds it (the
+        file's, then those added). A name stays taken after its goal is removed: the
+        behavior host keeps it registered."""
         self.changes: list[M.GoalChange] = []
         """Changes waiting for their cycle."""
         self.states: dict[str, M.GoalState] = {}
@@ -95,9 +113,19 @@ class GoalBook:
                 return False, f"goal {change.goal!r} exists already", None
             if self.goal_builder is not None:
                 try:
-                    self.goal_builder(change.spec)
+                    goal = self.goal_builder(change.spec)
                 except (DistarchError, TypeError, ValueError) as e:
                     return False, f"bad goal: {e}", None
+                names = _names_of(goal)
+                for kind, name in names:
+                    holder = self.names.get(name)
+                    if holder is not None:
+                        # Accepted, it would be refused on its host (two different
+                        # goals or behaviors of one name) after an "ok" here.
+                        why = f"{kind} name {name!r} is taken by goal {holder!r}"
+                        return False, f"bad goal: {why}", None
+                for _, name in names:
+                    self.names[name] = change.goal
             self._added += 1
             change = change.model_copy(
                 update={"host": host, "cycle": cycle, "position": ADDED_POSITION_BASE + self._added}

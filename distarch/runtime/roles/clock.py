@@ -49,12 +49,13 @@ class ClockRole:
         on_cycle: Callable[[CycleReport], None] | None,
         manual: bool,
         keep_reports: int | None,
+        goal_names: Mapping[str, str] | None = None,
     ) -> None:
         self.ep = ep
         self.devices = devices
         self.faults = faults
         self.on_cycle = on_cycle
-        self.book = GoalBook(ep.layout.behavior_hosts, goal_builder)
+        self.book = GoalBook(ep.layout.behavior_hosts, goal_builder, goal_names)
         """People's goal changes waiting for their cycle, and the goals' states."""
         self.reports: deque[CycleReport] = deque(maxlen=keep_reports)
         self.goals_met: list[GoalEvent] = []
