@@ -24,8 +24,9 @@ registry name              class                   mutexes     state variables
                                                                time_to_start_s; denial
 ``swivel_camera``          :class:`SwivelCamera`   camera      pan_rad
 ``center_camera_on_target`` :class:`CenterCameraOnTarget`  camera  pan_error_rad
-``grasp``                  :class:`Grasp`          gripper,    grip_m, yaw_rad; attempts,
-                                                   motor       denial
+``grasp``                  :class:`Grasp`          gripper,    distance_m, yaw_rad (no
+                                                   motor       motor: grip_m); attempts,
+                                                               denial
 =========================  ======================  ==========  ===========================
 
 The goal factories (:func:`visit_target_goal`, :func:`camera_tracking_goal`,

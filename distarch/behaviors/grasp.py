@@ -37,12 +37,18 @@ class Grasp(Behavior):
 
     State distances (``sensors``: ``position2d``, ``blobfinder``, ``gripper``):
 
-    * ``grip_m``: distance from the front of the robot (where the paddles are) to the
-      puck; ``0`` while holding it;
-    * ``yaw_rad``: ``|bearing|`` of the puck (only with ``approach``).
+    * with ``approach`` (it drives): ``distance_m``, the distance from the front of the
+      robot (where the paddles are) to the puck, ``0`` while holding it: the type a
+      go-to reports, so that a grasp and a go-to that want the motor are compared on
+      the way each has left (with no variable in common, every ratio is 1 and the
+      denial counters alone decide: the motor changed hands every cycle); and
+      ``yaw_rad``, ``|bearing|`` of the puck;
+    * without ``approach`` (the gripper only): ``grip_m``, the same distance.
 
     Counters: ``attempts``, the closes that caught nothing (``attempts_spec``), so that
-    a grasp that keeps failing gets more insistent; and the denial counter.
+    a grasp that keeps failing gets more insistent; and the denial counter, scaled by
+    ``denial_scalar`` (default 1000, as a go-to's, for the same reason: a goal on its
+    way to completion keeps the motor).
 
     Act: turn toward the puck and drive up slowly; once the puck is ``close_at`` m or
     less from the robot's centre and within ``aim`` rad of straight ahead, stop and
@@ -68,6 +74,7 @@ class Grasp(Behavior):
         turn_gain: float = 2.0,
         max_turn: float = 1.0,
         attempts_spec: CounterSpec | None = None,
+        denial_scalar: float = 1000.0,
     ) -> None:
         if puck is None and color is None:
             raise ValueError("Grasp needs a puck (object id) or a color")
@@ -83,6 +90,7 @@ class Grasp(Behavior):
         self.turn_gain = float(turn_gain)
         self.max_turn = float(max_turn)
         self.attempts_spec = attempts_spec or CounterSpec()
+        self.denial = CounterSpec(scalar=denial_scalar, res=denial_scalar)
         self.attempts = 0
         self.memory = ObjectMemory()
         self._closing = False
@@ -104,14 +112,15 @@ class Grasp(Behavior):
         return self.memory.relative(pose)
 
     def distances(self, snap: Snapshot) -> Mapping[str, float]:
+        dist = "distance_m" if self.approach else "grip_m"
         if self._holding(snap.reading(GRIPPER, GripperState)):
-            out = {"grip_m": 0.0, "yaw_rad": 0.0}
+            out = {dist: 0.0, "yaw_rad": 0.0}
         else:
             where = self._locate(snap)
             if where is None:
-                out = {"grip_m": -1.0, "yaw_rad": -1.0}
+                out = {dist: -1.0, "yaw_rad": -1.0}
             else:
-                out = {"grip_m": max(0.0, where[0] - self.robot_radius), "yaw_rad": abs(where[1])}
+                out = {dist: max(0.0, where[0] - self.robot_radius), "yaw_rad": abs(where[1])}
         if not self.approach:
             del out["yaw_rad"]
         return out
