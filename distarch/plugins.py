@@ -47,9 +47,12 @@ from __future__ import annotations
 
 import importlib
 import importlib.metadata as metadata
+import importlib.util
 import re
+import sys
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from types import ModuleType
 from typing import Any, Literal
 
@@ -113,8 +116,13 @@ class Registry:
     _loaded: dict[tuple[Kind, str], Any] = field(default_factory=dict, repr=False)
 
     # -- building ------------------------------------------------------------------------
-    def with_modules(self, names: Iterable[str]) -> Registry:
+    def with_modules(self, names: Iterable[str], beside: Path | None = None) -> Registry:
         """This registry and the modules ``names`` (a file's ``plugins:``), imported now.
+
+        ``beside``: the deployment file's folder. A module found nowhere on the path but
+        there (``mydock.py`` next to the file, as a user writes it) is imported from it:
+        the folder goes at the *end* of ``sys.path``, so an installed module of the same
+        name still wins.
 
         Raises :class:`PluginError` for a name that is not a module name or a module
         that fails to import (the error names it and says why).
@@ -125,6 +133,14 @@ class Registry:
                 raise PluginError(f"plugin {name!r} is not a module name (a.b.c)")
             if name in mods:
                 continue
+            top = name.split(".")[0]
+            if (
+                beside is not None
+                and importlib.util.find_spec(top) is None
+                and ((beside / f"{top}.py").is_file() or (beside / top / "__init__.py").is_file())
+                and str(beside) not in sys.path
+            ):
+                sys.path.append(str(beside))
             try:
                 mods[name] = importlib.import_module(name)
             except Exception as e:  # a plugin's own import-time code may raise anything

@@ -33,7 +33,9 @@ running it chooses to import, and name their attributes as ``module:attribute``:
             behavior: {type: "mypkg.dock:GoToDock"}
 
 A ``module:attribute`` whose module is not on that list is refused (nothing is
-imported); a goal change sent over the network may name registered types only.
+imported); a goal change sent over the network may name registered types only. A
+listed module found nowhere on Python's path but beside the file (``mydock.py`` in the
+file's folder) is imported from there.
 
 A goal whose tree is long to spell out (a go-to with its smart-wander prerequisite,
 both toward the same target) may name a **goal factory** instead of a behavior: a
@@ -189,7 +191,7 @@ def parse_deployment(text: str, source: str = "<deployment>", base: Path | None 
     reg = installed()
     for i, module in enumerate(dep.plugins):
         try:
-            reg = reg.with_modules([module])
+            reg = reg.with_modules([module], beside=(base or Path(".")).resolve())
         except PluginError as e:
             raise DeploymentError(
                 [ConfigIssue(("plugins", i), str(e), line_of(("plugins", i), lines))], source

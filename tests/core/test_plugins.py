@@ -126,6 +126,24 @@ def test_module_attr_needs_the_module_on_the_plugins_list(
     assert goals is not None and type(goals.behavior("visit")).__name__ == "Dock"
 
 
+def test_a_plugin_module_beside_the_file_is_found_without_pythonpath(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # A user writes mydock.py next to the deployment file and lists it in plugins:;
+    # it used to be "No module named" unless its folder was on PYTHONPATH.
+    monkeypatch.setattr(sys, "path", list(sys.path))  # the folder is appended: undone
+    write_module(tmp_path, "beside_dock", CANARY)
+    text = with_goal("behavior: {type: 'beside_dock:Dock', params: {target: 2.0}}")
+    with pytest.raises(DeploymentError, match="No module named 'beside_dock'"):
+        parse_deployment("plugins: [beside_dock]\n" + text, "dep.yaml")  # no folder given
+    plan = parse_deployment("plugins: [beside_dock]\n" + text, "dep.yaml", base=tmp_path)
+    assert (tmp_path / "beside_dock.imported").exists()
+    assert sys.path[-1] == str(tmp_path.resolve())  # last: an installed module still wins
+    goals = plan.goal_set("nav")
+    assert goals is not None and type(goals.behavior("visit")).__name__ == "Dock"
+    sys.modules.pop("beside_dock", None)
+
+
 @pytest.mark.parametrize(
     ("plugins", "message"),
     [
