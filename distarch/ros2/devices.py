@@ -81,6 +81,11 @@ ROS2 = Ros2()
 """The registered device-set factory (stateless)."""
 
 
+#: Seconds after start-up by which the motor's command topic should have a subscriber
+#: (DDS discovery takes a moment); with none then, a warning says so, once.
+UNHEARD_AFTER = 3.0
+
+
 class Ros2Devices:
     """A ROS 2 robot as a device set (see the module's docstring).
 
@@ -107,6 +112,10 @@ class Ros2Devices:
         self._latest: dict[str, tuple[Any, float]] = {}
         self._inputs: dict[str, tuple[float, float, float, int]] = {}
         self._refused: dict[str, int] = {}
+        self._refused_why: dict[str, str] = {}  # the last reason, by subscription
+        self._stale: set[str] = set()  # devices whose reading is past reading_max_age
+        self._started = time.monotonic()
+        self._unheard_said = False  # the warning that nobody takes the motor's commands
         self._first = asyncio.Event()
         self._closed = False
         self.published = 0
@@ -170,6 +179,7 @@ class Ros2Devices:
                 self._inputs[input_name] = (v, w, arrived, count)
         except ValueError as e:
             n = self._refused[name] = self._refused.get(name, 0) + 1
+            self._refused_why[name] = str(e)
             if n == 1 or n % 100 == 0:  # say it, but not at the topic's rate
                 log.warning("ros2: message on %s refused (%d so far): %s", name, n, e)
             return
@@ -199,12 +209,26 @@ class Ros2Devices:
             await asyncio.wait_for(self._first.wait(), self.params.ready_timeout)
         except TimeoutError:
             missing = [
-                self.link.resolve(spec.topic)
-                for dev, spec in ((POSITION2D, self.params.odom), (LASER, self.params.scan))
+                (name, self.link.resolve(spec.topic))
+                for name, dev, spec in (
+                    (_ODOM, POSITION2D, self.params.odom),
+                    (_SCAN, LASER, self.params.scan),
+                )
                 if spec is not None and dev not in self._latest
             ]
+            refused = [(n, t) for n, t in missing if n in self._refused]
+            if refused:
+                # Messages came, none usable: say why, not "no message".
+                raise DistarchError(
+                    "devices ros2: "
+                    + "; ".join(
+                        f"every message on {t} within {self.params.ready_timeout:g} s was"
+                        f" refused ({self._refused[n]}, the last: {self._refused_why[n]})"
+                        for n, t in refused
+                    )
+                ) from None
             raise DistarchError(
-                f"devices ros2: no message on {', '.join(missing)} within"
+                f"devices ros2: no message on {', '.join(t for _, t in missing)} within"
                 f" {self.params.ready_timeout:g} s (is the robot up, on the same"
                 " ROS_DOMAIN_ID and RMW_IMPLEMENTATION, and the topic names right?)"
             ) from None
@@ -229,6 +253,20 @@ class Ros2Devices:
         out: dict[str, object] = {
             dev: value for dev, (value, t) in self._latest.items() if now - t <= limit
         }
+        stale = {dev for dev in self._latest if dev not in out}
+        for dev in stale - self._stale:
+            # Said once when it happens (the behaviors' own "no reading" lines follow every
+            # cycle, and do not say that the robot's topic went silent).
+            spec = self.params.odom if dev == POSITION2D else self.params.scan
+            topic = self.link.resolve(spec.topic) if spec is not None else dev
+            log.warning(
+                "ros2: no message on %s for %.1f s (reading_max_age %g s): reading %s left out;"
+                " the behaviors that read it are withdrawn and the motor stops",
+                topic, now - self._latest[dev][1], limit, dev,
+            )  # fmt: skip
+        for dev in self._stale - stale:
+            log.warning("ros2: reading %s is fresh again", dev)
+        self._stale = stale
         for name, (v, w, t, count) in self._inputs.items():
             out[name] = VelocityInput(v=v, w=w, age=max(0.0, now - t), count=count)
         return out
@@ -294,6 +332,18 @@ class Ros2Devices:
             msg = convert.fill_twist(t.Twist(), v, w, limits=limits)
         self._cmd.publish(msg)
         self.published += 1
+        if not self._unheard_said and time.monotonic() - self._started > UNHEARD_AFTER:
+            count = getattr(self._cmd, "get_subscription_count", None)
+            if count is not None and count() == 0:
+                self._unheard_said = True
+                log.warning(
+                    "ros2: nobody subscribes to %s as %s: the robot does not hear the"
+                    " motor's commands (the topic's name, or stamped: %s against the"
+                    " robot's message type?)",
+                    self.link.resolve(p.cmd_vel.topic),
+                    "TwistStamped" if p.stamped else "Twist",
+                    "false" if p.stamped else "true",
+                )
 
     def _position(self, device: str, values: list[float]) -> None:
         if self._closed:

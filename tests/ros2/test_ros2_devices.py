@@ -166,3 +166,53 @@ async def test_no_odometry_is_a_clear_error_naming_the_topic(ros_env: dict[str, 
             await devices.wait_ready()
     finally:
         devices.close()
+
+
+@pytest.mark.asyncio
+async def test_odometry_that_comes_but_is_refused_is_said_so_at_start_up(
+    peer: Peer, ros_env: dict[str, str]
+) -> None:
+    # Messages arrive, in another frame: the start-up error said "no message on ...".
+    devices = ROS2(domain_id=int(ros_env["ROS_DOMAIN_ID"]), namespace="/tb3", scan=None,
+                   base_frame="base_footprint", ready_timeout=2.0)  # fmt: skip
+    try:
+        waiting = asyncio.ensure_future(devices.wait_ready())
+        await _until("a refused odometry", lambda: "odom" in devices.refused,
+                     lambda: peer.publish_odom(1.0, frame="rover1/odom"))  # fmt: skip
+        with pytest.raises(DistarchError) as e:
+            await waiting
+        assert "every message on /tb3/odom" in str(e.value)
+        assert "odometry in frame 'rover1/odom', expected odom_frame 'odom'" in str(e.value)
+        assert "no message on" not in str(e.value)
+    finally:
+        devices.close()
+
+
+@pytest.mark.asyncio
+async def test_a_silent_topic_and_a_command_nobody_hears_are_said_once(
+    peer: Peer,
+    ros_env: dict[str, str],
+    caplog: pytest.LogCaptureFixture,
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import distarch.ros2.devices as rd
+
+    monkeypatch.setattr(rd, "UNHEARD_AFTER", 0.0)
+    devices = ROS2(domain_id=int(ros_env["ROS_DOMAIN_ID"]), namespace="/tb3", scan=None,
+                   base_frame="base_footprint", reading_max_age=0.2,
+                   cmd_vel={"topic": "nobody_listens"})  # fmt: skip
+    try:
+        await _until("odometry", lambda: "position2d" in devices.readings(),
+                     lambda: peer.publish_odom(1.0))  # fmt: skip
+        with caplog.at_level("WARNING", logger="distarch.ros2"):
+            devices.apply("motor", VelocityCommand(0.1, 0.0))
+            devices.apply("motor", VelocityCommand(0.1, 0.0))
+            # The robot goes silent: past reading_max_age, the reading is left out.
+            await _until("a stale odometry", lambda: "position2d" not in devices.readings())
+            devices.readings()
+        unheard = [r for r in caplog.messages if "nobody subscribes to /tb3/nobody_listens" in r]
+        silent = [r for r in caplog.messages if "no message on /tb3/odom for" in r]
+        assert len(unheard) == 1 and "TwistStamped" not in unheard[0], caplog.messages
+        assert len(silent) == 1 and "the motor stops" in silent[0], caplog.messages
+    finally:
+        devices.close()
