@@ -164,6 +164,7 @@ def _static_checks(plan: Plan) -> Iterator[ConfigIssue]:
             f"only one host runs the world (also hosts[{sims[0]}]): two would be two robots",
         )
     yield from _drive_checks(plan, where)
+    yield from _endpoint_checks(plan)
     clocks = [h.name for h in d.hosts if h.clock]
     if len(clocks) > 1:
         yield _issue(plan, ("hosts",), f"only one host may be the clock, got {clocks}")
@@ -185,6 +186,29 @@ def _static_checks(plan: Plan) -> Iterator[ConfigIssue]:
                 loc: Loc = ("hosts", i, "devices", "type") if h.devices else ("hosts", i)
                 yield _issue(plan, loc, str(e))
     yield from _security_checks(plan)
+
+
+def _endpoint_checks(plan: Plan) -> Iterator[ConfigIssue]:
+    """Two hosts listening on one address and port: one of them cannot bind it
+    (``distarch run`` would take it for a port another program took, and try again).
+    A wildcard address (``0.0.0.0``, ``[::]``) is left alone: hosts on two machines
+    may each listen on it."""
+    first: dict[str, int] = {}
+    for i, h in enumerate(plan.spec.hosts):
+        if h.zenoh is None:
+            continue
+        for j, e in enumerate(h.zenoh.listen):
+            address = e.split("/", 1)[-1].rsplit(":", 1)[0]
+            if address in ("0.0.0.0", "[::]", "::", ""):
+                continue
+            if e in first:
+                yield _issue(
+                    plan,
+                    ("hosts", i, "zenoh", "listen", j),
+                    f"host {h.name!r} listens on {e}, as host"
+                    f" {plan.spec.hosts[first[e]].name!r} does: one of them could not bind it",
+                )
+            first.setdefault(e, i)
 
 
 def _needs(plan: Plan, loc: Loc, tree: Goal) -> Iterator[ConfigIssue]:

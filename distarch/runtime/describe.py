@@ -34,7 +34,11 @@ def describe(plan: Plan) -> str:
             roles.append("mutexes " + ", ".join(h.mutexes))
         if plan.guards(h):
             roles.append("drives " + ", ".join(plan.guards(h)))
-        out.append(f"  host {h.name}: " + ("; ".join(roles) or "behaviors"))
+        if h.name in lay.behavior_hosts:
+            roles.append("behaviors")
+        # A host with nothing to do takes no part in the cycles (goal add refuses it:
+        # give it a goal, even a standing one, to keep it for goals added later).
+        out.append(f"  host {h.name}: " + ("; ".join(roles) or "nothing (no goals, no mutexes)"))
         for g in h.goals:
             if g.factory is not None:
                 out.append(f"    goal {g.name} = {g.factory.type} {json.dumps(g.factory.params)}")

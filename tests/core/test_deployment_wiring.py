@@ -131,6 +131,13 @@ CASES: dict[str, tuple[Callable[[], dict[str, Any]], Edit, str]] = {
         _grasp_without_a_gripper,
         "needs mutex 'gripper', which no host runs",
     ),
+    "two hosts listening on one address": (
+        _corridor,
+        lambda d: [
+            h.__setitem__("zenoh", {"listen": ["tcp/127.0.0.1:17447"]}) for h in d["hosts"][:2]
+        ],
+        "hosts[1].zenoh.listen[0]: host 'nav' listens on tcp/127.0.0.1:17447, as host 'robot'",
+    ),
     "a NaN in a goal's params": (
         _corridor,
         _set("hosts/1/goals/0/behavior/params/target", float("nan")),
@@ -168,3 +175,29 @@ def test_the_shipped_deployments_pass_these_checks(
     path = tmp_path / "dep.yaml"
     path.write_text(yaml.safe_dump(base(), sort_keys=False))
     assert cli_main(["check", str(path)]) == 0, capsys.readouterr().err
+
+
+def test_two_hosts_may_each_listen_on_a_wildcard_address(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # On two machines, each may listen on 0.0.0.0:7447.
+    data = _corridor()
+    for h in data["hosts"][:2]:
+        h["zenoh"] = {"listen": ["tcp/0.0.0.0:7447"]}
+    path = tmp_path / "dep.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    assert cli_main(["check", str(path)]) == 0, capsys.readouterr().err
+
+
+def test_check_says_a_host_with_nothing_to_do_does_nothing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    data = _corridor()
+    data["hosts"].append({"name": "spare", "goals": []})
+    path = tmp_path / "dep.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    capsys.readouterr()
+    assert cli_main(["check", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "host spare: nothing (no goals, no mutexes)" in out
+    assert "host nav: behaviors" in out
