@@ -159,16 +159,18 @@ def check_cycle_step(cfg: WorldConfig, step: float) -> list[ConfigIssue]:
         return [
             ConfigIssue(
                 ("physics", "dt"),
-                f"the deployment's cycle step {step:g} s is not a whole multiple of the"
-                f" physics step {dt:g} s",
+                f"a cycle advances the world by {step:g} s (the deployment's cycle.step;"
+                f" cycle.period in realtime mode), not a whole multiple of the physics"
+                f" step {dt:g} s",
             )
         ]
     if n > MAX_STEPS_PER_CYCLE:
         return [
             ConfigIssue(
                 ("physics", "dt"),
-                f"the deployment's cycle step {step:g} s is {n} physics steps of {dt:g} s,"
-                f" more than {MAX_STEPS_PER_CYCLE}: a larger dt or a shorter cycle step",
+                f"a cycle advances the world by {step:g} s (cycle.step; cycle.period in"
+                f" realtime mode), which is {n} physics steps of {dt:g} s, more than"
+                f" {MAX_STEPS_PER_CYCLE}: a larger dt or a shorter cycle",
             )
         ]
     return []
