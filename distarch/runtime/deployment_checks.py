@@ -165,6 +165,7 @@ def _static_checks(plan: Plan) -> Iterator[ConfigIssue]:
         )
     yield from _drive_checks(plan, where)
     yield from _endpoint_checks(plan)
+    yield from _reach_checks(plan)
     clocks = [h.name for h in d.hosts if h.clock]
     if len(clocks) > 1:
         yield _issue(plan, ("hosts",), f"only one host may be the clock, got {clocks}")
@@ -186,6 +187,44 @@ def _static_checks(plan: Plan) -> Iterator[ConfigIssue]:
                 loc: Loc = ("hosts", i, "devices", "type") if h.devices else ("hosts", i)
                 yield _issue(plan, loc, str(e))
     yield from _security_checks(plan)
+
+
+def _reach_checks(plan: Plan) -> Iterator[ConfigIssue]:
+    """Two peers that must hear each other, both with endpoints of their own in the
+    file, neither listening: in peer mode Zenoh routes over direct links only, and
+    gossip can tell each of the other but neither can open a link to the other (one
+    that listens nowhere accepts none). Start-up would wait for them and time out."""
+    d = plan.spec
+    if d.zenoh.security is not None or any(
+        (h.zenoh or d.zenoh).mode != "peer" for h in d.hosts
+    ):
+        return  # clients and routers route for each other; secured files are checked above
+    own = {
+        h.name: i
+        for i, h in enumerate(d.hosts)
+        if h.zenoh is not None and (h.zenoh.listen or h.zenoh.connect)
+    }
+    deaf = {name for name, i in own.items() if not (d.hosts[i].zenoh or d.zenoh).listen}
+    if len(deaf) < 2:
+        return
+    try:
+        lay = plan.layout()
+    except ConfigError:
+        return
+    said: set[frozenset[str]] = set()
+    for a in sorted(deaf):
+        for b in sorted(lay.audience(a) & deaf):
+            pair = frozenset((a, b))
+            if b == a or pair in said:
+                continue
+            said.add(pair)
+            yield _issue(
+                plan,
+                ("hosts", own[b], "zenoh"),
+                f"hosts {a!r} and {b!r} must hear each other, but neither listens: in peer"
+                " mode each pair needs a direct link, so give one of them a listen"
+                " endpoint (or connect them through a Zenoh router in client mode)",
+            )
 
 
 def _endpoint_checks(plan: Plan) -> Iterator[ConfigIssue]:

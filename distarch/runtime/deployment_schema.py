@@ -185,7 +185,9 @@ class ZenohSpec(_Model):
     """Zenoh's gossip scouting (peers tell each other of the peers they know and connect
     to them). ``None``: off where the hosts are meshed by their endpoints (under
     ``distarch run`` every pair is connected), Zenoh's default (on) where the file
-    gives endpoints, so that peers that all connect to one host find each other.
+    gives endpoints, so that peers that all connect to one host find each other and
+    link up: each pair of peers that exchange messages needs a direct link, so of two
+    such peers at least one must listen (``distarch check`` says which pair does not).
     Measured: with gossip on, a peer frozen past the lease and thawed left a link that
     carried one direction only in about one run in twenty; with it off, none in 90."""
     security: SecuritySpec | None = None

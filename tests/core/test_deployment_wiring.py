@@ -82,6 +82,17 @@ def _grasp_without_a_gripper(d: dict[str, Any]) -> None:
     )
 
 
+def _camera_auctioned_on_a_host_that_only_connects(d: dict[str, Any]) -> None:
+    # The robot listens; everyone else only connects to it. The behavior hosts need not
+    # hear each other, but the camera's mutex host and the behavior hosts must.
+    robot = _host(d, "robot")
+    robot["mutexes"], robot["guards"] = ["motor"], ["motor", "camera"]
+    robot["zenoh"] = {"listen": ["tcp/127.0.0.1:17450"]}
+    d["hosts"].insert(1, {"name": "camhost", "mutexes": ["camera"]})
+    for h in d["hosts"][1:]:
+        h["zenoh"] = {"connect": ["tcp/127.0.0.1:17450"]}
+
+
 CASES: dict[str, tuple[Callable[[], dict[str, Any]], Edit, str]] = {
     "a user goal's name on two hosts": (
         _corridor,
@@ -137,6 +148,11 @@ CASES: dict[str, tuple[Callable[[], dict[str, Any]], Edit, str]] = {
             h.__setitem__("zenoh", {"listen": ["tcp/127.0.0.1:17447"]}) for h in d["hosts"][:2]
         ],
         "hosts[1].zenoh.listen[0]: host 'nav' listens on tcp/127.0.0.1:17447, as host 'robot'",
+    ),
+    "two peers that must hear each other, neither listening": (
+        _corridor,
+        _camera_auctioned_on_a_host_that_only_connects,
+        "hosts 'camhost' and 'nav' must hear each other, but neither listens",
     ),
     "a NaN in a goal's params": (
         _corridor,
@@ -201,3 +217,17 @@ def test_check_says_a_host_with_nothing_to_do_does_nothing(
     out = capsys.readouterr().out
     assert "host spare: nothing (no goals, no mutexes)" in out
     assert "host nav: behaviors" in out
+
+
+def test_behavior_hosts_that_only_connect_to_the_robot_are_fine(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # The robot (every mutex) listens; the behavior hosts only connect: each pair that
+    # must talk has a direct link, and behavior hosts need not hear each other.
+    data = _corridor()
+    data["hosts"][0]["zenoh"] = {"listen": ["tcp/127.0.0.1:17450"]}
+    for h in data["hosts"][1:]:
+        h["zenoh"] = {"connect": ["tcp/127.0.0.1:17450"]}
+    path = tmp_path / "dep.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    assert cli_main(["check", str(path)]) == 0, capsys.readouterr().err
