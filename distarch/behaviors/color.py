@@ -9,6 +9,7 @@ from typing import Any
 from ..activation import CounterSpec
 from ..behavior import Behavior, Snapshot, check_name
 from ..devices import BLOBFINDER, POSITION2D, Blobs, Odometry, VelocityCommand
+from ..errors import ConfigError
 from ..goals import DiscoveryRule, Goal
 from ._geometry import ObjectMemory, clamp, find_blob
 from .conditions import FacingColor
@@ -156,6 +157,12 @@ class ColorSeen(DiscoveryRule):
         self.max_range = float(max_range)
         self.tolerance = float(tolerance)
         self.behavior_params = dict(behavior or {})
+        # Built once here, so that a bad parameter is refused with the file (by
+        # distarch check too), not by a TypeError each cycle once an object is seen.
+        try:
+            CenterOnColor("center_on_x", color=color, object_id="x", **self.behavior_params)
+        except (TypeError, ValueError) as e:
+            raise ConfigError(f"discovery {self.name!r}: behavior params: {e}") from None
 
     def discover(self, snap: Snapshot) -> Iterable[Goal]:
         blobs = snap.reading(BLOBFINDER, Blobs)

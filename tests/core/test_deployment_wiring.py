@@ -154,6 +154,11 @@ CASES: dict[str, tuple[Callable[[], dict[str, Any]], Edit, str]] = {
         _camera_auctioned_on_a_host_that_only_connects,
         "hosts 'camhost' and 'nav' must hear each other, but neither listens",
     ),
+    "a discovery rule's behavior params the behavior does not take": (
+        _discovery,
+        _set("hosts/2/discovery/0/params/behavior", {"spede": 2}),
+        "discovery 'green_seen': behavior params:",
+    ),
     "a NaN in a goal's params": (
         _corridor,
         _set("hosts/1/goals/0/behavior/params/target", float("nan")),
