@@ -6,7 +6,7 @@ it and give its parameters::
     goals:
       - name: visit_blue
         behavior: {type: go_to_target, params: {target: blue, x: 5.0, y: 6.0}}
-        condition: {type: target_visited, x: 5.0, y: 6.0, radius: 0.5}
+        condition: {type: target_visited, params: {x: 5.0, y: 6.0, radius: 0.5}}
         latch: true
 
 The behaviors read only the robot's own devices (:mod:`distarch.devices`) from the
