@@ -67,6 +67,18 @@ def _host(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from .hosts.forks import release
+    from .hosts.launcher import prefork
+
+    # The hosts' processes are forked first, before the file's plugins run any code here.
+    forks = prefork(args.deployment)
+    try:
+        return _run_forked(args, forks)
+    finally:
+        release(forks)
+
+
+def _run_forked(args: argparse.Namespace, forks: dict[str, Any]) -> int:
     from .hosts.launcher import main as launcher_main
     from .runtime.deployment import load_deployment
 
@@ -85,8 +97,9 @@ def _run(args: argparse.Namespace) -> int:
             "wait_client": args.view_wait,
         }
     return launcher_main(
-        args.deployment, args.record, out=args.out, no_record=args.no_record, view=view
-    )
+        args.deployment, args.record, out=args.out, no_record=args.no_record, view=view,
+        forks=forks,
+    )  # fmt: skip
 
 
 def _view(args: argparse.Namespace) -> int:

@@ -223,9 +223,15 @@ class GoToTarget(Behavior):
                 # it would face the obstacle again, and the end away again (the two
                 # rules took turns, the robot turned in place for ever). Go on to the
                 # end, then look.
+                # Only while the laser sees the way to it clear: an end remembered from
+                # another place (another goal drove the robot meanwhile), or one the
+                # robot cannot reach straight, is dropped, never driven at blind.
                 to_end, at = bearing_to(pose, *self._end)
-                if to_end > half:
-                    return at
+                if to_end > half and lo <= at <= hi:
+                    reach = min(to_end, scan.range_max)
+                    near = scan_points(scan, within=reach + half + 0.01)
+                    if corridor_free(near, at, half) >= reach:
+                        return at
                 self._end = None
             return bearing  # behind: turn toward it first, then look
         points = scan_points(scan, within=length + half + 0.01)
@@ -244,6 +250,10 @@ class GoToTarget(Behavior):
         c, s = math.cos(pose.yaw), math.sin(pose.yaw)
         self._end = (pose.x + c * end.x - s * end.y, pose.y + s * end.x + c * end.y)
         return math.atan2(end.y, end.x)
+
+    def initialise(self, snap: Snapshot) -> None:
+        """Starting (again): no end is remembered from an earlier run of it."""
+        self._end = None
 
     def act(self, snap: Snapshot, owned: frozenset[str]) -> Mapping[str, Any]:
         direction = self.heading(snap)

@@ -4,9 +4,11 @@ Started as ``python -m distarch.cli host ...``, each host imports distarch, pyda
 Zenoh, YAML, numpy and the deployment's plugins again: 0.5-0.6 s of CPU per host
 (``python -X importtime``), every host at once, so on a two-CPU machine experiment C
 spent 1.6-1.9 s between the launch and its first cycle. The launcher has imported
-all of that already when it has checked the file. So :func:`fork_hosts`, called by
-the launcher before it starts any thread, event loop or Zenoh session, forks one
-child per host; each child waits, doing nothing, for its command line on a pipe.
+imported most of that already. So :func:`fork_hosts`, called by the launcher
+(:func:`~.launcher.prefork`) before it starts any thread, event loop or Zenoh session
+and before it imports the file's plugins (a user's code, whose threads must not be
+forked), forks one child per host; each child waits, doing nothing, for its command
+line on a pipe, and imports the plugins itself when its host loads the file.
 When the launcher starts that host (:meth:`Forked.start`), it writes the host's
 arguments and the child runs exactly what ``distarch host`` runs
 (:func:`distarch.cli.main`), its output on two pipes the launcher reads as it read a
@@ -47,7 +49,16 @@ import traceback
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-__all__ = ["Forked", "ForkedProcess", "die_with_parent", "fork_hosts", "fork_possible", "release"]
+__all__ = [
+    "PARENT_ENV",
+    "Forked",
+    "ForkedProcess",
+    "die_with_launcher",
+    "die_with_parent",
+    "fork_hosts",
+    "fork_possible",
+    "release",
+]
 
 
 def _load_libc() -> ctypes.CDLL | None:
@@ -60,6 +71,8 @@ def _load_libc() -> ctypes.CDLL | None:
 
 
 _LIBC = _load_libc() if sys.platform == "linux" else None
+# Looked up here, once: a forked child must not resolve symbols (dlsym takes a lock).
+_PRCTL = getattr(_LIBC, "prctl", None) if _LIBC is not None else None
 
 #: The exit code of a forked child whose host failed in a way no handler reported
 #: (an exception escaping ``distarch.cli.main``): the interpreter's own code for it.
@@ -227,21 +240,36 @@ def release(forks: dict[str, Forked]) -> None:
         f.started = True
 
 
+#: Set by the launcher for a host it starts anew (not forked): the launcher's pid.
+PARENT_ENV = "DISTARCH_LAUNCHER_PID"
+
+
+def die_with_launcher() -> None:
+    """A host started anew by the launcher (``PARENT_ENV`` set): die with it as a forked
+    host does, and leave at once if it is gone already."""
+    parent = os.environ.pop(PARENT_ENV, None)
+    if parent is None or not parent.isdigit():
+        return
+    die_with_parent()
+    if os.getppid() != int(parent):
+        os._exit(130)
+
+
 def die_with_parent() -> None:
     """Have the kernel send this process SIGTERM when the launcher dies (Linux's
     ``PR_SET_PDEATHSIG``), whatever kills it (SIGKILL included): a host must not drive
     on, unsupervised, once ``distarch run`` is gone. Called in the child, before it
     runs anything else; nothing where prctl is missing."""
-    if _LIBC is not None:
+    if _PRCTL is not None:
         with contextlib.suppress(Exception):
-            _LIBC.prctl(1, signal.SIGTERM, 0, 0, 0)  # PR_SET_PDEATHSIG
+            _PRCTL(1, signal.SIGTERM, 0, 0, 0)  # PR_SET_PDEATHSIG
 
 
 def _name(host: str) -> None:
     """The process's name (``/proc/<pid>/comm``: top, ps -o comm, pgrep), 15 bytes."""
-    if _LIBC is not None:
+    if _PRCTL is not None:
         with contextlib.suppress(Exception):
-            _LIBC.prctl(15, f"distarch-{host}".encode()[:15], 0, 0, 0)  # PR_SET_NAME
+            _PRCTL(15, f"distarch-{host}".encode()[:15], 0, 0, 0)  # PR_SET_NAME
 
 
 def _child(host: str, parent: int, control: int, out_w: int, err_w: int, close: list[int]) -> None:

@@ -17,6 +17,7 @@ import asyncio
 import contextlib
 import datetime as _dt
 import json
+import os
 import queue
 import signal
 import sys
@@ -29,7 +30,7 @@ from typing import Any, TextIO
 from distarch.runtime.deployment import load_deployment
 from distarch.runtime.ports import free_tcp_port, loopback_endpoint
 
-from .forks import Forked, ForkedProcess, die_with_parent, fork_hosts, release
+from .forks import PARENT_ENV, Forked, ForkedProcess, fork_hosts, release
 from .process import STOP_SIGNALS
 from .viewer import VIEWER_WAIT, Viewer
 
@@ -202,7 +203,9 @@ async def _launch_once(
                 *argv,
                 stdout=asyncio.subprocess.PIPE,
                 stderr=asyncio.subprocess.PIPE,
-                preexec_fn=die_with_parent,
+                # The host itself asks the kernel for SIGTERM when this process dies
+                # (distarch.hosts.process.main): no Python between fork and exec here.
+                env={**os.environ, PARENT_ENV: str(os.getpid())},
             )
         tails[h] = deque(maxlen=20)
         out, err = procs[h].stdout, procs[h].stderr
@@ -331,6 +334,26 @@ def _figures(record: Path, out: Path) -> None:
     print(f"         {timeline}")
 
 
+def prefork(path: str | Path) -> dict[str, Forked]:
+    """Fork a waiting child for each host of the file at ``path`` (:mod:`.forks`),
+    before anything of the file's own runs here: the children are forked once distarch,
+    Zenoh and (for a simulator host) the simulator are imported, and before the file's
+    plugins are, so no thread or state of a user's module (an OpenMP pool that a
+    vision behavior starts, say) is forked with them; each host imports its plugins
+    itself. Empty if the file does not parse or forking is not safe here."""
+    import distarch.hosts.process  # noqa: F401  (what every host imports first)
+    from distarch.runtime.deployment import read_spec
+
+    with contextlib.suppress(ImportError):
+        import uvloop  # noqa: F401  (the hosts' event loop, where installed)
+    spec = read_spec(path)
+    if spec is None:
+        return {}
+    if spec.world is not None:
+        import sim.plugin  # noqa: F401  (numpy, pymunk: the simulator host's)
+    return fork_hosts([h.name for h in spec.hosts])
+
+
 def main(
     path: str | Path,
     record: str | Path | None = None,
@@ -338,12 +361,30 @@ def main(
     out: str | Path | None = None,
     no_record: bool = False,
     view: Mapping[str, Any] | None = None,
+    forks: dict[str, Forked] | None = None,
 ) -> int:
     """Blocking entry point of ``distarch run``; 130 on Ctrl-C.
 
     Records the run and draws its figures unless ``no_record`` (see
-    :func:`record_path` for where).
+    :func:`record_path` for where). ``forks``: the hosts' children from
+    :func:`prefork` (none: every host is started anew); released here on every way out.
     """
+    forks = forks if forks is not None else {}
+    try:
+        return _main(path, record, out=out, no_record=no_record, view=view, forks=forks)
+    finally:
+        release(forks)
+
+
+def _main(
+    path: str | Path,
+    record: str | Path | None,
+    *,
+    out: str | Path | None,
+    no_record: bool,
+    view: Mapping[str, Any] | None,
+    forks: dict[str, Forked],
+) -> int:
     rec: Path | None = None
     figs: Path | None = None
     if not no_record:
@@ -353,20 +394,10 @@ def main(
         except OSError as e:  # a path that cannot be a folder: one line, exit 2
             print(f"distarch run: cannot write the record in {rec.parent}: {e}", file=sys.stderr)
             return EXIT_BAD_INPUT
-    # What every host imports first, imported once here: the hosts are forked from
-    # this process with it (.forks), unless forking is not safe here.
-    import distarch.hosts.process  # noqa: F401
-
-    with contextlib.suppress(ImportError):
-        import uvloop  # noqa: F401  (the hosts' event loop, where installed)
-
-    forks = fork_hosts(load_deployment(path).host_names)
     try:
         code = asyncio.run(launch(path, rec, view, forks))
     except KeyboardInterrupt:
         code = 130
-    finally:
-        release(forks)
     if rec is not None and figs is not None and rec.exists():
         _figures(rec, figs)
     return code

@@ -112,6 +112,8 @@ async def run_host(
     (:class:`~distarch.hosts.view_feed.ViewFeed`); ``wait_viewer``: seconds it waits,
     once, before joining the run, for a viewer's subscriber (``distarch run --view``).
     """
+    _STOP_SIGNAL.clear()  # a run of its own (an embedding program may run several)
+    _CLOSING.clear()
     plan = load_deployment(path)
     layout = plan.layout()
     recorder = open_recorder(plan, record) if record and layout.clock == host else None
@@ -274,6 +276,9 @@ def main(
     wait_viewer: float | None = None,
 ) -> int:
     """Blocking entry point: run the host, turn errors into a message and exit code 1."""
+    from .forks import die_with_launcher
+
+    die_with_launcher()  # started anew by distarch run: do not outlive it
     # Under `distarch run` (which alone passes the endpoints) the launcher prefixes each
     # line with the host's name; a host on its own names itself. DISTARCH_LOG=INFO (or
     # DEBUG) says more.
@@ -293,7 +298,8 @@ def main(
             # a Ctrl-C from now on (a second one, or the launcher's beside the
             # terminal's) ends the process at once instead of raising
             # KeyboardInterrupt in whatever teardown is under way.
-            signal.signal(signal.SIGINT, _leave_at_once)
+            for sig in STOP_SIGNALS:
+                signal.signal(sig, _leave_at_once)
     except (DistarchError, TransportError) as e:
         text = str(e)
         prefix = "" if text.startswith(f"host {host}:") else f"host {host}: "

@@ -180,6 +180,20 @@ def load_deployment(path: str | Path) -> Plan:
     return parse_deployment(text, str(p), base=p.parent)
 
 
+def read_spec(path: str | Path) -> Deployment | None:
+    """A deployment file's validated spec, read without importing its plugins or
+    building anything (``None`` if it does not parse: :func:`load_deployment` says why)."""
+    try:
+        p = Path(path)
+        text = read_text_file(p, error=DeploymentError, what="deployment file")
+        dep, _ = parse_yaml_model(
+            text, Deployment, str(p), error=DeploymentError, what="deployment file"
+        )
+    except DistarchError:
+        return None
+    return dep
+
+
 def parse_deployment(text: str, source: str = "<deployment>", base: Path | None = None) -> Plan:
     """Validate and check the YAML ``text`` of a deployment.
 
@@ -378,7 +392,8 @@ class Plan:
             raise ConfigError(_one_line(f"goal {spec.name!r}: {e}")) from None
 
     def goal_names(self) -> dict[str, str]:
-        """Every goal and behavior name of the file's goal trees -> the user goal that
+        """Every goal and behavior name of the file's goal trees (``goal:<name>``,
+        ``behavior:<name>``: two namespaces, as in a goal set) -> the user goal that
         holds it (the clock refuses a goal added later that would take one)."""
         out: dict[str, str] = {}
         for h in self.spec.hosts:
@@ -388,8 +403,8 @@ class Plan:
                 except ConfigError:
                     continue  # the file's check says so
                 for sub in tree.walk():
-                    out.setdefault(sub.name, g.name)
-                    out.setdefault(sub.behavior.name, g.name)
+                    out.setdefault(f"goal:{sub.name}", g.name)
+                    out.setdefault(f"behavior:{sub.behavior.name}", g.name)
         return out
 
     def goal_builder(self, spec: Mapping[str, Any]) -> Goal:

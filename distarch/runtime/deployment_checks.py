@@ -195,16 +195,22 @@ def _reach_checks(plan: Plan) -> Iterator[ConfigIssue]:
     gossip can tell each of the other but neither can open a link to the other (one
     that listens nowhere accepts none). Start-up would wait for them and time out."""
     d = plan.spec
-    if d.zenoh.security is not None or any(
-        (h.zenoh or d.zenoh).mode != "peer" for h in d.hosts
-    ):
+    if d.zenoh.security is not None or any((h.zenoh or d.zenoh).mode != "peer" for h in d.hosts):
         return  # clients and routers route for each other; secured files are checked above
     own = {
         h.name: i
         for i, h in enumerate(d.hosts)
         if h.zenoh is not None and (h.zenoh.listen or h.zenoh.connect)
     }
-    deaf = {name for name, i in own.items() if not (d.hosts[i].zenoh or d.zenoh).listen}
+    # A connect endpoint that is no host's listen endpoint may be a Zenoh router (which
+    # forwards between the peers connected to it): such a host is not judged here.
+    listened = {e for h in d.hosts if h.zenoh is not None for e in h.zenoh.listen}
+    deaf = {
+        name
+        for name, i in own.items()
+        if not (d.hosts[i].zenoh or d.zenoh).listen
+        and set((d.hosts[i].zenoh or d.zenoh).connect) <= listened
+    }
     if len(deaf) < 2:
         return
     try:

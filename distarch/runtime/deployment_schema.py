@@ -51,22 +51,24 @@ class _Model(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
-def _finite(value: Any, where: str = "") -> None:
-    """Refuse a NaN or an infinity anywhere in ``value`` (params are free-form, so
-    ``allow_inf_nan`` does not reach them): a goal at ``x: .nan`` was "met" at once
-    (``max(0, nan - r)`` is 0) and held the motor for the rest of the run."""
-    if isinstance(value, float) and not math.isfinite(value):
-        raise ValueError(f"{where or 'a number'}: must be a finite number, not {value!r}")
+def _no_nan(value: Any, where: str = "") -> None:
+    """Refuse a NaN anywhere in ``value`` (params are free-form, so ``allow_inf_nan``
+    does not reach them): a goal at ``x: .nan`` was "met" at once (``max(0, nan - r)``
+    is 0) and held the motor for the rest of the run. An infinity is left to the
+    type's constructor: some take one (``max_range: .inf``, a default of the library),
+    a target's position does not."""
+    if isinstance(value, float) and math.isnan(value):
+        raise ValueError(f"{where or 'a number'}: must be a number, not NaN")
     if isinstance(value, dict):
         for k, v in value.items():
-            _finite(v, f"{where}.{k}" if where else str(k))
+            _no_nan(v, f"{where}.{k}" if where else str(k))
     elif isinstance(value, list | tuple):
         for i, v in enumerate(value):
-            _finite(v, f"{where}[{i}]")
+            _no_nan(v, f"{where}[{i}]")
 
 
 def _finite_params(params: dict[str, Any]) -> dict[str, Any]:
-    _finite(params)
+    _no_nan(params)
     return params
 
 

@@ -162,7 +162,7 @@ CASES: dict[str, tuple[Callable[[], dict[str, Any]], Edit, str]] = {
     "a NaN in a goal's params": (
         _corridor,
         _set("hosts/1/goals/0/behavior/params/target", float("nan")),
-        "must be a finite number, not nan",
+        "must be a number, not NaN",
     ),
     "an infinite target read from a string": (
         _discovery,
@@ -233,6 +233,30 @@ def test_behavior_hosts_that_only_connect_to_the_robot_are_fine(
     data["hosts"][0]["zenoh"] = {"listen": ["tcp/127.0.0.1:17450"]}
     for h in data["hosts"][1:]:
         h["zenoh"] = {"connect": ["tcp/127.0.0.1:17450"]}
+    path = tmp_path / "dep.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    assert cli_main(["check", str(path)]) == 0, capsys.readouterr().err
+
+
+def test_an_infinity_a_type_takes_is_still_allowed(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # camera_tracking's max_range defaults to infinity: writing it out must pass.
+    data = _discovery()
+    _host(data, "vision")["goals"][0]["factory"]["params"]["max_range"] = float("inf")
+    path = tmp_path / "dep.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    assert cli_main(["check", str(path)]) == 0, capsys.readouterr().err
+
+
+def test_peers_that_connect_to_a_router_are_not_judged(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # Every host connects to a Zenoh router outside the file (docs/deployments.md): the
+    # router forwards between them.
+    data = _corridor()
+    for h in data["hosts"]:
+        h["zenoh"] = {"connect": ["tcp/192.168.1.2:7447"]}
     path = tmp_path / "dep.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False))
     assert cli_main(["check", str(path)]) == 0, capsys.readouterr().err

@@ -100,7 +100,8 @@ def test_an_added_goal_that_takes_a_name_in_use_is_refused_not_dropped_later() -
 
     plan = load_deployment(Path(__file__).resolve().parents[2] / "deploy" / "corridor.yaml")
     names = plan.goal_names()
-    assert names["go_to_red"] == "visit_red" and names["visit_blue"] == "visit_blue"
+    assert names["behavior:go_to_red"] == "visit_red"
+    assert names["goal:visit_blue"] == "visit_blue"
     book = GoalBook(["nav", "nav2"], goal_builder=plan.goal_builder, goal_names=names)
     clash = {
         "name": "visit_blue_too",
@@ -115,3 +116,7 @@ def test_an_added_goal_that_takes_a_name_in_use_is_refused_not_dropped_later() -
     again = {**fine, "name": "visit_blue_3"}
     r3 = book.on_control(ctl("r3", "add", goal="visit_blue_3", spec=again), HEAD)
     assert not r3.ok and "taken by goal 'visit_blue_2'" in r3.detail
+
+    # Two namespaces, as on a host: a goal may be named as another goal's behavior.
+    ok = {**fine, "name": "go_to_red", "behavior_name": "fresh_behavior"}
+    assert book.on_control(ctl("r4", "add", goal="go_to_red", spec=ok), HEAD).ok

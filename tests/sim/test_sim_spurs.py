@@ -14,8 +14,10 @@ import math
 
 import pytest
 
-from distarch.behaviors import visit_target_goal
+from distarch.behavior import Snapshot
+from distarch.behaviors import GoToTarget, visit_target_goal
 from distarch.behaviors._geometry import End, way_round
+from distarch.devices import LaserScan, Odometry
 from sim.config import parse_world_config
 from sim.loop import run_in_process
 from sim.world import World
@@ -73,3 +75,27 @@ def test_an_end_seen_beats_one_that_runs_out_of_view_whatever_their_costs() -> N
     # Two alike: the cheaper, the left on a tie.
     assert way_round({1: End(0, 0, 5.0, True), -1: End(0, 0, 4.0, True)}) == -1
     assert way_round({1: End(0, 0, 4.0, False), -1: End(0, 0, 4.0, False)}) == 1
+
+
+def _scan_with_an_obstacle_ahead(at: float) -> LaserScan:
+    n = 181
+    inc = math.pi / (n - 1)
+    ranges = tuple(at if abs(-math.pi / 2 + i * inc) < 0.3 else 8.0 for i in range(n))
+    return LaserScan(angle_min=-math.pi / 2, angle_increment=inc, range_max=8.0, ranges=ranges)
+
+
+def test_a_remembered_end_is_never_driven_at_with_something_in_the_way() -> None:
+    # The go-to remembered a wall's end, then the robot was taken elsewhere (another
+    # goal drove it): the target is behind, the end ahead, and an obstacle 0.4 m ahead.
+    # It must not drive at the end blind: it turns toward its target, in place.
+    g = GoToTarget(target="t", x=5.0, y=0.0)
+    g._end = (-3.0, 0.0)
+    pose = Odometry(x=0.0, y=0.0, yaw=math.pi, v=0.0, w=0.0)
+    snap = Snapshot(7, 0.7, {"position2d": pose, "laser": _scan_with_an_obstacle_ahead(0.4)})
+    cmd = g.act(snap, frozenset({"motor"}))["motor"]
+    assert cmd.v == 0.0 and abs(cmd.w) > 0.0
+    assert g._end is None
+    # With the way to it clear, it does head for the end (the spur worlds' fix).
+    g._end = (-3.0, 0.0)
+    clear = Snapshot(8, 0.8, {"position2d": pose, "laser": _scan_with_an_obstacle_ahead(8.0)})
+    assert g.act(clear, frozenset({"motor"}))["motor"].v > 0.0

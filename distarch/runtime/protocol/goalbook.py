@@ -39,8 +39,7 @@ def _names_of(goal: object) -> list[tuple[str, str]]:
     out: list[tuple[str, str]] = []
     for g in walk():
         out.append(("goal", g.name))
-        if g.behavior.name != g.name:
-            out.append(("behavior", g.behavior.name))
+        out.append(("behavior", g.behavior.name))
     return out
 
 
@@ -60,9 +59,9 @@ class GoalBook:
         self.behavior_hosts = tuple(behavior_hosts)
         self.goal_builder = goal_builder
         self.names: dict[str, str] = dict(goal_names or {})
-        """Every goal and behavior name in use -> the user goal whose tree holds it (the
-        file's, then those added). A name stays taken after its goal is removed: the
-        behavior host keeps it registered."""
+        """Every goal and behavior name in use (``goal:<name>``, ``behavior:<name>``)
+        -> the user goal whose tree holds it (the file's, then those added). A name
+        stays taken after its goal is removed: the behavior host keeps it registered."""
         self.changes: list[M.GoalChange] = []
         """Changes waiting for their cycle."""
         self.states: dict[str, M.GoalState] = {}
@@ -118,14 +117,17 @@ class GoalBook:
                     return False, f"bad goal: {e}", None
                 names = _names_of(goal)
                 for kind, name in names:
-                    holder = self.names.get(name)
+                    holder = self.names.get(f"{kind}:{name}")
                     if holder is not None:
                         # Accepted, it would be refused on its host (two different
                         # goals or behaviors of one name) after an "ok" here.
                         why = f"{kind} name {name!r} is taken by goal {holder!r}"
+                        if holder == change.goal:
+                            why += " (a removed goal's names stay taken: add it anew"
+                            why += " under another name)"
                         return False, f"bad goal: {why}", None
-                for _, name in names:
-                    self.names[name] = change.goal
+                for kind, name in names:
+                    self.names[f"{kind}:{name}"] = change.goal
             self._added += 1
             change = change.model_copy(
                 update={"host": host, "cycle": cycle, "position": ADDED_POSITION_BASE + self._added}
