@@ -228,7 +228,9 @@ class GoToTarget(Behavior):
                 # robot cannot reach straight, is dropped, never driven at blind.
                 to_end, at = bearing_to(pose, *self._end)
                 if to_end > half and lo <= at <= hi:
-                    reach = min(to_end, scan.range_max)
+                    # Clear up to the end's last robot width: the end lies beside the
+                    # obstacle it ends, by construction.
+                    reach = min(to_end - half, scan.range_max)
                     near = scan_points(scan, within=reach + half + 0.01)
                     if corridor_free(near, at, half) >= reach:
                         return at
@@ -240,7 +242,10 @@ class GoToTarget(Behavior):
             self._end = None
             return bearing
         ends = obstacle_ends(scan, dist, bearing, half + 0.05)
-        if not ends:
+        if not ends or not any(e.seen for e in ends.values()):
+            # No end in sight (the obstacle runs on out of view both ways): nothing to
+            # head for; drive at the target, and the smart wander follows the obstacle
+            # once it is near (the end the walk found lay on the arena's wall, behind).
             self._end = None
             return bearing
         if self._side not in ends:
