@@ -334,6 +334,24 @@ def _figures(record: Path, out: Path) -> None:
     print(f"         {timeline}")
 
 
+def _read_spec(path: str | Path) -> Any:
+    """The file's validated spec, read without importing its plugins or building
+    anything (``None`` if it does not parse: its load, next, says why)."""
+    from distarch.errors import DistarchError
+    from distarch.runtime.deployment import DeploymentError
+    from distarch.runtime.deployment_schema import Deployment
+    from distarch.yamlfile import parse_yaml_model, read_text_file
+
+    try:
+        text = read_text_file(Path(path), error=DeploymentError, what="deployment file")
+        spec, _ = parse_yaml_model(
+            text, Deployment, str(path), error=DeploymentError, what="deployment file"
+        )
+    except DistarchError:
+        return None
+    return spec
+
+
 def prefork(path: str | Path) -> dict[str, Forked]:
     """Fork a waiting child for each host of the file at ``path`` (:mod:`.forks`),
     before anything of the file's own runs here: the children are forked once distarch,
@@ -342,11 +360,10 @@ def prefork(path: str | Path) -> dict[str, Forked]:
     vision behavior starts, say) is forked with them; each host imports its plugins
     itself. Empty if the file does not parse or forking is not safe here."""
     import distarch.hosts.process  # noqa: F401  (what every host imports first)
-    from distarch.runtime.deployment import read_spec
 
     with contextlib.suppress(ImportError):
         import uvloop  # noqa: F401  (the hosts' event loop, where installed)
-    spec = read_spec(path)
+    spec = _read_spec(path)
     if spec is None:
         return {}
     if spec.world is not None:

@@ -180,20 +180,6 @@ def load_deployment(path: str | Path) -> Plan:
     return parse_deployment(text, str(p), base=p.parent)
 
 
-def read_spec(path: str | Path) -> Deployment | None:
-    """A deployment file's validated spec, read without importing its plugins or
-    building anything (``None`` if it does not parse: :func:`load_deployment` says why)."""
-    try:
-        p = Path(path)
-        text = read_text_file(p, error=DeploymentError, what="deployment file")
-        dep, _ = parse_yaml_model(
-            text, Deployment, str(p), error=DeploymentError, what="deployment file"
-        )
-    except DistarchError:
-        return None
-    return dep
-
-
 def parse_deployment(text: str, source: str = "<deployment>", base: Path | None = None) -> Plan:
     """Validate and check the YAML ``text`` of a deployment.
 

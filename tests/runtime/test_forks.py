@@ -70,6 +70,9 @@ import asyncio, json, os, signal, sys, threading
 from distarch.hosts.forks import fork_hosts, fork_possible, release
 
 corridor, missing = sys.argv[1], sys.argv[2]
+# As under a terminal: a shell that started this job in the background (CI's) leaves
+# SIGINT ignored, and a forked child would inherit that.
+signal.signal(signal.SIGINT, signal.default_int_handler)
 out = {"possible": fork_possible()}
 forks = fork_hosts(["ok", "bad", "sigint", "killed", "unused"])
 out["forked"] = sorted(forks)
