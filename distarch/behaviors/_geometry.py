@@ -23,6 +23,8 @@ __all__ = [
     "find_blob",
     "obstacle_ends",
     "scan_points",
+    "to_odometry",
+    "way_clear",
     "way_round",
 ]
 
@@ -87,6 +89,19 @@ def corridor_free(
     return free
 
 
+def way_clear(scan: LaserScan, direction: float, length: float, half: float) -> bool:
+    """Whether the laser sees a corridor ``2 * half`` m wide free for ``length`` m
+    toward ``direction`` (rad, robot frame)."""
+    points = scan_points(scan, within=length + half + 0.01)
+    return corridor_free(points, direction, half) >= length
+
+
+def to_odometry(pose: Odometry, x: float, y: float) -> tuple[float, float]:
+    """A point of the robot's frame (x ahead, y left) in the odometry frame."""
+    c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+    return pose.x + c * x - s * y, pose.y + s * x + c * y
+
+
 class End(NamedTuple):
     """One end of the obstacle across the way (:func:`obstacle_ends`), robot frame."""
 
@@ -118,8 +133,8 @@ def obstacle_ends(
     side, square to its ray. Returns ``{side: End}`` in the robot's frame, ``cost =
     |robot end| + |end target|`` (the heuristic distance of Tangent Bug), ``unseen`` m
     more for an obstacle that runs out of the field of view or the laser's range
-    (``seen`` False); empty
-    when the target is out of the field of view or its ray meets nothing before it.
+    (``seen`` False); empty when the target is out of the field of view or its ray
+    meets nothing before it.
     """
     n = len(scan.ranges)
     lo, inc = scan.angle_min, scan.angle_increment
@@ -242,9 +257,8 @@ class ScanMemory:
         if self._at == t:
             return
         self._at = t
-        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
         for px, py in scan_points(scan, within=self.radius):
-            wx, wy = pose.x + c * px - s * py, pose.y + s * px + c * py
+            wx, wy = to_odometry(pose, px, py)
             self._points[(math.floor(wx / self.cell), math.floor(wy / self.cell))] = (wx, wy, t)
         r2 = self.radius * self.radius
         old = t - self.keep_s

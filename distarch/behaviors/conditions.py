@@ -22,7 +22,7 @@ from ..devices import (
     LaserScan,
     Odometry,
 )
-from ._geometry import bearing_to, corridor_free, find_blob, scan_points
+from ._geometry import bearing_to, find_blob, scan_points, way_clear
 
 __all__ = [
     "DEFAULT_MARGIN",
@@ -117,8 +117,7 @@ class ClearOfObstacles:
                     was = not near
                 self._clear = was
                 return was
-        points = scan_points(scan, within=length + half + 0.01)
-        clear = corridor_free(points, direction, half) >= length
+        clear = way_clear(scan, direction, length, half)
         self._clear = clear
         return clear
 

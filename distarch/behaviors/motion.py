@@ -21,7 +21,8 @@ from ._geometry import (
     clamp,
     corridor_free,
     obstacle_ends,
-    scan_points,
+    to_odometry,
+    way_clear,
     way_round,
 )
 from .conditions import DEFAULT_MARGIN, ROBOT_RADIUS
@@ -221,23 +222,21 @@ class GoToTarget(Behavior):
             if self._end is not None:
                 # Heading for an end, the target went out of view: turning back toward
                 # it would face the obstacle again, and the end away again (the two
-                # rules took turns, the robot turned in place for ever). Go on to the
-                # end, then look.
-                # Only while the laser sees the way to it clear: an end remembered from
-                # another place (another goal drove the robot meanwhile), or one the
-                # robot cannot reach straight, is dropped, never driven at blind.
+                # rules took turns: the robot turned in place for ever). Go on to the
+                # end, but only while the laser sees the way there clear (up to its
+                # last robot width: the end lies beside its obstacle); an end the robot
+                # cannot reach straight (remembered from elsewhere: another goal drove
+                # it meanwhile) is dropped, never driven at blind.
                 to_end, at = bearing_to(pose, *self._end)
-                if to_end > half and lo <= at <= hi:
-                    # Clear up to the end's last robot width: the end lies beside the
-                    # obstacle it ends, by construction.
-                    reach = min(to_end - half, scan.range_max)
-                    near = scan_points(scan, within=reach + half + 0.01)
-                    if corridor_free(near, at, half) >= reach:
-                        return at
+                if (
+                    to_end > half
+                    and lo <= at <= hi
+                    and way_clear(scan, at, min(to_end - half, scan.range_max), half)
+                ):
+                    return at
                 self._end = None
             return bearing  # behind: turn toward it first, then look
-        points = scan_points(scan, within=length + half + 0.01)
-        if corridor_free(points, bearing, half) >= length:
+        if way_clear(scan, bearing, length, half):
             self._side = 0
             self._end = None
             return bearing
@@ -251,9 +250,7 @@ class GoToTarget(Behavior):
         if self._side not in ends:
             self._side = way_round(ends)
         end = ends[self._side]
-        # Where it is in the odometry frame, for the cycles it is out of view.
-        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
-        self._end = (pose.x + c * end.x - s * end.y, pose.y + s * end.x + c * end.y)
+        self._end = to_odometry(pose, end.x, end.y)  # for the cycles it is out of view
         return math.atan2(end.y, end.x)
 
     def initialise(self, snap: Snapshot) -> None:

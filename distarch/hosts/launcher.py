@@ -30,7 +30,7 @@ from typing import Any, TextIO
 from distarch.runtime.deployment import load_deployment
 from distarch.runtime.ports import free_tcp_port, loopback_endpoint
 
-from .forks import PARENT_ENV, Forked, ForkedProcess, fork_hosts, release
+from .forks import PARENT_ENV, Forked, ForkedProcess, fork_hosts
 from .process import STOP_SIGNALS
 from .viewer import VIEWER_WAIT, Viewer
 
@@ -334,24 +334,6 @@ def _figures(record: Path, out: Path) -> None:
     print(f"         {timeline}")
 
 
-def _read_spec(path: str | Path) -> Any:
-    """The file's validated spec, read without importing its plugins or building
-    anything (``None`` if it does not parse: its load, next, says why)."""
-    from distarch.errors import DistarchError
-    from distarch.runtime.deployment import DeploymentError
-    from distarch.runtime.deployment_schema import Deployment
-    from distarch.yamlfile import parse_yaml_model, read_text_file
-
-    try:
-        text = read_text_file(Path(path), error=DeploymentError, what="deployment file")
-        spec, _ = parse_yaml_model(
-            text, Deployment, str(path), error=DeploymentError, what="deployment file"
-        )
-    except DistarchError:
-        return None
-    return spec
-
-
 def prefork(path: str | Path) -> dict[str, Forked]:
     """Fork a waiting child for each host of the file at ``path`` (:mod:`.forks`),
     before anything of the file's own runs here: the children are forked once distarch,
@@ -360,11 +342,14 @@ def prefork(path: str | Path) -> dict[str, Forked]:
     vision behavior starts, say) is forked with them; each host imports its plugins
     itself. Empty if the file does not parse or forking is not safe here."""
     import distarch.hosts.process  # noqa: F401  (what every host imports first)
+    from distarch.errors import DistarchError
+    from distarch.runtime.deployment import read_spec
 
     with contextlib.suppress(ImportError):
         import uvloop  # noqa: F401  (the hosts' event loop, where installed)
-    spec = _read_spec(path)
-    if spec is None:
+    try:
+        spec, _ = read_spec(path)
+    except DistarchError:  # the file's load, next, says what is wrong
         return {}
     if spec.world is not None:
         import sim.plugin  # noqa: F401  (numpy, pymunk: the simulator host's)
@@ -384,24 +369,9 @@ def main(
 
     Records the run and draws its figures unless ``no_record`` (see
     :func:`record_path` for where). ``forks``: the hosts' children from
-    :func:`prefork` (none: every host is started anew); released here on every way out.
+    :func:`prefork` (none: every host is started anew); whoever forked them releases
+    those no host was started in (:func:`.forks.release`).
     """
-    forks = forks if forks is not None else {}
-    try:
-        return _main(path, record, out=out, no_record=no_record, view=view, forks=forks)
-    finally:
-        release(forks)
-
-
-def _main(
-    path: str | Path,
-    record: str | Path | None,
-    *,
-    out: str | Path | None,
-    no_record: bool,
-    view: Mapping[str, Any] | None,
-    forks: dict[str, Forked],
-) -> int:
     rec: Path | None = None
     figs: Path | None = None
     if not no_record:

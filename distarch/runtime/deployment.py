@@ -173,11 +173,20 @@ def _spec_size(spec: Any) -> str | None:
 # -- loading and checking ---------------------------------------------------------------
 
 
+def read_spec(path: str | Path) -> tuple[Deployment, dict[Loc, int]]:
+    """A deployment file read and validated (and its lines by key), no plugin imported."""
+    p = Path(path)
+    return _spec(read_text_file(p, error=DeploymentError, what="deployment file"), str(p))
+
+
+def _spec(text: str, source: str) -> tuple[Deployment, dict[Loc, int]]:
+    return parse_yaml_model(text, Deployment, source, error=DeploymentError, what="deployment file")
+
+
 def load_deployment(path: str | Path) -> Plan:
     """Read, validate and check a deployment file; the :class:`Plan` every host shares."""
     p = Path(path)
-    text = read_text_file(p, error=DeploymentError, what="deployment file")
-    return parse_deployment(text, str(p), base=p.parent)
+    return _plan(*read_spec(p), str(p), p.parent)
 
 
 def parse_deployment(text: str, source: str = "<deployment>", base: Path | None = None) -> Plan:
@@ -185,9 +194,10 @@ def parse_deployment(text: str, source: str = "<deployment>", base: Path | None 
 
     Imports the modules of its ``plugins:`` list (see :mod:`distarch.plugins`).
     """
-    dep, lines = parse_yaml_model(
-        text, Deployment, source, error=DeploymentError, what="deployment file"
-    )
+    return _plan(*_spec(text, source), source, base)
+
+
+def _plan(dep: Deployment, lines: dict[Loc, int], source: str, base: Path | None) -> Plan:
     reg = installed()
     for i, module in enumerate(dep.plugins):
         try:
