@@ -99,6 +99,13 @@ class Goal:
             yield g
             stack.extend(reversed(g.prerequisites + g.corequisites))
 
+    def names(self) -> Iterable[tuple[str, str, Goal | Behavior]]:
+        """``(kind, name, object)`` for every goal (kind ``goal``) and its behavior
+        (``behavior``) in this tree, depth first: the two namespaces a goal set keeps."""
+        for g in self.walk():
+            yield "goal", g.name, g
+            yield "behavior", g.behavior.name, g.behavior
+
     def __repr__(self) -> str:
         return f"<Goal {self.name!r} -> {self.behavior.name!r}>"
 

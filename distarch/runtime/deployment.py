@@ -398,9 +398,8 @@ class Plan:
                     tree = self.build_goal(g)
                 except ConfigError:
                     continue  # the file's check says so
-                for sub in tree.walk():
-                    out.setdefault(f"goal:{sub.name}", g.name)
-                    out.setdefault(f"behavior:{sub.behavior.name}", g.name)
+                for kind, name, _ in tree.names():
+                    out.setdefault(f"{kind}:{name}", g.name)
         return out
 
     def goal_builder(self, spec: Mapping[str, Any]) -> Goal:

@@ -59,25 +59,20 @@ def _name_checks(plan: Plan, built: list[tuple[Loc, str, Goal]]) -> Iterator[Con
     tells its requests from the others' (a behavior requests a mutex once a cycle): two
     of either, anywhere in the file, would be one goal met and unmet, or a mutex that
     refuses the run. A goal tree that holds one goal object twice is fine."""
-    goals: dict[str, tuple[int, Loc, str]] = {}
-    behaviors: dict[str, tuple[int, Loc, str]] = {}
+    seen: dict[tuple[str, str], tuple[int, Loc, str]] = {}  # (kind, name) -> first
     for loc, host, tree in built:
-        for g in tree.walk():
-            for kind, table, name, obj in (
-                ("goal", goals, g.name, g),
-                ("behavior", behaviors, g.behavior.name, g.behavior),
-            ):
-                first = table.setdefault(name, (id(obj), loc, host))
-                if first[0] == id(obj):
-                    continue
-                where = "this goal's tree" if first[1] == loc else format_loc(first[1])
-                hint = "" if kind == "goal" else " (give one a behavior_name)"
-                yield _issue(
-                    plan,
-                    loc,
-                    f"{kind} name {name!r} is used twice: here and in {where} (host"
-                    f" {first[2]!r}){hint}",
-                )
+        for kind, name, obj in tree.names():
+            first = seen.setdefault((kind, name), (id(obj), loc, host))
+            if first[0] == id(obj):
+                continue
+            where = "this goal's tree" if first[1] == loc else format_loc(first[1])
+            hint = "" if kind == "goal" else " (give one a behavior_name)"
+            yield _issue(
+                plan,
+                loc,
+                f"{kind} name {name!r} is used twice: here and in {where} (host"
+                f" {first[2]!r}){hint}",
+            )
         yield from _needs(plan, loc, tree)
     rules: dict[tuple[str, str], Loc] = {}
     for i, h in enumerate(plan.spec.hosts):

@@ -32,15 +32,10 @@ KEPT_REPLIES = 256
 
 
 def _names_of(goal: object) -> list[tuple[str, str]]:
-    """``(kind, name)`` of every goal and behavior in a built goal's tree."""
-    walk = getattr(goal, "walk", None)
-    if walk is None:
-        return []
-    out: list[tuple[str, str]] = []
-    for g in walk():
-        out.append(("goal", g.name))
-        out.append(("behavior", g.behavior.name))
-    return out
+    """``(kind, name)`` of every goal and behavior in a built goal's tree
+    (:meth:`distarch.goal.Goal.names`; nothing for what a builder made that is none)."""
+    names = getattr(goal, "names", None)
+    return [(kind, name) for kind, name, _ in names()] if names is not None else []
 
 
 class GoalBook:
