@@ -136,8 +136,12 @@ async def test_frozen_clock_the_others_ride_it_out(tmp_path: Path) -> None:
                 past = (tail.marker.wall or 0) > (rec.cycles[0].marker.wall or 0) + freeze
                 if bidders == {"go_to_red", "go_to_blue", "sweep_camera"} and past:
                     break
-            assert time.monotonic() < deadline, "the run did not recover"
-            await asyncio.sleep(0.1)  # polling the record file
+            left = deadline - time.monotonic()
+            assert left > 0, "the run did not recover"
+            try:  # the clock's next tick: one more cycle in the record to look at
+                await watch.wait_cycle(watch.last_tick + 1, timeout=left)
+            except TimeoutError:
+                raise AssertionError("the run did not recover") from None
         t_back = time.monotonic()
         failed = sum(procs[h].proc.returncode is not None for h in hosts)
         for h in hosts:
